@@ -1,0 +1,204 @@
+"""Configuration of a door_gym environment: one frozen dataclass per concern, SI units.
+
+``gym.make("door_gym/Drawer-v0", **overrides)`` accepts any field of these dataclasses by name (for
+example ``control_dt=0.1`` or ``grasp_force=50.0``) or a whole dataclass (``robot=RobotConfig(...)``);
+unknown names raise ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from door_gym.model.robot import RobotConfig
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulation timing and contact settings."""
+
+    control_dt: float = 0.05
+    """Control period Delta T [s] (the thesis's real-robot value); must be a multiple of ``timestep``."""
+    timestep: float = 0.002
+    """Physics timestep [s], at most 2 ms."""
+    impratio: float = 10.0
+    """Frictional-to-normal impedance ratio of the elliptic cones (stiffer friction, less creep)."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.timestep <= 0.002:
+            raise ValueError(f"timestep must be in (0, 0.002] s, got {self.timestep}")
+        if not self.control_dt >= self.timestep:
+            raise ValueError(f"control_dt must be >= timestep ({self.timestep} s), got {self.control_dt}")
+        n = self.control_dt / self.timestep
+        if abs(n - round(n)) > 1e-6:
+            raise ValueError(f"control_dt ({self.control_dt}) must be a multiple of timestep ({self.timestep})")
+        if self.impratio < 1:
+            raise ValueError(f"impratio must be >= 1, got {self.impratio}")
+
+    @property
+    def n_substeps(self) -> int:
+        return int(round(self.control_dt / self.timestep))
+
+
+@dataclass(frozen=True)
+class ResetConfig:
+    """Initial state: the robot stands in front of the mechanism with the handle grasped.
+
+    The base is placed at ``distance`` along the mechanism's outward (horizontal) normal from the
+    handle, ``lateral`` sideways, and turned by ``yaw`` from facing the handle. The hand's approach
+    axis is turned by the grasp misalignment about the fingers' closing axis (for a vertical face with
+    a horizontal bar: in the horizontal plane, between approach axis and door normal, as in the thesis).
+    """
+
+    distance: tuple[float, float] = (0.70, 0.85)
+    """Handle-to-base-centre distance along the normal [m] (before the misalignment's correction)."""
+    lateral: tuple[float, float] = (-0.10, 0.10)
+    """Lateral offset of the base [m] (thesis: -0.1 to 0.1)."""
+    yaw: tuple[float, float] = (-np.deg2rad(15), np.deg2rad(15))
+    """Base yaw offset from facing the handle [rad] (thesis: -15 to 15 deg)."""
+    misalignment: tuple[float, float] = (-np.deg2rad(45), np.deg2rad(45))
+    """Grasp misalignment range [rad] (thesis: 45 deg)."""
+    mechanism_yaw: tuple[float, float] = (-np.pi, np.pi)
+    """World yaw of the mechanism [rad], so that a policy cannot memorize world axes."""
+    mechanism_offset: float = 2.0
+    """Half side of the square [m] in which the mechanism's origin is placed."""
+    joint_margin: float = 0.05
+    """Required distance of every arm joint from its limits at the grasp [rad]."""
+    min_manipulability: float = 0.01
+    """Floor on sqrt(det(J J^T)) at the grasp (thesis values are 0.03 to 0.08)."""
+    max_tries: int = 50
+    """Placement attempts before reset raises RuntimeError."""
+    settle_time: float = 0.3
+    """Time to close the fingers and let the contact settle [s]."""
+
+    def __post_init__(self) -> None:
+        for name in ("distance", "lateral", "yaw", "misalignment", "mechanism_yaw"):
+            lo, hi = getattr(self, name)
+            if not lo <= hi:
+                raise ValueError(f"{name} must be a (low, high) range with low <= high, got {(lo, hi)}")
+        if self.distance[0] <= 0:
+            raise ValueError(f"distance must be positive, got {self.distance}")
+        if self.max_tries < 1:
+            raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
+        if self.settle_time < 0 or self.joint_margin < 0 or self.min_manipulability < 0 or self.mechanism_offset < 0:
+            raise ValueError("settle_time, joint_margin, min_manipulability and mechanism_offset must be >= 0")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Measurement noise. Defaults are noise-free; the hard tasks turn noise, bias and delay on."""
+
+    wrench_noise_std: tuple[float, float] = (0.0, 0.0)
+    """White noise on the F/T reading, (force [N], torque [N m]) standard deviations."""
+    wrench_bias_std: tuple[float, float] = (0.0, 0.0)
+    """Per-episode constant bias of the F/T reading, (force [N], torque [N m]) standard deviations."""
+    wrench_delay_steps: int = 0
+    """Delay of the F/T reading in control steps."""
+    joint_noise_std: float = 0.0
+    """White noise on measured joint positions [rad] (velocities get noise_std / control_dt / 10)."""
+
+    def __post_init__(self) -> None:
+        if min(self.wrench_noise_std) < 0 or min(self.wrench_bias_std) < 0 or self.joint_noise_std < 0:
+            raise ValueError("noise and bias standard deviations must be >= 0")
+        if self.wrench_delay_steps < 0:
+            raise ValueError(f"wrench_delay_steps must be >= 0, got {self.wrench_delay_steps}")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Dense reward; ``info["reward_terms"]`` holds the terms, which sum to the reward.
+
+    r = progress_weight * (f_t - f_{t-1}) - force_weight * max(0, |F| - force_free) / 100
+        - action_weight * |a|^2 / 10 + success_bonus [on success] - failure_penalty [on failure]
+    with f the opening fraction of the mechanism's full range and F the wrist force [N].
+    """
+
+    progress_weight: float = 10.0
+    force_weight: float = 0.1
+    force_free: float = 20.0
+    """Force magnitude [N] below which no force penalty applies."""
+    action_weight: float = 0.01
+    success_bonus: float = 10.0
+    failure_penalty: float = 5.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if getattr(self, f.name) < 0:
+                raise ValueError(f"{f.name} must be >= 0, got {getattr(self, f.name)}")
+
+
+@dataclass(frozen=True)
+class TerminationConfig:
+    """Failure thresholds."""
+
+    max_slip: float = 0.03
+    """Handle displacement relative to the grasp frame counted as a lost grasp [m]."""
+    max_contact_loss_steps: int = 5
+    """Consecutive control steps with neither pad touching the handle counted as a lost grasp."""
+    max_qvel: float = 50.0
+    """Any |qvel| above this [rad/s or m/s] is a physics instability."""
+
+    def __post_init__(self) -> None:
+        if self.max_slip <= 0 or self.max_contact_loss_steps < 1 or self.max_qvel <= 0:
+            raise ValueError("max_slip, max_contact_loss_steps and max_qvel must be positive")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an environment instance."""
+
+    family: str = "drawer"
+    """Mechanism family, one of ``door_gym.FAMILIES``, or ``"any"`` (a family drawn per episode)."""
+    families: tuple[str, ...] | None = None
+    """With ``family="any"``: the families to draw from (default: all)."""
+    randomization: float = 1.0
+    """Scale of the mechanism's parameter randomization, 0 = nominal parameters, 1 = full ranges."""
+    grasp: str = "friction"
+    """``"friction"`` (default, can slip) or ``"weld"`` (an ideal fixed grasp, for ablations only)."""
+    flat_obs: bool = False
+    """Return a flat ``Box`` observation (for MLP policies) instead of a ``Dict``."""
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    reset: ResetConfig = field(default_factory=ResetConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    mechanism_overrides: tuple[tuple[str, Any], ...] = ()
+    """Fields of ``MechanismParams`` forced after sampling, e.g. (("spring_stiffness", 5.0),)."""
+
+    def __post_init__(self) -> None:
+        from door_gym.model.mechanisms import FAMILIES
+
+        if self.family != "any" and self.family not in FAMILIES:
+            raise ValueError(f"family must be one of {FAMILIES} or 'any', got {self.family!r}")
+        if self.families is not None:
+            bad = [f for f in self.families if f not in FAMILIES]
+            if bad or not self.families:
+                raise ValueError(f"families must be a non-empty subset of {FAMILIES}, got {self.families}")
+        if not 0.0 <= self.randomization <= 1.0:
+            raise ValueError(f"randomization must be in [0, 1], got {self.randomization}")
+        if self.grasp not in ("friction", "weld"):
+            raise ValueError(f"grasp must be 'friction' or 'weld', got {self.grasp!r}")
+
+    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination")
+
+    def with_overrides(self, **overrides: Any) -> "EnvConfig":
+        """Return a copy with fields replaced by name, searching this class and its sections."""
+        top: dict[str, Any] = {}
+        per_section: dict[str, dict[str, Any]] = {s: {} for s in self._SECTIONS}
+        top_names = {f.name for f in dataclasses.fields(self)}
+        for key, value in overrides.items():
+            if key in top_names:
+                top[key] = value
+                continue
+            owners = [s for s in self._SECTIONS if key in {f.name for f in dataclasses.fields(getattr(self, s))}]
+            if not owners:
+                raise ValueError(f"unknown configuration field {key!r}")
+            per_section[owners[0]][key] = value
+        replaced = {s: dataclasses.replace(top.get(s, getattr(self, s)), **kv) for s, kv in per_section.items() if kv}
+        if "mechanism_overrides" in top and isinstance(top["mechanism_overrides"], dict):
+            top["mechanism_overrides"] = tuple(sorted(top["mechanism_overrides"].items()))
+        return dataclasses.replace(self, **{**top, **replaced})

@@ -1,0 +1,441 @@
+"""The door_gym environment (the only module that steps MuJoCo)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from door_gym.config import EnvConfig
+from door_gym.model.mechanisms import FAMILIES, MechanismDescription, opening_fraction, sample_params, true_direction_world
+from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_QDOT_MAX
+from door_gym.model.scene import SceneIndices, build_scene
+from door_gym.reset import PlacementError, place_robot
+
+#: Order and sizes of the flat observation (``flat_obs=True``).
+OBS_KEYS: tuple[tuple[str, int], ...] = (
+    ("arm_qpos", 7), ("arm_qvel", 7), ("arm_torque", 7), ("base_pose", 3), ("base_velocity", 3),
+    ("ee_pos_base", 3), ("ee_quat_base", 4), ("wrench_ee", 6), ("gripper_opening", 1),
+)
+FAILURE_REASONS = ("grasp_lost", "base_collision", "physics_unstable")
+
+
+def _yaw_rot(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class DoorEnv(gym.Env):
+    """A mobile Panda that has grasped the handle of an unknown mechanism must open it.
+
+    The robot is a Franka Panda (7 DOF, joint impedance control) with a Franka Hand on an
+    omnidirectional Ridgeback-like base. Each episode samples a mechanism of the configured family
+    (drawer, sliding door, sliding lid, room door, dishwasher door, cabinet door) with randomized
+    dimensions, joint range, damping, friction, optional return spring, handle and world pose, places
+    the robot in front of it (random base pose and grasp misalignment), solves the grasp IK and closes
+    the fingers, so the episode starts with the handle in the hand (after the thesis's "navigate"
+    and "grasp" skills).
+
+    ## Action space
+    ``Box(-1, 1, (10,), float32)``; values outside are clipped.
+
+    | index | command | scaling of +-1 | unit |
+    |---|---|---|---|
+    | 0-6 | arm joint velocity qdot_cmd_i | Panda qdot_max (2.175 x4, 2.61 x3) | rad/s |
+    | 7, 8 | base linear velocity vx, vy (base frame) | ``base_max_speed`` (1.1) | m/s |
+    | 9 | base yaw rate wz | ``base_max_yaw_rate`` (1.0) | rad/s |
+
+    The arm runs joint impedance inside MuJoCo at the physics rate (thesis sec. 2.2, eq. 5.51-5.52):
+    tau = Kp (q_des - q) + Kd (qdot_cmd - qdot) + g(q) + c(q, qdot), where q_des integrates qdot_cmd
+    (an ``intvelocity`` actuator), the damping term is a ``velocity`` actuator, their sum is clipped to
+    tau_max by the joint's ``actfrcrange``, gravity is compensated by body ``gravcomp`` and Coriolis
+    by ``qfrc_applied`` refreshed once per control step. The base tracks (vx, vy, wz) with a velocity
+    servo (the base-frame command is rotated into the world once per control step).
+
+    ## Observation space
+    What the real robot measures (``Dict``; ``flat_obs=True`` concatenates in this order, 41 values):
+
+    | key | shape | meaning | unit |
+    |---|---|---|---|
+    | arm_qpos | 7 | joint encoder positions | rad |
+    | arm_qvel | 7 | joint velocities | rad/s |
+    | arm_torque | 7 | measured joint torques (impedance + gravity + Coriolis) | N m |
+    | base_pose | 3 | odometry (x, y, yaw) relative to the pose at reset | m, m, rad |
+    | base_velocity | 3 | (vx, vy, wz) in the base frame | m/s, rad/s |
+    | ee_pos_base | 3 | grasp frame (TCP) position in the base frame | m |
+    | ee_quat_base | 4 | grasp frame orientation in the base frame (w, x, y, z) | - |
+    | wrench_ee | 6 | external wrench exerted by the environment on the hand, from the wrist F/T sensor, compensated for the hand's weight, in the grasp frame, torque about the TCP | N, N m |
+    | gripper_opening | 1 | distance between the finger pads | m |
+
+    The grasp frame's z axis is the approach axis (into the handle), y the fingers' closing axis.
+    Noise, bias and delay on the wrench and joint readings are set by ``SensorConfig`` (off by default).
+
+    ## Reward
+    ``r = 10 (f_t - f_{t-1}) - 0.1 max(0, |F| - 20) / 100 - 0.01 |a|^2 / 10 + 10 [success] - 5 [failure]``
+    with f the opening fraction and F the wrist force [N] (weights in ``RewardConfig``).
+    ``info["reward_terms"]`` holds the terms ``progress``, ``force``, ``action``, ``success``, ``failure``;
+    they sum to the reward exactly.
+
+    ## Episode end
+    Terminated on success (the mechanism opened past ``success_position``, per family: see
+    ``door_gym.model.mechanisms``) or failure: ``grasp_lost`` (slip beyond ``max_slip`` or no pad
+    contact for ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism) or
+    ``physics_unstable``. Truncated by the registration's ``max_episode_steps``.
+
+    ## Info (privileged ground truth, for evaluation and RL only)
+    ``true_direction_world``/``true_direction_ee`` (unit vectors: slide axis, or door normal for
+    hinges), ``mechanism_qpos``, ``opening_fraction``, ``slip`` [m], ``grasp_contacts`` (pads
+    touching the handle, 0-2), ``manipulability`` sqrt(det(J J^T)), ``is_success``,
+    ``failure_reason`` (None or one of ``FAILURE_REASONS``), ``reward_terms``, ``family``,
+    ``mechanism`` (the sampled parameters, at reset).
+
+    ## Version history
+    * v0: first release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+
+    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
+                 width: int = 640, height: int = 480, **overrides: Any) -> None:
+        config = (config or EnvConfig()).with_overrides(**overrides) if overrides else (config or EnvConfig())
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self._width, self._height = int(width), int(height)
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / config.sim.control_dt))}
+        self._families = (config.families or FAMILIES) if config.family == "any" else (config.family,)
+        rc = config.robot
+        self._action_scale = np.concatenate(
+            [PANDA_QDOT_MAX, [rc.base_max_speed, rc.base_max_speed, rc.base_max_yaw_rate]]
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(10,), dtype=np.float32)
+        inf = np.inf
+        dict_space = spaces.Dict({
+            "arm_qpos": spaces.Box(PANDA_Q_MIN.astype(np.float32) - 0.1, PANDA_Q_MAX.astype(np.float32) + 0.1, dtype=np.float32),
+            "arm_qvel": spaces.Box(-inf, inf, (7,), np.float32),
+            "arm_torque": spaces.Box(-inf, inf, (7,), np.float32),
+            "base_pose": spaces.Box(-inf, inf, (3,), np.float32),
+            "base_velocity": spaces.Box(-inf, inf, (3,), np.float32),
+            "ee_pos_base": spaces.Box(-inf, inf, (3,), np.float32),
+            "ee_quat_base": spaces.Box(-1.0, 1.0, (4,), np.float32),
+            "wrench_ee": spaces.Box(-inf, inf, (6,), np.float32),
+            "gripper_opening": spaces.Box(0.0, 0.1, (1,), np.float32),
+        })
+        self._dict_space = dict_space
+        if config.flat_obs:
+            lo = np.concatenate([dict_space[k].low for k, _ in OBS_KEYS])
+            hi = np.concatenate([dict_space[k].high for k, _ in OBS_KEYS])
+            self.observation_space = spaces.Box(lo, hi, dtype=np.float32)
+        else:
+            self.observation_space = dict_space
+        self.model: mujoco.MjModel | None = None
+        self.data: mujoco.MjData | None = None
+        self.mechanism: MechanismDescription | None = None
+        self._idx: SceneIndices | None = None
+        self._renderer = None
+        self._viewer = None
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        rng = self.np_random
+        cfg = self.config
+        family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
+        if family not in FAMILIES:
+            raise ValueError(f"options['family'] must be one of {FAMILIES}, got {family!r}")
+        params = options.get("mechanism") or sample_params(family, rng, cfg.randomization)
+        if cfg.mechanism_overrides:
+            import dataclasses
+            params = dataclasses.replace(params, **dict(cfg.mechanism_overrides))
+        off = cfg.reset.mechanism_offset
+        mech_pos = np.array([rng.uniform(-off, off), rng.uniform(-off, off), 0.0])
+        mech_yaw = float(rng.uniform(*cfg.reset.mechanism_yaw))
+        self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio)
+        self._idx = SceneIndices.from_model(self.model, self.mechanism)
+        self.data = mujoco.MjData(self.model)
+        try:
+            self._placement = place_robot(self.model, self.data, self._idx, self.mechanism, cfg, rng,
+                                          misalignment=options.get("misalignment"))
+        except PlacementError as err:
+            raise RuntimeError(f"reset: could not place the robot for {family}: {err}") from err
+        if cfg.grasp == "weld":
+            self._activate_weld()
+        self._close_renderer()
+        idx, d = self._idx, self.data
+        self._base_pose0 = d.qpos[idx.robot.base_qpos].copy()
+        self._handle_in_grasp0 = self._handle_in_grasp()
+        s = cfg.sensors
+        self._wrench_bias = np.concatenate([
+            rng.normal(0.0, s.wrench_bias_std[0], 3), rng.normal(0.0, s.wrench_bias_std[1], 3)])
+        self._wrench_history = [self._wrench_ee_true()] * (s.wrench_delay_steps + 1)
+        self._prev_fraction = self._opening_fraction()
+        self._contact_loss_steps = 0
+        self._steps = 0
+        self._needs_reset = False
+        obs = self._observation()
+        info = self._info(terms=None, success=False, failure=None)
+        info["mechanism"] = params
+        info["misalignment"] = self._placement.misalignment
+        info["reset_tries"] = self._placement.tries
+        return obs, info
+
+    def _activate_weld(self) -> None:
+        m, d, idx = self.model, self.data, self._idx
+        eq = idx.weld_eq
+        hb, ob = idx.robot.hand_body, idx.handle_body
+        r1, r2 = d.xmat[hb].reshape(3, 3), d.xmat[ob].reshape(3, 3)
+        # Weld data: anchor (3), relpos of body2 in body1 (3), relquat (4), torquescale.
+        relpos = r1.T @ (d.xpos[ob] - d.xpos[hb])
+        relquat = np.zeros(4)
+        mujoco.mju_mat2Quat(relquat, (r1.T @ r2).flatten())
+        m.eq_data[eq, 0:3] = 0.0
+        m.eq_data[eq, 3:6] = relpos
+        m.eq_data[eq, 6:10] = relquat
+        m.eq_data[eq, 10] = 1.0
+        d.eq_active[eq] = 1
+
+    # ------------------------------------------------------------------- step
+    def step(self, action):
+        if self._needs_reset or self.data is None:
+            raise RuntimeError("step() called before reset() (or after the episode ended without reset)")
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (10,):
+            raise ValueError(f"action must have shape (10,), got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {action}")
+        action = np.clip(action, -1.0, 1.0)
+        m, d, idx = self.model, self.data, self._idx
+        r = idx.robot
+        cmd = action * self._action_scale
+        qdot_cmd = cmd[:7]
+        d.ctrl[r.arm_p_act] = qdot_cmd
+        d.ctrl[r.arm_d_act] = qdot_cmd
+        yaw = d.qpos[r.base_qpos[2]]
+        c, s = np.cos(yaw), np.sin(yaw)
+        d.ctrl[r.base_act[0]] = c * cmd[7] - s * cmd[8]
+        d.ctrl[r.base_act[1]] = s * cmd[7] + c * cmd[8]
+        d.ctrl[r.base_act[2]] = cmd[9]
+        # Coriolis/centrifugal compensation, held over the control period (gravity: gravcomp).
+        d.qfrc_applied[r.arm_dof] = d.qfrc_bias[r.arm_dof] - d.qfrc_gravcomp[r.arm_dof]
+        mujoco.mj_step(m, d, nstep=self.config.sim.n_substeps)
+        self._steps += 1
+
+        unstable = (not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel))
+                    or np.max(np.abs(d.qvel)) > self.config.termination.max_qvel
+                    or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)
+        fraction = self._opening_fraction() if not unstable else self._prev_fraction
+        success = (not unstable) and d.qpos[idx.mech_qpos] >= self.mechanism.success_position
+        failure = None
+        contacts, base_hit = self._contacts() if not unstable else (0, False)
+        if unstable:
+            failure = "physics_unstable"
+        else:
+            self._contact_loss_steps = self._contact_loss_steps + 1 if contacts == 0 else 0
+            if self._slip() > self.config.termination.max_slip or \
+                    self._contact_loss_steps >= self.config.termination.max_contact_loss_steps:
+                failure = "grasp_lost"
+            elif base_hit:
+                failure = "base_collision"
+        if failure is not None:
+            success = False
+        rc = self.config.reward
+        wrench = self._wrench_ee_true() if not unstable else np.zeros(6)
+        terms = {
+            "progress": rc.progress_weight * (fraction - self._prev_fraction),
+            "force": -rc.force_weight * max(0.0, float(np.linalg.norm(wrench[:3])) - rc.force_free) / 100.0,
+            "action": -rc.action_weight * float(action @ action) / 10.0,
+            "success": rc.success_bonus if success else 0.0,
+            "failure": -rc.failure_penalty if failure is not None else 0.0,
+        }
+        reward = float(sum(terms.values()))
+        self._prev_fraction = fraction
+        terminated = bool(success or failure is not None)
+        if unstable:
+            obs = self._zero_observation()
+            info = {"is_success": False, "failure_reason": failure, "reward_terms": terms, "family": self.mechanism.family}
+        else:
+            self._wrench_history.append(wrench)
+            self._wrench_history.pop(0)
+            obs = self._observation()
+            info = self._info(terms, success, failure, contacts=contacts)
+        if terminated:
+            self._needs_reset = True
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info
+
+    # ------------------------------------------------------------ measurements
+    def _opening_fraction(self) -> float:
+        return float(opening_fraction(self.data.qpos[self._idx.mech_qpos], self.mechanism))
+
+    def _handle_in_grasp(self) -> np.ndarray:
+        d, idx = self.data, self._idx
+        g = idx.robot.grasp_site
+        rg = d.site_xmat[g].reshape(3, 3)
+        return rg.T @ (d.site_xpos[idx.handle_site] - d.site_xpos[g])
+
+    def _slip(self) -> float:
+        return float(np.linalg.norm(self._handle_in_grasp() - self._handle_in_grasp0))
+
+    def _contacts(self) -> tuple[int, bool]:
+        """(number of pads touching the handle's body, base touching the mechanism)."""
+        d, idx = self.data, self._idx
+        n = d.ncon
+        if n == 0:
+            return 0, False
+        g = d.contact.geom[:n]
+        g1, g2 = g[:, 0], g[:, 1]
+        pad_handle = (idx.geom_is_pad[g1] & idx.geom_is_handle[g2]) | (idx.geom_is_pad[g2] & idx.geom_is_handle[g1])
+        pads = set(g1[pad_handle]) | set(g2[pad_handle])
+        pads &= set(idx.robot.pad_geoms.tolist())
+        base_hit = bool(np.any((idx.geom_is_base[g1] & idx.geom_is_mech[g2]) | (idx.geom_is_base[g2] & idx.geom_is_mech[g1])))
+        return len(pads), base_hit
+
+    def _wrench_ee_true(self) -> np.ndarray:
+        """External wrench on the hand in the grasp frame (torque about the TCP), weight removed."""
+        d, r = self.data, self._idx.robot
+        rs = d.site_xmat[r.ft_site].reshape(3, 3)
+        f_s = d.sensordata[r.ft_force_adr:r.ft_force_adr + 3]
+        t_s = d.sensordata[r.ft_torque_adr:r.ft_torque_adr + 3]
+        # MuJoCo's force/torque sensor reads what the flange (parent) exerts on the hand (child),
+        # in the site frame. Quasi-statically, flange + weight + external = 0, so the external
+        # wrench is minus the reading minus the hand's weight (inertial terms are neglected, as a
+        # real F/T gravity compensation does).
+        weight_world = np.array([0.0, 0.0, -9.81 * r.hand_subtree_mass])
+        com = d.subtree_com[r.hand_body]
+        p_s = d.site_xpos[r.ft_site]
+        f_w = -(rs @ f_s) - weight_world
+        t_w = -(rs @ t_s) - np.cross(com - p_s, weight_world)
+        p_g = d.site_xpos[r.grasp_site]
+        t_w_g = t_w + np.cross(p_s - p_g, f_w)
+        rg = d.site_xmat[r.grasp_site].reshape(3, 3)
+        return np.concatenate([rg.T @ f_w, rg.T @ t_w_g])
+
+    def _observation(self):
+        d, r = self.data, self._idx.robot
+        cfg = self.config.sensors
+        rng = self.np_random
+        q = d.qpos[r.arm_qpos].copy()
+        qd = d.qvel[r.arm_dof].copy()
+        if cfg.joint_noise_std > 0:
+            q += rng.normal(0.0, cfg.joint_noise_std, 7)
+            qd += rng.normal(0.0, cfg.joint_noise_std / self.config.sim.control_dt / 10.0, 7)
+        tau = d.qfrc_actuator[r.arm_dof] + d.qfrc_gravcomp[r.arm_dof] + d.qfrc_applied[r.arm_dof]
+        base = d.qpos[r.base_qpos]
+        yaw0 = self._base_pose0[2]
+        rot0 = _yaw_rot(yaw0)
+        rel = rot0.T @ np.array([base[0] - self._base_pose0[0], base[1] - self._base_pose0[1], 0.0])
+        dyaw = (base[2] - yaw0 + np.pi) % (2 * np.pi) - np.pi
+        rb = _yaw_rot(base[2])
+        vel_world = d.qvel[r.base_dof]
+        vel_base = np.array([*(rb.T @ np.array([vel_world[0], vel_world[1], 0.0]))[:2], vel_world[2]])
+        p_b = np.array([base[0], base[1], 0.0])
+        rg = d.site_xmat[r.grasp_site].reshape(3, 3)
+        ee_pos = rb.T @ (d.site_xpos[r.grasp_site] - p_b)
+        ee_quat = np.zeros(4)
+        mujoco.mju_mat2Quat(ee_quat, (rb.T @ rg).flatten())
+        wrench = self._wrench_history[0] + self._wrench_bias
+        if max(cfg.wrench_noise_std) > 0:
+            wrench = wrench + np.concatenate([rng.normal(0.0, cfg.wrench_noise_std[0], 3),
+                                              rng.normal(0.0, cfg.wrench_noise_std[1], 3)])
+        opening = d.qpos[r.finger_qpos].sum()
+        obs = {
+            "arm_qpos": q, "arm_qvel": qd, "arm_torque": tau, "base_pose": np.array([rel[0], rel[1], dyaw]),
+            "base_velocity": vel_base, "ee_pos_base": ee_pos, "ee_quat_base": ee_quat, "wrench_ee": wrench,
+            "gripper_opening": np.array([opening]),
+        }
+        obs = {k: np.asarray(v, dtype=np.float32) for k, v in obs.items()}
+        if self.config.flat_obs:
+            return np.concatenate([obs[k] for k, _ in OBS_KEYS])
+        return obs
+
+    def _zero_observation(self):
+        obs = {k: np.zeros(self._dict_space[k].shape, np.float32) for k, _ in OBS_KEYS}
+        obs["ee_quat_base"][0] = 1.0
+        return np.concatenate([obs[k] for k, _ in OBS_KEYS]) if self.config.flat_obs else obs
+
+    def manipulability(self) -> float:
+        """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3)."""
+        m, d, r = self.model, self.data, self._idx.robot
+        jp = np.zeros((3, m.nv))
+        jr = np.zeros((3, m.nv))
+        mujoco.mj_jacSite(m, d, jp, jr, r.grasp_site)
+        j = np.vstack([jp[:, r.arm_dof], jr[:, r.arm_dof]])
+        return float(np.sqrt(max(np.linalg.det(j @ j.T), 0.0)))
+
+    def _info(self, terms, success, failure, contacts=None) -> dict[str, Any]:
+        d, idx = self.data, self._idx
+        direction = true_direction_world(self.model, d, self.mechanism)
+        rg = d.site_xmat[idx.robot.grasp_site].reshape(3, 3)
+        if contacts is None:
+            contacts, _ = self._contacts()
+        return {
+            "family": self.mechanism.family,
+            "true_direction_world": direction,
+            "true_direction_ee": rg.T @ direction,
+            "mechanism_qpos": float(d.qpos[idx.mech_qpos]),
+            "opening_fraction": self._opening_fraction(),
+            "slip": self._slip(),
+            "grasp_contacts": int(contacts),
+            "manipulability": self.manipulability(),
+            "is_success": bool(success),
+            "failure_reason": failure,
+            "reward_terms": terms if terms is not None else {k: 0.0 for k in ("progress", "force", "action", "success", "failure")},
+        }
+
+    # -------------------------------------------------------------- rendering
+    def _camera(self) -> mujoco.MjvCamera:
+        d, idx = self.data, self._idx
+        cam = mujoco.MjvCamera()
+        base = d.xpos[idx.robot.base_body]
+        handle = d.site_xpos[idx.handle_site]
+        cam.lookat[:] = 0.5 * (base + handle) + np.array([0, 0, 0.3])
+        diff = handle - base
+        cam.distance = 2.6
+        cam.azimuth = float(np.degrees(np.arctan2(diff[1], diff[0]))) - 120.0
+        cam.elevation = -25.0
+        return cam
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.data is None:
+            raise RuntimeError("render() called before reset()")
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(self.model, self._height, self._width)
+            self._renderer.update_scene(self.data, camera=self._camera())
+            return self._renderer.render()
+        if self._viewer is None:
+            import mujoco.viewer
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            cam = self._camera()
+            self._viewer.cam.lookat[:] = cam.lookat
+            self._viewer.cam.distance, self._viewer.cam.azimuth, self._viewer.cam.elevation = cam.distance, cam.azimuth, cam.elevation
+        self._viewer.sync()
+        return None
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def close(self) -> None:
+        self._close_renderer()
+
+    # -------------------------------------------------------------- pickling
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        state["_viewer"] = None
+        return state

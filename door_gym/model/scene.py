@@ -1,0 +1,98 @@
+"""Scene assembly: floor + light + the mobile Panda + one mechanism, compiled into an ``MjModel``.
+
+Ids used at every step are looked up here once (:class:`SceneIndices`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from door_gym.model.mechanisms import MechanismDescription, MechanismParams, add_mechanism
+from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV, RobotConfig, RobotIndices, add_robot, configure_options
+
+WELD_NAME = "grasp_weld"
+
+
+@dataclass(frozen=True)
+class SceneIndices:
+    """Robot ids plus the mechanism's, for one compiled scene."""
+
+    robot: RobotIndices
+    mech_joint: int
+    mech_qpos: int
+    mech_dof: int
+    handle_site: int
+    handle_body: int
+    weld_eq: int
+    geom_is_mech: np.ndarray  # (ngeom,) bool
+    geom_is_base: np.ndarray  # (ngeom,) bool
+    geom_is_robot: np.ndarray  # (ngeom,) bool
+    geom_is_pad: np.ndarray  # (ngeom,) bool
+    geom_is_handle: np.ndarray  # (ngeom,) bool: geoms of the body that carries the handle
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, mech: MechanismDescription) -> "SceneIndices":
+        robot = RobotIndices.from_model(model)
+        jid = model.joint(mech.joint_name).id
+        handle_body = model.body(mech.handle_body_name).id
+        mech_root = model.body(mech.root_body_name).id if hasattr(mech, "root_body_name") else None
+        body_parent = model.body_parentid
+        robot_root = robot.base_body
+
+        def under(body: int, root: int) -> bool:
+            while body != 0:
+                if body == root:
+                    return True
+                body = body_parent[body]
+            return False
+
+        gb = model.geom_bodyid
+        is_robot = np.array([under(int(b), robot_root) for b in gb])
+        fixed_ids = {model.body(n).id for n in mech.fixed_body_names}
+        if mech_root is not None:
+            is_mech = np.array([under(int(b), mech_root) for b in gb])
+        else:
+            is_mech = np.array([(int(b) in fixed_ids) or under(int(b), handle_body) for b in gb])
+        is_base = np.zeros(model.ngeom, dtype=bool)
+        is_base[robot.base_geoms] = True
+        is_pad = np.zeros(model.ngeom, dtype=bool)
+        is_pad[robot.pad_geoms] = True
+        is_handle = np.array([under(int(b), handle_body) for b in gb])
+        return cls(
+            robot=robot, mech_joint=jid, mech_qpos=int(model.jnt_qposadr[jid]), mech_dof=int(model.jnt_dofadr[jid]),
+            handle_site=model.site(mech.handle_site_name).id, handle_body=handle_body,
+            weld_eq=model.equality(WELD_NAME).id,
+            geom_is_mech=is_mech, geom_is_base=is_base, geom_is_robot=is_robot, geom_is_pad=is_pad,
+            geom_is_handle=is_handle,
+        )
+
+
+def build_scene(
+    robot_config: RobotConfig,
+    mech_params: MechanismParams,
+    mech_pos: np.ndarray,
+    mech_yaw: float,
+    timestep: float = 0.002,
+    impratio: float = 10.0,
+) -> tuple[mujoco.MjModel, MechanismDescription]:
+    """Compile the scene. The robot's base starts at the world origin; the env places it."""
+    spec = mujoco.MjSpec()
+    spec.modelname = f"door_gym_{mech_params.family}"
+    configure_options(spec, timestep, impratio)
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], rgba=[0.55, 0.6, 0.65, 1],
+        contype=COLLIDE_ENV, conaffinity=COLLIDE_ENV | COLLIDE_ARM | COLLIDE_BASE,
+    )
+    spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.7, 0.7, 0.7])
+    add_robot(spec, robot_config)
+    mech = add_mechanism(spec, mech_params, np.asarray(mech_pos, dtype=float), float(mech_yaw))
+    spec.add_equality(
+        name=WELD_NAME, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+        name1="hand", name2=mech.handle_body_name, active=False,
+    )
+    return spec.compile(), mech

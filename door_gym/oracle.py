@@ -1,0 +1,80 @@
+"""A privileged oracle: an upper-bound baseline that reads the true direction from ``info``.
+
+It moves the handle along ``info["true_direction_ee"]`` at ``speed``, turns the hand with the
+handle (angular velocity from the change of the true direction), lets the base carry the hand
+(the base keeps the grasp frame at its initial position in the base frame and yaws with the
+handle) and uses the arm for the vertical part and for small corrections (damped least squares
+with a null-space pull toward the initial posture). Not a real-robot policy: it needs ``info``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from door_gym.model.kinematics import RobotKinematics
+from door_gym.model.robot import PANDA_QDOT_MAX, RobotConfig
+
+
+def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+    """(w, x, y, z) unit quaternion -> (3, 3) rotation matrix."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+class OraclePolicy:
+    """Privileged policy: ``act(obs, info) -> action`` in the env's normalized action space."""
+
+    def __init__(self, speed: float = 0.1, ramp_steps: int = 10, control_dt: float = 0.05,
+                 robot: RobotConfig = RobotConfig(), base_gain: float = 2.0, arm_gain: float = 1.0,
+                 null_gain: float = 0.5, use_base: bool = True) -> None:
+        if speed <= 0 or control_dt <= 0:
+            raise ValueError("speed and control_dt must be positive")
+        self.speed, self.ramp_steps, self.dt = speed, ramp_steps, control_dt
+        self.base_gain, self.arm_gain, self.null_gain, self.use_base = base_gain, arm_gain, null_gain, use_base
+        self.kin = RobotKinematics(robot)
+        self.base_limit = np.array([robot.base_max_speed, robot.base_max_speed, robot.base_max_yaw_rate])
+        self.reset()
+
+    def reset(self) -> None:
+        self._k = 0
+        self._p0 = None
+        self._q0 = None
+        self._prev_dir_base = None
+
+    def act(self, obs: dict, info: dict) -> np.ndarray:
+        q = np.asarray(obs["arm_qpos"], dtype=float)
+        self.kin.update(q)
+        p = self.kin.ee_pos
+        r_be = self.kin.ee_rot
+        if self._p0 is None:
+            self._p0, self._q0 = p.copy(), q.copy()
+        d_base = r_be @ np.asarray(info["true_direction_ee"], dtype=float)
+        ramp = min(1.0, (self._k + 1) / self.ramp_steps)
+        v_des = self.speed * ramp * d_base
+        # Angular velocity of the handle (base frame), from the true direction's change.
+        omega = np.zeros(3)
+        if self._prev_dir_base is not None:
+            omega = np.cross(self._prev_dir_base, d_base) / self.dt
+        self._prev_dir_base = d_base
+        self._k += 1
+        if self.use_base:
+            wz = float(omega[2])
+            r_xy = p[:2]
+            v_base = v_des[:2] - wz * np.array([-r_xy[1], r_xy[0]]) + self.base_gain * (p[:2] - self._p0[:2])
+            v_arm = np.array([0.0, 0.0, v_des[2]])
+            omega_arm = omega - np.array([0.0, 0.0, wz])
+        else:
+            wz, v_base = 0.0, np.zeros(2)
+            v_arm, omega_arm = v_des, omega
+        j = self.kin.jacobian()
+        twist = np.concatenate([v_arm, omega_arm])
+        lam = 1e-3
+        j_pinv = j.T @ np.linalg.inv(j @ j.T + lam * np.eye(6))
+        qdot = j_pinv @ twist + (np.eye(7) - j_pinv @ j) @ (self.null_gain * (self._q0 - q))
+        base_cmd = np.array([v_base[0], v_base[1], wz])
+        action = np.concatenate([qdot / PANDA_QDOT_MAX, base_cmd / self.base_limit])
+        return np.clip(action, -1.0, 1.0).astype(np.float32)

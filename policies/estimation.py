@@ -1,0 +1,277 @@
+"""Unconstrained-direction estimation: initial probing (ch. 3) and online estimation (ch. 4).
+
+Frames and signs
+----------------
+* EE frame: the grasp frame; z_EE points from the hand into the handle, so pulling toward the
+  robot is -z_EE and the fixed initial estimate is e0 = [0, 0, -1].
+* ``force_ee`` is the force the ENVIRONMENT exerts on the end effector, in the EE frame (a wrist
+  F/T reading compensated for the hand). The thesis's haptic update (eq. 4.1-4.3) uses the force
+  the robot exerts ON the environment, i.e. ``-force_ee``; the negation is done here, once.
+* Positions for the fixed-grasp (PCA) estimator are EE positions in the world (odometry) frame;
+  the PCA direction is rotated into the EE frame with the given R_world_ee.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import InitialEstimationConfig, OnlineEstimationConfig
+
+_TINY = 1e-12
+E0_EE = np.array([0.0, 0.0, -1.0])
+"""Fixed initial estimate e0 (sec. 7.1), EE frame."""
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    norm = float(np.linalg.norm(v))
+    return v / norm if norm > _TINY else np.array(fallback, dtype=float)
+
+
+def projection(n: np.ndarray) -> np.ndarray:
+    """bar P(n) = I - n n^T (eq. 3.7), (3, 3); projects onto the plane with normal n.
+
+    n (3,) is normalized first (zero n gives the identity)."""
+    n = np.asarray(n, dtype=float)
+    norm = np.linalg.norm(n)
+    if norm <= _TINY:
+        return np.eye(3)
+    n = n / norm
+    return np.eye(3) - np.outer(n, n)
+
+
+# --------------------------------------------------------------------------- ch. 3
+
+
+def candidate_directions(n_x: int, n_y: int) -> np.ndarray:
+    """Candidate initial directions D (eq. 3.1-3.2), EE frame, shape (N, 3), unit rows, z <= 0.
+
+    Grid x_i = i dx, y_j = j dy with dx = 2/(N_x-1), dy = 2/(N_y-1) (eq. 3.1), kept where
+    x^2 + y^2 <= 1, completed with z = -sqrt(1 - x^2 - y^2). N_x = N_y = 5 gives 13 vectors."""
+    for name, value in (("n_x", n_x), ("n_y", n_y)):
+        if not isinstance(value, (int, np.integer)) or value < 3 or value % 2 == 0:
+            raise ValueError(f"{name} must be an odd int >= 3, got {value!r}")
+    xs = np.linspace(-1.0, 1.0, n_x)
+    ys = np.linspace(-1.0, 1.0, n_y)
+    rows = []
+    for x in xs:
+        for y in ys:
+            r2 = x * x + y * y
+            if r2 <= 1.0 + 1e-12:
+                rows.append((x, y, -np.sqrt(max(0.0, 1.0 - r2))))
+    return np.array(rows)
+
+
+def initial_direction_from_probes(
+    candidates: np.ndarray,
+    force_start_norms: np.ndarray,
+    force_end_norms: np.ndarray,
+    gravity_dir_ee: np.ndarray,
+) -> np.ndarray:
+    """d_init (3,), EE frame, unit (eqs. 3.3-3.8).
+
+    candidates (N, 3); force_start_norms, force_end_norms (N,) [N] = |F| before/after each
+    forth movement; gravity_dir_ee (3,) the gravity axis in the EE frame (sign irrelevant).
+    w_i = max(0, 1 - |F_end|/|F_start|) (3.3), p = w / sum w (3.4), (x*, y*) = E_p[(x, y)] (3.5),
+    d* = [x*, y*, -sqrt(1 - x*^2 - y*^2)] (3.6), d_init = P(n) d* (3.8), normalized here (3.8
+    leaves it shorter than 1; the online estimator needs a unit vector).
+
+    Fallbacks: a probe with |F_start| ~ 0 gets weight 0; if every weight is 0 (no movement
+    lowered the force) d* = e0 = [0, 0, -1]; if P(n) d* ~ 0 (d* along gravity) d* is returned."""
+    candidates = np.asarray(candidates, dtype=float)
+    start = np.asarray(force_start_norms, dtype=float)
+    end = np.asarray(force_end_norms, dtype=float)
+    if candidates.ndim != 2 or candidates.shape[1] != 3 or start.shape != (len(candidates),) or end.shape != start.shape:
+        raise ValueError("candidates must be (N, 3) and the force norms (N,)")
+    ratio = np.divide(end, start, out=np.ones_like(end), where=start > _TINY)
+    weights = np.maximum(0.0, 1.0 - ratio)  # eq. 3.3
+    total = weights.sum()
+    if total <= _TINY:
+        d_star = E0_EE.copy()
+    else:
+        xy = (weights / total) @ candidates[:, :2]  # eq. 3.4-3.5
+        d_star = np.array([xy[0], xy[1], -np.sqrt(max(0.0, 1.0 - xy @ xy))])  # eq. 3.6
+    return _unit(projection(gravity_dir_ee) @ d_star, d_star)  # eq. 3.8
+
+
+@dataclass(frozen=True)
+class ProberOutput:
+    """One step of the prober: the EE-frame linear velocity to command [m/s] (3,); when
+    ``done`` it is zero and ``direction_ee`` holds d_init (3,)."""
+
+    velocity_ee: np.ndarray
+    done: bool
+    direction_ee: np.ndarray | None = None
+
+
+class InitialDirectionProber:
+    """Algorithm 1 as a per-control-step state machine (base fixed).
+
+    For candidate i, call 2 N_m i records |F_start| and starts V d_i for N_m steps; call
+    2 N_m i + N_m records |F_end| and starts -V d_i for N_m steps. The call after the last back
+    movement returns ``done`` and d_init (eqs. 3.3-3.8). Total motion: 2 N_m N_d steps."""
+
+    def __init__(self, config: InitialEstimationConfig) -> None:
+        self.config = config
+        self.candidates = candidate_directions(config.n_x, config.n_y)
+        self.reset()
+
+    def reset(self) -> None:
+        n = len(self.candidates)
+        self.force_start = np.zeros(n)
+        self.force_end = np.zeros(n)
+        self._calls = 0
+        self._result: np.ndarray | None = None
+
+    @property
+    def total_motion_steps(self) -> int:
+        return 2 * self.config.probe_steps * len(self.candidates)
+
+    @property
+    def done(self) -> bool:
+        return self._result is not None
+
+    def step(self, force_norm: float, gravity_dir_ee: np.ndarray) -> ProberOutput:
+        """force_norm [N] = |force_ee| now; gravity_dir_ee (3,) gravity axis in the EE frame."""
+        if self._result is not None:
+            return ProberOutput(np.zeros(3), True, self._result.copy())
+        n_m = self.config.probe_steps
+        index, within = divmod(self._calls, 2 * n_m)
+        if index >= len(self.candidates):
+            self._result = initial_direction_from_probes(
+                self.candidates, self.force_start, self.force_end, gravity_dir_ee
+            )
+            return ProberOutput(np.zeros(3), True, self._result.copy())
+        if within == 0:
+            self.force_start[index] = force_norm
+        elif within == n_m:
+            self.force_end[index] = force_norm
+        sign = 1.0 if within < n_m else -1.0
+        self._calls += 1
+        return ProberOutput(sign * self.config.probe_speed * self.candidates[index], False)
+
+
+# --------------------------------------------------------------------------- ch. 4
+
+
+def butterworth_coefficients(cutoff_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """2nd-order low-pass Butterworth by bilinear transform with pre-warping (eq. 4.11-4.18).
+
+    Returns (b, a), each (3,), in scipy.signal convention (a[0] = 1):
+    y[k] = b0 x[k] + b1 x[k-1] + b2 x[k-2] - a1 y[k-1] - a2 y[k-2], i.e. the thesis's
+    b = b_-2 = b[0] = b[2], b_-1 = b[1], a_-1 = -a[1], a_-2 = -a[2] (eq. 4.10).
+    psi = tan(pi f_c dt) (eq. 4.12). NOTE: eq. 4.15-4.18 as printed have the denominator
+    psi^2 + psi^2 sqrt(2) + 1 (and 4.18's numerator psi^2 - psi^2 sqrt(2) + 1); the correct
+    bilinear transform of eq. 4.11 gives psi^2 + sqrt(2) psi + 1 (and psi^2 - sqrt(2) psi + 1)."""
+    if not (dt > 0):
+        raise ValueError(f"dt must be > 0, got {dt!r}")
+    if not (0 < cutoff_hz < 0.5 / dt):
+        raise ValueError(f"cutoff_hz must lie in (0, 1/(2 dt)) = (0, {0.5 / dt}), got {cutoff_hz!r}")
+    psi = np.tan(np.pi * cutoff_hz * dt)
+    den = psi**2 + np.sqrt(2.0) * psi + 1.0
+    b = np.array([psi**2, 2.0 * psi**2, psi**2]) / den  # eq. 4.15-4.16
+    a = np.array([1.0, (2.0 * psi**2 - 2.0) / den, (psi**2 - np.sqrt(2.0) * psi + 1.0) / den])  # -(4.17), -(4.18)
+    return b, a
+
+
+class ButterworthFilter:
+    """Eq. 4.10 applied component-wise to 3-vectors; starts in steady state at ``initial``."""
+
+    def __init__(self, cutoff_hz: float, dt: float, initial: np.ndarray | None = None) -> None:
+        self.b, self.a = butterworth_coefficients(cutoff_hz, dt)
+        self.reset(np.zeros(3) if initial is None else initial)
+
+    def reset(self, initial: np.ndarray) -> None:
+        value = np.array(initial, dtype=float)
+        self._x = [value.copy(), value.copy()]  # x[k-1], x[k-2]
+        self._y = [value.copy(), value.copy()]  # y[k-1], y[k-2]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        b, a = self.b, self.a
+        y = b[0] * x + b[1] * self._x[0] + b[2] * self._x[1] - a[1] * self._y[0] - a[2] * self._y[1]
+        self._x = [x.copy(), self._x[0]]
+        self._y = [y.copy(), self._y[0]]
+        return y
+
+
+def pca_direction(buffer: np.ndarray) -> np.ndarray | None:
+    """Fixed-grasp estimate (eq. 4.7-4.9): first principal direction of the points (L, 3),
+    oriented from the first (oldest) toward the last point. Same frame as the points.
+
+    Returns None when there are fewer than 2 points, no spread, or the orientation is
+    ambiguous (<v1, last - first> = 0, where sgn would give the zero vector)."""
+    points = np.asarray(buffer, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+        return None
+    centered = points - points.mean(axis=0)  # eq. 4.7
+    _, sigma, vt = np.linalg.svd(centered, full_matrices=False)  # eq. 4.8
+    if sigma[0] <= _TINY:
+        return None
+    v1 = vt[0]
+    alignment = float(v1 @ (points[-1] - points[0]))  # eq. 4.9
+    if abs(alignment) <= _TINY:
+        return None
+    return v1 * np.sign(alignment)
+
+
+class OnlineDirectionEstimator:
+    """Algorithm 2 (eqs. 4.1-4.19): haptic update, PCA mixing after start-up, Butterworth filter.
+
+    State: the filter history and a cyclic buffer of L_buff = N_start-up world-frame EE
+    positions. The estimate e_EE (3,) is a unit vector in the EE frame."""
+
+    def __init__(self, config: OnlineEstimationConfig, control_dt: float, n_startup: int) -> None:
+        self.config = config
+        self.n_startup = int(n_startup)
+        self.filter = ButterworthFilter(config.cutoff(control_dt), control_dt)
+        self.buffer: deque[np.ndarray] = deque(maxlen=max(2, self.n_startup))
+        self.reset()
+
+    def reset(self, e0: np.ndarray | None = None) -> None:
+        """Restart with e^0 = e0 (EE frame; default [0, 0, -1])."""
+        self.estimate = _unit(np.asarray(E0_EE if e0 is None else e0, dtype=float), E0_EE)
+        self.filter.reset(self.estimate)
+        self.buffer.clear()
+        self.last_haptic = self.estimate.copy()
+        self.last_pca_ee: np.ndarray | None = None
+
+    def update(
+        self,
+        k: int,
+        force_ee: np.ndarray,
+        p_world_ee: np.ndarray,
+        R_world_ee: np.ndarray,
+        gravity_dir_ee: np.ndarray,
+    ) -> np.ndarray:
+        """One iteration; returns e^{k+1}_EE (3,), unit, EE frame.
+
+        k: online iteration index (0-based); force_ee (3,) [N] force of the environment on the
+        EE, EE frame; p_world_ee (3,) [m] EE position, world frame; R_world_ee (3, 3) EE->world
+        rotation; gravity_dir_ee (3,) the gravity axis n_EE in the EE frame."""
+        p = np.asarray(p_world_ee, dtype=float)
+        if not self.buffer or np.linalg.norm(p - self.buffer[-1]) > self.config.buffer_epsilon:
+            self.buffer.append(p.copy())  # eq. 4.5
+
+        e = self.estimate
+        force_on_environment = -np.asarray(force_ee, dtype=float)  # thesis's F^k_EE
+        perpendicular = projection(e) @ projection(gravity_dir_ee) @ force_on_environment  # eq. 4.2
+        norm = np.linalg.norm(perpendicular)
+        e_hat = e - self.config.alpha * perpendicular / norm if norm > _TINY else e.copy()  # eq. 4.3
+        e_hat = _unit(e_hat, e)  # eq. 4.4
+        self.last_haptic = e_hat.copy()
+
+        self.last_pca_ee = None
+        if k > self.n_startup:
+            pca_world = pca_direction(np.array(self.buffer))
+            if pca_world is not None:
+                self.last_pca_ee = np.asarray(R_world_ee, dtype=float).T @ pca_world
+                m = self.config.mixing
+                e_hat = _unit(m * e_hat + (1.0 - m) * self.last_pca_ee, e_hat)  # eq. 4.19
+
+        # The filter keeps its raw outputs as state (linear filter); the estimate handed on
+        # is its output normalized to a unit vector.
+        self.estimate = _unit(self.filter(e_hat), e_hat)
+        return self.estimate.copy()

@@ -1,0 +1,192 @@
+"""One control step of the classical whole-body pipeline (Fig. 2.1), independent of MuJoCo.
+
+Phases: "probing" (Algorithm 1, base fixed, only if enabled) -> "startup" (online iterations
+k <= N_start-up: haptic estimate only, no angular velocity, slow profile) -> "regular" (PCA
+mixing and angular planner on) -> "done" (after N_total online iterations: zero commands).
+
+Per online iteration k: e_EE = estimator (Algorithm 2); |v|(k) (eq. 5.2);
+v_des = |v| R_base_ee e_EE; omega_EE (eq. 5.6, after start-up); split v_des (sec. 5.3);
+qdot = joint QP with v_total = [v_arm; R_base_ee omega_EE] (sec. 5.4).
+
+If the joint QP fails the arm AND the base get zero commands (the base must not drag a
+stopped arm); if the splitter fails it has already fallen back to all-to-the-arm.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .angular import plan_angular_velocity
+from .config import ClassicalPolicyConfig
+from .estimation import E0_EE, InitialDirectionProber, OnlineDirectionEstimator
+from .joint_qp import JointQPResult, JointVelocityQP, JointVelocitySLSQP
+from .splitting import SplitResult, make_splitter
+from .velocity_profile import VelocityProfile
+
+Z_BASE = np.array([0.0, 0.0, 1.0])
+"""Gravity axis in the base frame (gravity along -z_base)."""
+
+
+@dataclass(frozen=True)
+class PlannerInput:
+    """Measurements for one control step."""
+
+    q: np.ndarray
+    """(7,) [rad] arm joint positions."""
+    qdot: np.ndarray
+    """(7,) [rad/s] arm joint velocities."""
+    force_ee: np.ndarray
+    """(3,) [N] force of the environment on the EE, EE frame."""
+    p_base_ee: np.ndarray
+    """(3,) [m] EE position in the base frame."""
+    R_base_ee: np.ndarray
+    """(3, 3) EE->base rotation."""
+    J_base_ee: np.ndarray
+    """(6, 7) arm Jacobian [linear; angular] in the base frame."""
+    bias_torque: np.ndarray
+    """(7,) [Nm] Coriolis + gravity torque."""
+    p_world_ee: np.ndarray
+    """(3,) [m] EE position in the world (odometry) frame."""
+    R_world_ee: np.ndarray
+    """(3, 3) EE->world rotation."""
+
+
+@dataclass(frozen=True)
+class PlannerOutput:
+    qdot_arm: np.ndarray
+    """(7,) [rad/s] arm joint velocity command."""
+    base_velocity: np.ndarray
+    """(3,) (vx [m/s], vy [m/s], wz [rad/s]) base command in the base frame; wz = 0."""
+    phase: str
+    """"probing", "startup", "regular" or "done"."""
+    unconstrained_direction_ee: np.ndarray
+    """(3,) unit estimate e_EE, EE frame."""
+    unconstrained_direction_base: np.ndarray
+    """(3,) the same in the base frame."""
+    v_des_base: np.ndarray
+    """(3,) [m/s] desired EE linear velocity, base frame."""
+    v_arm_base: np.ndarray
+    """(3,) [m/s] arm share of v_des (or the probing velocity)."""
+    v_base_base: np.ndarray
+    """(3,) [m/s] base share of v_des."""
+    omega_ee: np.ndarray
+    """(3,) [rad/s] planned EE angular velocity, EE frame."""
+    lam: float
+    """lambda of eq. 5.9 (0 while probing/done)."""
+    splitter_status: str
+    """SplitResult.status, or "probing"/"done" in those phases."""
+    qp_status: str
+    """JointQPResult.status, or "done"; base_velocity is zeroed unless it starts with "solved"."""
+    timings: dict[str, float] = field(default_factory=dict)
+    """Seconds per module: probing, estimation, profile, angular, splitter, joint_qp, total."""
+    iteration: int = 0
+    """Online iteration k (0 during probing)."""
+
+
+class WholeBodyPlanner:
+    """Composes the pipeline. ``reference=True`` solves both optimizations with scipy SLSQP
+    (``make_splitter(..., reference=True)`` and ``JointVelocitySLSQP``) for benchmarks."""
+
+    def __init__(self, config: ClassicalPolicyConfig | None = None, reference: bool = False) -> None:
+        self.config = config if config is not None else ClassicalPolicyConfig()
+        self.reference = reference
+        cfg = self.config
+        self.prober = InitialDirectionProber(cfg.initial)
+        self.estimator = OnlineDirectionEstimator(cfg.online, cfg.control_dt, cfg.n_startup)
+        self.profile = VelocityProfile(cfg.profile, cfg.n_startup)
+        self.splitter = make_splitter(cfg, reference=reference)
+        qp_class = JointVelocitySLSQP if reference else JointVelocityQP
+        self.joint_qp = qp_class(cfg.joint_qp, cfg.limits, cfg.control_dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self.prober.reset()
+        self.probing = self.config.initial.enabled
+        self.k = 0
+        self.estimator.reset(E0_EE)
+
+    @property
+    def direction_ee(self) -> np.ndarray:
+        return self.estimator.estimate.copy()
+
+    def step(self, m: PlannerInput) -> PlannerOutput:
+        t_start = time.perf_counter()
+        timings: dict[str, float] = {}
+        R_base_ee = np.asarray(m.R_base_ee, dtype=float)
+        J = np.asarray(m.J_base_ee, dtype=float)
+        gravity_dir_ee = R_base_ee.T @ Z_BASE
+
+        if self.probing:
+            t = time.perf_counter()
+            probe = self.prober.step(float(np.linalg.norm(m.force_ee)), gravity_dir_ee)
+            timings["probing"] = time.perf_counter() - t
+            if not probe.done:
+                v_probe = R_base_ee @ probe.velocity_ee  # V d in the base frame
+                qp = self._joint_qp(J, np.concatenate([v_probe, np.zeros(3)]), m, timings)
+                e = self.estimator.estimate
+                return self._output(
+                    qp, np.zeros(3), "probing", e, R_base_ee, v_probe, v_probe, np.zeros(3), np.zeros(3),
+                    0.0, "probing", timings, t_start,
+                )
+            self.probing = False
+            self.estimator.reset(probe.direction_ee)
+
+        if self.k >= self.config.n_total:
+            e = self.estimator.estimate
+            zero = np.zeros(3)
+            qp = JointQPResult(np.zeros(7), "done", 0.0)
+            return self._output(qp, zero, "done", e, R_base_ee, zero, zero, zero, zero, 0.0, "done", timings, t_start)
+
+        k = self.k
+        phase = "startup" if k <= self.config.n_startup else "regular"
+        t = time.perf_counter()
+        e = self.estimator.update(k, m.force_ee, m.p_world_ee, m.R_world_ee, gravity_dir_ee)
+        timings["estimation"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        speed = self.profile(k)
+        v_des = speed * (R_base_ee @ e)
+        timings["profile"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        omega_ee = plan_angular_velocity(e, self.config.angular) if phase == "regular" else np.zeros(3)
+        timings["angular"] = time.perf_counter() - t
+
+        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed)
+        timings["splitter"] = split.solve_time_s
+
+        v_total = np.concatenate([split.v_arm_base, R_base_ee @ omega_ee])
+        qp = self._joint_qp(J, v_total, m, timings)
+        self.k += 1
+        return self._output(
+            qp, split.v_base_base, phase, e, R_base_ee, v_des, split.v_arm_base, split.v_base_base, omega_ee,
+            split.lam, split.status, timings, t_start,
+        )
+
+    def _joint_qp(self, J: np.ndarray, v_total: np.ndarray, m: PlannerInput, timings: dict[str, float]) -> JointQPResult:
+        qp = self.joint_qp.solve(J, v_total, m.q, m.qdot, m.bias_torque)
+        timings["joint_qp"] = qp.solve_time_s
+        return qp
+
+    def _output(self, qp, v_base, phase, e, R_base_ee, v_des, v_arm, v_base_share, omega_ee, lam, split_status, timings, t_start) -> PlannerOutput:
+        base_cmd = np.array([v_base[0], v_base[1], 0.0]) if qp.ok else np.zeros(3)
+        timings["total"] = time.perf_counter() - t_start
+        return PlannerOutput(
+            qdot_arm=qp.qdot.copy(),
+            base_velocity=base_cmd,
+            phase=phase,
+            unconstrained_direction_ee=e.copy(),
+            unconstrained_direction_base=R_base_ee @ e,
+            v_des_base=np.asarray(v_des, dtype=float).copy(),
+            v_arm_base=np.asarray(v_arm, dtype=float).copy(),
+            v_base_base=np.asarray(v_base_share, dtype=float).copy(),
+            omega_ee=np.asarray(omega_ee, dtype=float).copy(),
+            lam=float(lam),
+            splitter_status=split_status,
+            qp_status=qp.status,
+            timings=timings,
+            iteration=self.k,
+        )

@@ -1,0 +1,294 @@
+"""Splitting the desired EE velocity between the arm and the mobile base (sec. 5.3).
+
+All vectors are in the base frame. v_des = v_base + v_arm (eq. 5.7) with
+v_arm = [lam D1, lam D2, v_des_z] (eq. 5.10) and v_base = [v_des_x - lam D1, v_des_y - lam D2, 0]
+(eq. 5.11); the splitters differ only in how they choose Delta = [D1, D2]:
+
+* c1 ``FixedBaseSplitter``: identity, everything to the arm (the thesis's baseline).
+* c2 ``LCQPSplitter``: eq. 5.30-5.39, disk replaced by a circumscribed N_p-gon, piqp.
+* c3 ``QCCOSplitter``: eq. 5.14-5.16 (compact form 5.16), scipy SLSQP as in the thesis.
+* c4 ``SOCPSplitter``: eq. 5.17-5.29, clarabel.
+
+Failure never raises: ``SplitResult.status`` says what happened and the split falls back to the
+safe fixed-base split (all to the arm, base zero), which the joint QP still bounds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+import scipy.sparse
+
+from .config import ClassicalPolicyConfig, RobotLimits, SplitterConfig
+
+LAMBDA_EPS = 1e-4
+"""|lambda| below this is replaced by +-LAMBDA_EPS when forming hat v_mid = w / lambda."""
+
+
+def adaptive_scaling(distance: float, r_lim: float, rate: float) -> float:
+    """lambda = sgn(R - R_lim) (1 - exp(-alpha |R - R_lim|)) (eq. 5.9), in (-1, 1).
+
+    distance R [m] = horizontal EE-base distance (eq. 5.8); r_lim R_lim [m]; rate alpha [1/m]."""
+    gap = distance - r_lim
+    return float(np.sign(gap) * (1.0 - np.exp(-rate * abs(gap))))
+
+
+def mid_range_joint_velocity(
+    q: np.ndarray,
+    q_mid: np.ndarray,
+    dt: float,
+    gamma: float,
+    qdot_min: np.ndarray,
+    qdot_max: np.ndarray,
+) -> np.ndarray:
+    """dot bar q (7,) [rad/s] driving q toward mid-range (eq. 5.12-5.13), element-wise:
+    gamma (q_mid - q) / dt clipped to [qdot_min, qdot_max].
+
+    NOTE: eq. 5.13 as printed writes gamma (q_k - q_mid) / dt in its second case
+    (q_mid - q_k < 0), which would push away from mid-range; the intended value in both cases
+    is gamma (q_mid - q_k) / dt, clipped by the velocity limit on its side."""
+    step = gamma * (np.asarray(q_mid, dtype=float) - np.asarray(q, dtype=float)) / dt  # eq. 5.12 scaled
+    return np.clip(step, qdot_min, qdot_max)
+
+
+def polygon_constraints(n_polygon: int, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N, d): N (N_p, 2) rows n_i = [cos phi_i, sin phi_i], phi_i = 2 pi i / N_p, and
+    d (N_p,) = radius, so N Delta <= d is the N_p-gon circumscribed about the disk
+    ||Delta|| <= radius (eq. 5.35-5.38); its vertices lie at radius / cos(pi / N_p)."""
+    phi = 2.0 * np.pi * np.arange(n_polygon) / n_polygon  # eq. 5.37
+    return np.column_stack([np.cos(phi), np.sin(phi)]), np.full(n_polygon, float(radius))
+
+
+def qcco_objective(delta: np.ndarray, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, c1: float, c2: float) -> float:
+    """c1 ||hat v_des - lam Delta|| + c2 ||Delta - hat v_mid|| (eq. 5.16)."""
+    return float(c1 * np.linalg.norm(v_hat_des - lam * delta) + c2 * np.linalg.norm(delta - v_hat_mid))
+
+
+@dataclass(frozen=True)
+class SplitResult:
+    """Output of a splitter; all vectors in the base frame."""
+
+    v_arm_base: np.ndarray
+    """v_b^arm (3,) [m/s], EE velocity relative to the base (eq. 5.10)."""
+    v_base_base: np.ndarray
+    """v_b^base (3,) [m/s], base linear velocity, z = 0 (eq. 5.11)."""
+    delta: np.ndarray
+    """Delta (2,) [m/s]."""
+    lam: float
+    """lambda of eq. 5.9."""
+    status: str
+    """"solved", "fixed_base", "zero_speed" or "fallback_<reason>" (safe split used)."""
+    solve_time_s: float
+    """Wall time of the whole split [s]."""
+
+    @property
+    def ok(self) -> bool:
+        return not self.status.startswith("fallback")
+
+
+class VelocitySplitter:
+    """Common interface and pre-processing (eq. 5.8-5.13); subclasses implement ``_solve``."""
+
+    name = "base"
+
+    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float) -> None:
+        self.config = config
+        self.limits = limits
+        self.control_dt = float(control_dt)
+        self.q_mid = limits.q_mid
+        self.qdot_max = np.asarray(limits.qdot_max, dtype=float)
+
+    def split(
+        self,
+        v_des_base: np.ndarray,
+        p_base_ee: np.ndarray,
+        J_lin_base: np.ndarray,
+        q: np.ndarray,
+        speed: float,
+    ) -> SplitResult:
+        """Split v_des (3,) [m/s, base frame].
+
+        p_base_ee (3,) [m] EE position in the base frame; J_lin_base (3, 7) arm linear Jacobian
+        in the base frame; q (7,) [rad]; speed |v|(k) [m/s] sets the bound beta |v|(k) (5.15)."""
+        start = time.perf_counter()
+        v_des = np.asarray(v_des_base, dtype=float)
+        p = np.asarray(p_base_ee, dtype=float)
+        lam = adaptive_scaling(float(np.hypot(p[0], p[1])), self.config.r_lim, self.config.lambda_rate)  # 5.8-5.9
+        qdot_mid = mid_range_joint_velocity(
+            q, self.q_mid, self.control_dt, self.config.gamma, -self.qdot_max, self.qdot_max
+        )
+        mid_xy = (np.asarray(J_lin_base, dtype=float) @ qdot_mid)[:2]  # = lam * hat v_mid (eq. 5.16)
+        lam_safe = lam if abs(lam) >= LAMBDA_EPS else (LAMBDA_EPS if lam >= 0 else -LAMBDA_EPS)
+        v_hat_mid = mid_xy / lam_safe
+        radius = self.config.beta * max(0.0, float(speed))
+        try:
+            delta, status = self._solve(v_des[:2].copy(), v_hat_mid, lam, radius)
+        except Exception as exc:  # a solver must never take the control loop down
+            delta, status = None, f"fallback_exception:{type(exc).__name__}"
+        if delta is None or not np.all(np.isfinite(delta)):
+            status = status if status.startswith("fallback") else f"fallback_{status}"
+            return self._result(v_des, np.zeros(2), lam, status, start, all_to_arm=True)
+        return self._result(v_des, np.asarray(delta, dtype=float), lam, status, start)
+
+    def _result(self, v_des: np.ndarray, delta: np.ndarray, lam: float, status: str, start: float, all_to_arm: bool = False) -> SplitResult:
+        if all_to_arm:  # safe split: the arm takes v_des, the base stays still
+            v_arm, delta = v_des.copy(), np.zeros(2)
+        else:
+            v_arm = np.array([lam * delta[0], lam * delta[1], v_des[2]])  # eq. 5.10
+        v_base = v_des - v_arm  # eq. 5.7 / 5.11
+        v_base[2] = 0.0
+        return SplitResult(v_arm, v_base, delta, lam, status, time.perf_counter() - start)
+
+    def _solve(self, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, radius: float) -> tuple[np.ndarray | None, str]:
+        raise NotImplementedError
+
+
+class FixedBaseSplitter(VelocitySplitter):
+    """c1: the base never moves, v_arm = v_des (identity; ch. 2)."""
+
+    name = "c1"
+
+    def split(self, v_des_base, p_base_ee, J_lin_base, q, speed) -> SplitResult:  # type: ignore[override]
+        v_des = np.asarray(v_des_base, dtype=float)
+        return SplitResult(v_des.copy(), np.zeros(3), np.zeros(2), 0.0, "fixed_base", 0.0)
+
+
+class LCQPSplitter(VelocitySplitter):
+    """c2: min c1 ||hat v_des - lam Delta||^2 + c2 ||Delta - hat v_mid||^2 (eq. 5.30)
+    s.t. N Delta <= beta |v| (N_p-gon, eq. 5.35-5.39), as the QP 1/2 Delta^T G Delta - a^T Delta
+    with G = (c2 + c1 lam^2) I (5.33), a = c1 lam hat v_des + c2 hat v_mid (5.34).
+
+    ``backend="piqp"`` (default, set up once then ``update``: ~50 us vs ~55 us per solve with
+    a fresh setup, measured on this machine) or ``"slsqp"`` (reference for benchmarks)."""
+
+    name = "c2"
+
+    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float, backend: str = "piqp") -> None:
+        super().__init__(config, limits, control_dt)
+        if backend not in ("piqp", "slsqp"):
+            raise ValueError(f"backend must be 'piqp' or 'slsqp', got {backend!r}")
+        self.backend = backend
+        self.normals, _ = polygon_constraints(config.n_polygon, 1.0)
+        self._normals_f = np.asfortranarray(self.normals)
+        self._solver = None
+
+    def _solve(self, v_hat_des, v_hat_mid, lam, radius):
+        if radius <= 0.0:
+            return np.zeros(2), "zero_speed"
+        c = self.config
+        g = c.c2 + c.c1 * lam**2  # eq. 5.33
+        a = c.c1 * lam * v_hat_des + c.c2 * v_hat_mid  # eq. 5.34
+        h = np.full(len(self.normals), radius)  # eq. 5.38
+        if self.backend == "slsqp":
+            res = scipy.optimize.minimize(
+                lambda x: 0.5 * g * x @ x - a @ x, np.zeros(2), jac=lambda x: g * x - a, method="SLSQP",
+                constraints=[{"type": "ineq", "fun": lambda x: h - self.normals @ x, "jac": lambda x: -self.normals}],
+                options={"ftol": 1e-12, "maxiter": 200},
+            )
+            return (res.x, "solved") if res.success else (None, f"slsqp_{res.status}")
+        import piqp
+
+        P = np.asfortranarray(g * np.eye(2))
+        lower = np.full(len(h), -np.inf)
+        if self._solver is None:
+            self._solver = piqp.DenseSolver()
+            self._solver.settings.verbose = False
+            self._solver.setup(P, -a, None, None, self._normals_f, lower, h, None, None)
+        else:
+            self._solver.update(P=P, c=-a, h_u=h)
+        status = self._solver.solve()
+        if status != piqp.Status.PIQP_SOLVED:
+            self._solver = None  # set up afresh next time
+            return None, f"piqp_{status.name}"
+        return np.array(self._solver.result.x), "solved"
+
+
+class QCCOSplitter(VelocitySplitter):
+    """c3: min c1 ||hat v_des - lam Delta|| + c2 ||Delta - hat v_mid|| (eq. 5.16)
+    s.t. ||Delta||^2 <= beta^2 |v|^2 (eq. 5.15), scipy SLSQP as in the thesis.
+
+    The objective is non-smooth where either norm vanishes; gradients use sqrt(||.||^2 + 1e-18).
+    SLSQP starts at hat v_mid projected onto the disk (the optimum whenever c2 >= c1 |lam|)."""
+
+    name = "c3"
+
+    def _solve(self, v_hat_des, v_hat_mid, lam, radius):
+        if radius <= 0.0:
+            return np.zeros(2), "zero_speed"
+        c1, c2 = self.config.c1, self.config.c2
+
+        def fun(x):
+            r1, r2 = v_hat_des - lam * x, x - v_hat_mid
+            return c1 * np.sqrt(r1 @ r1 + 1e-18) + c2 * np.sqrt(r2 @ r2 + 1e-18)
+
+        def jac(x):
+            r1, r2 = v_hat_des - lam * x, x - v_hat_mid
+            return -c1 * lam * r1 / np.sqrt(r1 @ r1 + 1e-18) + c2 * r2 / np.sqrt(r2 @ r2 + 1e-18)
+
+        norm_mid = np.linalg.norm(v_hat_mid)
+        x0 = v_hat_mid if norm_mid <= radius else v_hat_mid * (radius / norm_mid)
+        scale = radius**2
+        res = scipy.optimize.minimize(
+            fun, x0, jac=jac, method="SLSQP",
+            constraints=[{"type": "ineq", "fun": lambda x: (scale - x @ x) / scale, "jac": lambda x: -2.0 * x / scale}],
+            options={"ftol": 1e-12, "maxiter": 200},
+        )
+        if not res.success and not (res.status == 8 and np.linalg.norm(res.x) <= radius * (1 + 1e-6)):
+            return None, f"slsqp_{res.status}"  # status 8: positive directional derivative at a kink
+        return res.x, "solved"
+
+
+class SOCPSplitter(VelocitySplitter):
+    """c4: eq. 5.17-5.29 with x = [x1, x2, D1, D2]: min c1 x1 + c2 x2 s.t.
+    ||lam Delta - hat v_des|| <= x1, ||Delta - hat v_mid|| <= x2, ||Delta|| <= beta |v|,
+    each written as s_k = h_k - G_k x in a 3-dim second-order cone (eq. 5.25-5.29), clarabel."""
+
+    name = "c4"
+
+    def _solve(self, v_hat_des, v_hat_mid, lam, radius):
+        if radius <= 0.0:
+            return np.zeros(2), "zero_speed"
+        import clarabel
+
+        c = self.config
+        G = np.array(
+            [
+                [-1, 0, 0, 0], [0, 0, -lam, 0], [0, 0, 0, -lam],  # eq. 5.27
+                [0, -1, 0, 0], [0, 0, -1, 0], [0, 0, 0, -1],  # eq. 5.28
+                [0, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, -1],  # eq. 5.29
+            ],
+            dtype=float,
+        )
+        h = np.array([0.0, -v_hat_des[0], -v_hat_des[1], 0.0, -v_hat_mid[0], -v_hat_mid[1], radius, 0.0, 0.0])
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        solver = clarabel.DefaultSolver(
+            scipy.sparse.csc_matrix((4, 4)),
+            np.array([c.c1, c.c2, 0.0, 0.0]),  # eq. 5.18
+            scipy.sparse.csc_matrix(G),
+            h,
+            [clarabel.SecondOrderConeT(3)] * 3,
+            settings,
+        )
+        solution = solver.solve()
+        if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+            return None, f"clarabel_{solution.status}"
+        return np.array(solution.x[2:4]), "solved"
+
+
+def make_splitter(config: ClassicalPolicyConfig, reference: bool = False) -> VelocitySplitter:
+    """Splitter for ``config.splitter.controller``. With ``reference=True`` every mobile-base
+    controller is solved with scipy SLSQP: c2 -> the same LCQP by SLSQP, c3/c4 -> QCCO by SLSQP
+    (c4's SOCP has the same optimum as c3's QCCO)."""
+    args = (config.splitter, config.limits, config.control_dt)
+    controller = config.splitter.controller
+    if controller == "c1":
+        return FixedBaseSplitter(*args)
+    if controller == "c2":
+        return LCQPSplitter(*args, backend="slsqp" if reference else "piqp")
+    if controller == "c3" or reference:
+        return QCCOSplitter(*args)
+    return SOCPSplitter(*args)

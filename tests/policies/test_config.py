@@ -1,0 +1,72 @@
+import dataclasses
+
+import pytest
+
+from policies.config import (
+    ClassicalPolicyConfig,
+    InitialEstimationConfig,
+    JointQPConfig,
+    OnlineEstimationConfig,
+    RobotLimits,
+    SplitterConfig,
+    VelocityProfileConfig,
+)
+
+
+def test_defaults_match_thesis_nominal_values():
+    cfg = ClassicalPolicyConfig()
+    assert cfg.control_dt == 0.05 and cfg.n_total == 400
+    assert cfg.n_startup == 40  # eq. 2.1: floor(N_total / 10)
+    assert (cfg.online.alpha, cfg.online.mixing) == (0.1, 0.5)
+    assert cfg.online.cutoff(cfg.control_dt) == pytest.approx(1 / (50 * 0.05))  # f0, sec. 7.1
+    assert (cfg.profile.v1, cfg.profile.v2) == (0.025, 0.1)
+    s = cfg.splitter
+    assert (s.controller, s.c1, s.c2, s.beta, s.r_lim, s.lambda_rate, s.n_polygon) == ("c2", 1, 1, 0.5, 0.1, 0.1, 32)
+    assert cfg.joint_qp.kp[0] == 600 and cfg.joint_qp.kd[-1] == 10  # eq. 5.52
+    assert not cfg.initial.enabled
+
+
+def test_n_startup_floors():
+    assert ClassicalPolicyConfig(n_total=1100).n_startup == 110
+    assert ClassicalPolicyConfig(n_total=99).n_startup == 9
+
+
+def test_real_robot_preset():
+    cfg = ClassicalPolicyConfig.real_robot()
+    assert cfg.control_dt == 0.05 and cfg.n_total == 500
+    assert (cfg.profile.v1, cfg.profile.v2) == (0.005, 0.01)
+    assert cfg.initial.enabled and cfg.initial.probe_steps == 3 and cfg.initial.probe_speed == 0.005
+    assert cfg.splitter.gamma == 0.5
+
+
+def test_q_mid():
+    mid = RobotLimits().q_mid
+    assert mid[3] == pytest.approx((-3.0718 - 0.0698) / 2)
+
+
+@pytest.mark.parametrize(
+    "factory, field",
+    [
+        (lambda: InitialEstimationConfig(n_x=4), "n_x"),
+        (lambda: InitialEstimationConfig(probe_steps=0), "probe_steps"),
+        (lambda: OnlineEstimationConfig(mixing=1.5), "mixing"),
+        (lambda: OnlineEstimationConfig(alpha=-1), "alpha"),
+        (lambda: VelocityProfileConfig(v2=0), "v2"),
+        (lambda: SplitterConfig(controller="c9"), "controller"),
+        (lambda: SplitterConfig(n_polygon=2), "n_polygon"),
+        (lambda: SplitterConfig(gamma=0), "gamma"),
+        (lambda: JointQPConfig(kp=(1.0,) * 6), "kp"),
+        (lambda: JointQPConfig(regularization=0), "regularization"),
+        (lambda: RobotLimits(qdot_max=(-1.0,) * 7), "qdot_max"),
+        (lambda: ClassicalPolicyConfig(control_dt=0), "control_dt"),
+        (lambda: ClassicalPolicyConfig(online=OnlineEstimationConfig(cutoff_hz=100.0)), "cutoff_hz"),
+    ],
+)
+def test_bad_values_name_the_field(factory, field):
+    with pytest.raises(ValueError, match=field):
+        factory()
+
+
+def test_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ClassicalPolicyConfig().n_total = 3

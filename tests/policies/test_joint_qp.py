@@ -1,0 +1,100 @@
+import numpy as np
+import pytest
+
+from policies.config import JointQPConfig, RobotLimits
+from policies.joint_qp import JointVelocityQP, JointVelocitySLSQP, box_bounds
+
+LIMITS = RobotLimits()
+CFG = JointQPConfig()
+DT = 0.05
+TOL = 1e-6
+Q_MIN, Q_MAX = np.asarray(LIMITS.q_min), np.asarray(LIMITS.q_max)
+V_MAX, A_MAX, T_MAX = (np.asarray(x) for x in (LIMITS.qdot_max, LIMITS.qddot_max, LIMITS.tau_max))
+KP, KD = np.asarray(CFG.kp), np.asarray(CFG.kd)
+
+
+def random_instance(rng):
+    J = rng.normal(size=(6, 7)) * 0.4
+    v_total = np.concatenate([rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.5])
+    q = rng.uniform(Q_MIN + 0.01, Q_MAX - 0.01)
+    near = rng.random(7) < 0.3  # some joints right at a limit
+    q[near] = np.where(rng.random(near.sum()) < 0.5, Q_MIN[near] + 0.005, Q_MAX[near] - 0.005)
+    qdot = rng.uniform(-0.5, 0.5, size=7)
+    bias = rng.uniform(-0.6, 0.6, size=7) * T_MAX
+    return J, v_total, q, qdot, bias
+
+
+def assert_feasible(zeta, q, qdot, bias):
+    q_next = q + zeta * DT
+    assert np.all(q_next >= Q_MIN - TOL) and np.all(q_next <= Q_MAX + TOL)  # eq. 5.46
+    assert np.all(np.abs(zeta) <= V_MAX + TOL)  # eq. 5.47
+    acc = (zeta - qdot) / DT
+    assert np.all(np.abs(acc) <= A_MAX + TOL / DT)  # eq. 5.48
+    tau = (KP * DT + KD) * zeta - KD * qdot + bias  # eq. 5.51 with q_des = q + zeta dt
+    assert np.all(np.abs(tau) <= T_MAX + TOL)  # eq. 5.53
+
+
+def objective(J, v, z):
+    return float(np.sum((J @ z - v) ** 2) + CFG.regularization * z @ z)
+
+
+def test_random_instances_feasible_and_optimal():
+    rng = np.random.default_rng(0)
+    qp, ref = JointVelocityQP(CFG, LIMITS, DT), JointVelocitySLSQP(CFG, LIMITS, DT)
+    for trial in range(20):
+        J, v, q, qdot, bias = random_instance(rng)
+        res = qp.solve(J, v, q, qdot, bias)
+        assert res.status == "solved", (trial, res.status)
+        assert_feasible(res.qdot, q, qdot, bias)
+        res_ref = ref.solve(J, v, q, qdot, bias)
+        assert res_ref.ok, res_ref.status
+        assert objective(J, v, res.qdot) <= objective(J, v, res_ref.qdot) + 1e-6, trial
+        assert objective(J, v, res.qdot) == pytest.approx(objective(J, v, res_ref.qdot), abs=1e-5)
+
+
+def test_unconstrained_case_tracks_v_total():
+    rng = np.random.default_rng(1)
+    J = rng.normal(size=(6, 7)) * 0.5
+    v = J @ (rng.normal(size=7) * 0.05)
+    res = JointVelocityQP(CFG, LIMITS, DT).solve(J, v, LIMITS.q_mid, np.zeros(7), np.zeros(7))
+    np.testing.assert_allclose(J @ res.qdot, v, atol=1e-5)
+
+
+def test_infeasible_torque_returns_zeros():
+    bias = np.zeros(7)
+    bias[0] = 1000.0  # no command keeps joint 1 within 87 Nm
+    res = JointVelocityQP(CFG, LIMITS, DT).solve(np.ones((6, 7)), np.ones(6), LIMITS.q_mid, np.zeros(7), bias)
+    assert res.status == "infeasible_torque" and not res.ok
+    np.testing.assert_array_equal(res.qdot, np.zeros(7))
+
+
+def test_crossed_bounds_are_relaxed_and_reported():
+    q = LIMITS.q_mid.copy()
+    q[3] = Q_MAX[3] + 0.1  # past the upper limit: (q_max - q)/dt = -2 < -qddot_max dt
+    qdot = np.zeros(7)
+    qdot[0] = 3.5  # faster than qdot_max + qddot_max dt: velocity and acceleration bounds cross
+    lower, upper, relaxed = box_bounds(q, qdot, LIMITS, DT)
+    assert relaxed == (0, 3)
+    assert lower[3] == upper[3] == pytest.approx(-A_MAX[3] * DT)  # back toward the range at max decel
+    assert lower[0] == upper[0] == V_MAX[0]
+    assert np.all(lower <= upper)
+    res = JointVelocityQP(JointQPConfig(use_torque_limits=False), LIMITS, DT).solve(
+        np.eye(6, 7), np.zeros(6), q, qdot, np.zeros(7)
+    )
+    assert res.status == "solved_relaxed" and res.relaxed_joints == (0, 3)
+    assert res.qdot[3] == pytest.approx(-A_MAX[3] * DT, abs=1e-6)
+
+
+def test_solver_is_reused_consistently():
+    rng = np.random.default_rng(4)
+    qp = JointVelocityQP(CFG, LIMITS, DT)
+    J, v, q, qdot, bias = random_instance(rng)
+    first = qp.solve(J, v, q, qdot, bias).qdot
+    for _ in range(3):
+        qp.solve(*random_instance(rng))
+    np.testing.assert_allclose(qp.solve(J, v, q, qdot, bias).qdot, first, atol=1e-7)
+
+
+def test_garbage_input_does_not_raise():
+    res = JointVelocityQP(CFG, LIMITS, DT).solve(np.full((6, 7), np.nan), np.ones(6), LIMITS.q_mid, np.zeros(7), np.zeros(7))
+    assert not res.ok and np.all(res.qdot == 0)
