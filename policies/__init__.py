@@ -40,7 +40,7 @@ from .splitting import (
 )
 from .velocity_profile import VelocityProfile
 
-# ClassicalPolicy is added by classical.py
+from .classical import ClassicalPolicy, unflatten_observation
 
 __all__ = [
     "AngularPlannerConfig", "ClassicalPolicyConfig", "InitialEstimationConfig", "JointQPConfig",
@@ -51,5 +51,5 @@ __all__ = [
     "FixedBaseSplitter", "LCQPSplitter", "QCCOSplitter", "SOCPSplitter", "SplitResult", "VelocitySplitter",
     "adaptive_scaling", "make_splitter", "mid_range_joint_velocity", "polygon_constraints", "qcco_objective",
     "JointQPProblem", "JointQPResult", "JointVelocityQP", "JointVelocitySLSQP", "box_bounds",
-    "PlannerInput", "PlannerOutput", "WholeBodyPlanner",
+    "PlannerInput", "PlannerOutput", "WholeBodyPlanner", "ClassicalPolicy", "unflatten_observation",
 ]

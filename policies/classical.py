@@ -1,0 +1,167 @@
+"""The thesis's whole-body pipeline as a deterministic, SB3-style policy for door_gym.
+
+:class:`ClassicalPolicy` turns a door_gym observation into a :class:`~policies.planner.PlannerInput`
+using only what the real robot has: joint encoders (q, qdot), the wrist wrench estimate, base
+odometry, and its **own** robot model (:class:`door_gym.model.kinematics.RobotKinematics`, a
+robot-only MuJoCo model used like libfranka's model library for the Jacobian, the mass matrix and
+the gravity/Coriolis torques). It never reads the simulator, ``info`` or the mechanism.
+
+Its action is the env's normalized action (joint velocities / qdot_max, base velocity / limits).
+After every step :attr:`ClassicalPolicy.diagnostics` holds the estimate of the unconstrained
+direction (EE, base and odometry frames), the phase, the planned velocities, the solver statuses
+and the time per module.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from door_gym.env import OBS_KEYS
+from door_gym.model.kinematics import RobotKinematics
+from door_gym.model.robot import PANDA_QDOT_MAX, RobotConfig
+
+from .config import ClassicalPolicyConfig, SplitterConfig
+from .planner import PlannerInput, PlannerOutput, WholeBodyPlanner
+
+_FLAT_SIZE = sum(n for _, n in OBS_KEYS)
+
+
+def _yaw_rot(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def unflatten_observation(flat: np.ndarray) -> dict[str, np.ndarray]:
+    """Split a flat door_gym observation (41,) into its ``Dict`` form (order: ``OBS_KEYS``)."""
+    flat = np.asarray(flat)
+    if flat.shape[-1] != _FLAT_SIZE:
+        raise ValueError(f"flat observation must have {_FLAT_SIZE} values, got shape {flat.shape}")
+    out, i = {}, 0
+    for key, n in OBS_KEYS:
+        out[key] = flat[..., i:i + n]
+        i += n
+    return out
+
+
+class ClassicalPolicy:
+    """Deterministic classical policy with an SB3-style ``predict``.
+
+    Args:
+        config: the pipeline's configuration (thesis defaults, sec. 7.1).
+        controller: shortcut to set ``config.splitter.controller`` ("c1" fixed base, "c2" LCQP,
+            "c3" QCCO, "c4" SOCP).
+        robot: the robot description (must match the env's; action scaling uses its base limits).
+        reference: solve both optimizations with scipy SLSQP (benchmark reference).
+    """
+
+    def __init__(self, config: ClassicalPolicyConfig | None = None, controller: str | None = None,
+                 robot: RobotConfig = RobotConfig(), reference: bool = False,
+                 initial_estimation: bool | None = None) -> None:
+        import dataclasses
+
+        config = config if config is not None else ClassicalPolicyConfig()
+        if controller is not None:
+            config = dataclasses.replace(config, splitter=dataclasses.replace(config.splitter, controller=controller))
+        if initial_estimation is not None:
+            config = dataclasses.replace(config, initial=dataclasses.replace(config.initial, enabled=initial_estimation))
+        self.config = config
+        self.robot = robot
+        self.reference = reference
+        self._action_scale = np.concatenate(
+            [PANDA_QDOT_MAX, [robot.base_max_speed, robot.base_max_speed, robot.base_max_yaw_rate]])
+        self._kinematics: list[RobotKinematics] = []
+        self._planners: list[WholeBodyPlanner] = []
+        self._diagnostics: list[dict[str, Any] | None] = []
+        self._ensure(1)
+
+    @property
+    def controller(self) -> str:
+        return self.config.splitter.controller
+
+    def _ensure(self, n: int) -> None:
+        while len(self._planners) < n:
+            self._planners.append(WholeBodyPlanner(self.config, reference=self.reference))
+            self._kinematics.append(RobotKinematics(self.robot))
+            self._diagnostics.append(None)
+
+    def reset(self) -> None:
+        """Reset every internal state (phase, filters, buffers): call at episode start."""
+        for p in self._planners:
+            p.reset()
+        self._diagnostics = [None] * len(self._planners)
+
+    @property
+    def diagnostics(self) -> dict[str, Any] | None:
+        """Diagnostics of the last step (of env 0 when batched)."""
+        return self._diagnostics[0]
+
+    def diagnostics_of(self, env_index: int) -> dict[str, Any] | None:
+        return self._diagnostics[env_index]
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """Return ``(action, state)`` like an SB3 policy; accepts a single or a batched observation
+        (``Dict`` or flat). ``episode_start`` (bool per env) resets the corresponding planner."""
+        obs = unflatten_observation(observation) if not isinstance(observation, dict) else observation
+        q = np.asarray(obs["arm_qpos"], dtype=float)
+        batched = q.ndim == 2
+        if not batched:
+            if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
+                self._planners[0].reset()
+            return self._act(0, {k: np.asarray(v, dtype=float) for k, v in obs.items()}), state
+        n = q.shape[0]
+        self._ensure(n)
+        starts = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
+        actions = np.zeros((n, 10), dtype=np.float32)
+        for i in range(n):
+            if starts[i]:
+                self._planners[i].reset()
+            actions[i] = self._act(i, {k: np.asarray(v[i], dtype=float) for k, v in obs.items()})
+        return actions, state
+
+    def planner_input(self, obs: dict[str, np.ndarray], env_index: int = 0) -> PlannerInput:
+        """Measurements -> planner input, with the robot's own model (no simulator state)."""
+        kin = self._kinematics[env_index]
+        q, qdot = obs["arm_qpos"], obs["arm_qvel"]
+        if q.shape != (7,) or not np.all(np.isfinite(q)) or not np.all(np.isfinite(qdot)):
+            raise ValueError(f"observation arm_qpos/arm_qvel must be finite (7,) arrays, got {q.shape}")
+        kin.update(q, qdot)
+        p_base_ee = kin.ee_pos
+        r_base_ee = kin.ee_rot
+        x, y, yaw = obs["base_pose"]
+        r_world_base = _yaw_rot(float(yaw))
+        p_world_ee = np.array([x, y, 0.0]) + r_world_base @ p_base_ee
+        return PlannerInput(
+            q=q, qdot=qdot, force_ee=np.asarray(obs["wrench_ee"][:3], dtype=float),
+            p_base_ee=p_base_ee, R_base_ee=r_base_ee, J_base_ee=kin.jacobian(), bias_torque=kin.bias_torque(),
+            p_world_ee=p_world_ee, R_world_ee=r_world_base @ r_base_ee,
+        )
+
+    def _act(self, i: int, obs: dict[str, np.ndarray]) -> np.ndarray:
+        inp = self.planner_input(obs, i)
+        out: PlannerOutput = self._planners[i].step(inp)
+        cmd = np.concatenate([out.qdot_arm, out.base_velocity])
+        action = np.clip(cmd / self._action_scale, -1.0, 1.0).astype(np.float32)
+        r_world_base = inp.R_world_ee @ inp.R_base_ee.T
+        self._diagnostics[i] = {
+            "phase": out.phase,
+            "iteration": out.iteration,
+            "direction_ee": out.unconstrained_direction_ee,
+            "direction_base": out.unconstrained_direction_base,
+            "direction_world": r_world_base @ out.unconstrained_direction_base,
+            "v_des_base": out.v_des_base,
+            "v_arm_base": out.v_arm_base,
+            "v_base_base": out.v_base_base,
+            "omega_ee": out.omega_ee,
+            "qdot_arm": out.qdot_arm,
+            "base_velocity": out.base_velocity,
+            "lam": out.lam,
+            "splitter_status": out.splitter_status,
+            "qp_status": out.qp_status,
+            "timings": dict(out.timings),
+        }
+        return action
+
+
+__all__ = ["ClassicalPolicy", "unflatten_observation", "SplitterConfig"]
