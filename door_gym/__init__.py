@@ -46,3 +46,4 @@ for _stem, (_family, _steps) in ENV_IDS.items():
 
 __all__ = ["EnvConfig", "ResetConfig", "RewardConfig", "SensorConfig", "SimConfig", "TerminationConfig",
            "RobotConfig", "FAMILIES", "ENV_IDS", "FAMILY_TO_ID"]
+from door_gym import hard as _hard  # noqa: E402,F401  (registers the hard tasks)

@@ -397,8 +397,8 @@ class DoorEnv(gym.Env):
         handle = d.site_xpos[idx.handle_site]
         cam.lookat[:] = 0.5 * (base + handle) + np.array([0, 0, 0.3])
         diff = handle - base
-        cam.distance = 2.6
-        cam.azimuth = float(np.degrees(np.arctan2(diff[1], diff[0]))) - 120.0
+        cam.distance = 2.8
+        cam.azimuth = float(np.degrees(np.arctan2(diff[1], diff[0]))) - 35.0
         cam.elevation = -25.0
         return cam
 
@@ -414,8 +414,9 @@ class DoorEnv(gym.Env):
             self._renderer.update_scene(self.data, camera=self._camera())
             return self._renderer.render()
         if self._viewer is None:
-            import mujoco.viewer
-            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            from mujoco import viewer as mujoco_viewer
+
+            self._viewer = mujoco_viewer.launch_passive(self.model, self.data)
             cam = self._camera()
             self._viewer.cam.lookat[:] = cam.lookat
             self._viewer.cam.distance, self._viewer.cam.azimuth, self._viewer.cam.elevation = cam.distance, cam.azimuth, cam.elevation

@@ -1,0 +1,253 @@
+"""The door_gym environment: API conformance, determinism, physics health, grasp, reward."""
+
+import pickle
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import door_gym
+from door_gym.env import DoorEnv
+from door_gym.model.kinematics import RobotKinematics
+from door_gym.model.robot import PANDA_QDOT_MAX
+from door_gym.oracle import OraclePolicy
+
+FAMILIES = door_gym.FAMILIES
+
+
+def rollout(env, seed, n=30, action_seed=0):
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(action_seed)
+    out = [(obs, 0.0, info)]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(rng.uniform(-0.05, 0.05, 10))
+        out.append((obs, r, info))
+        if term or trunc:
+            break
+    return out
+
+
+def assert_same(a, b):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert_same(a[k], b[k])
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b)
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            assert_same(x, y)
+    else:
+        assert a == b
+
+
+def test_gymnasium_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("door_gym/Drawer-v0")
+    check_env(env.unwrapped, skip_render_check=True)
+    check_env(DoorEnv(family="room_door", flat_obs=True), skip_render_check=True)
+
+
+def test_sb3_check_env():
+    from stable_baselines3.common.env_checker import check_env
+
+    check_env(DoorEnv(family="drawer", flat_obs=True), warn=True)
+    check_env(DoorEnv(family="cabinet_door"), warn=True)
+
+
+@pytest.mark.parametrize("env_id", sorted(f"door_gym/{k}-v0" for k in door_gym.ENV_IDS))
+def test_registered_ids_make_and_reset(env_id):
+    env = gym.make(env_id)
+    obs, info = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    assert info["grasp_contacts"] == 2
+    assert info["slip"] < 1e-3
+    assert env.spec.max_episode_steps >= 200
+
+
+def test_same_seed_same_trajectory_other_seed_differs():
+    env = gym.make("door_gym/AnyMechanism-v0")
+    a = rollout(env, seed=7)
+    b = rollout(env, seed=7)
+    assert_same([(o, r) for o, r, _ in a], [(o, r) for o, r, _ in b])
+    for (_, _, ia), (_, _, ib) in zip(a, b):
+        assert_same({k: v for k, v in ia.items()}, {k: v for k, v in ib.items()})
+    c = rollout(env, seed=8)
+    assert not np.array_equal(a[0][0]["arm_qpos"], c[0][0]["arm_qpos"])
+
+
+def test_pickle_round_trip_continues_identically():
+    env = DoorEnv(family="dishwasher")
+    env.reset(seed=1)
+    for _ in range(3):
+        env.step(np.full(10, 0.01))
+    clone = pickle.loads(pickle.dumps(env))
+    action = np.linspace(-0.05, 0.05, 10)
+    for _ in range(5):
+        o1, r1, *_ = env.step(action)
+        o2, r2, *_ = clone.step(action)
+        assert_same(o1, o2)
+        assert r1 == r2
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_random_actions_no_nan_no_warning(family):
+    env = DoorEnv(family=family)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    resets = 0
+    for _ in range(2000):
+        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 10))
+        assert np.isfinite(r)
+        assert all(np.all(np.isfinite(v)) for v in obs.values())
+        assert info["failure_reason"] != "physics_unstable"
+        assert all(w.number == 0 for w in env.data.warning), [w.number for w in env.data.warning]
+        if term or trunc:
+            env.reset(seed=int(rng.integers(1 << 30)))
+            resets += 1
+    assert resets > 0  # random actions do break the grasp
+
+
+def test_reward_terms_sum_to_reward():
+    env = DoorEnv(family="drawer")
+    obs, info = env.reset(seed=2)
+    oracle = OraclePolicy()
+    for _ in range(200):
+        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
+        assert r == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
+        if term:
+            break
+    assert info["is_success"] and info["reward_terms"]["success"] > 0
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_oracle_opens_every_family_with_friction_grasp(family):
+    env = gym.make(door_gym.FAMILY_TO_ID[family], randomization=0.0)
+    assert env.unwrapped.config.grasp == "friction"
+    obs, info = env.reset(seed=0)
+    oracle = OraclePolicy()
+    for _ in range(env.spec.max_episode_steps):
+        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
+        if term or trunc:
+            break
+    assert info["is_success"], info["failure_reason"]
+    assert info["opening_fraction"] >= env.unwrapped.mechanism.params.success_fraction - 1e-9
+
+
+def test_weld_grasp_ablation_holds_the_handle():
+    env = DoorEnv(family="drawer", grasp="weld", grasp_force=10.0)
+    obs, info = env.reset(seed=0)
+    oracle = OraclePolicy()
+    for _ in range(200):
+        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
+        if term:
+            break
+    assert info["is_success"]
+    assert info["slip"] < 2e-3
+
+
+def _pull_back_action(obs, kin, speed):
+    """Arm velocity that pulls the hand back along -z_EE (base fixed)."""
+    q = np.asarray(obs["arm_qpos"], dtype=float)
+    kin.update(q)
+    twist = np.concatenate([-speed * kin.ee_rot[:, 2], np.zeros(3)])
+    qdot = np.linalg.pinv(kin.jacobian()) @ twist
+    return np.concatenate([qdot / PANDA_QDOT_MAX, np.zeros(3)])
+
+
+def test_slip_is_detected_when_the_arm_pulls_away():
+    env = DoorEnv(family="sliding_door", randomization=0.0, grasp_force=10.0)
+    obs, info = env.reset(seed=0, options={"misalignment": 0.0})
+    kin = RobotKinematics()
+    slips = []
+    for _ in range(100):
+        obs, r, term, trunc, info = env.step(_pull_back_action(obs, kin, 0.1))
+        slips.append(info.get("slip", np.inf))
+        if term:
+            break
+    assert term and info["failure_reason"] == "grasp_lost"
+    assert np.nanmax(slips) > env.config.termination.max_slip or info["grasp_contacts"] == 0
+    assert r < 0 and info["reward_terms"]["failure"] < 0
+
+
+def test_wrench_observation_measures_external_force():
+    """A known force on the free hand appears in wrench_ee (grasp frame), the hand's weight removed."""
+    from door_gym.model.robot import PANDA_Q_START
+
+    env = DoorEnv(family="drawer", randomization=0.0)
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_allclose(obs["wrench_ee"], 0.0, atol=0.5)  # squeezing the handle at rest
+    m, d, r = env.model, env.data, env._idx.robot
+    # Let go of the handle: open the fingers and hold the thesis's start pose, away from the handle.
+    d.qpos[r.arm_qpos] = PANDA_Q_START
+    d.qpos[r.finger_qpos] = 0.04
+    d.qvel[:] = 0.0
+    d.act[m.actuator_actadr[r.arm_p_act]] = PANDA_Q_START
+    d.ctrl[:] = 0.0
+    force_world = np.array([3.0, -2.0, 4.0])
+    d.xfrc_applied[r.hand_body, :3] = force_world
+    mujoco.mj_step(m, d, nstep=1000)  # 2 s: the impedance settles against the force
+    hand_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in (r.hand_body, *np.flatnonzero(m.body_parentid == r.hand_body))]
+    assert not any(c.geom[0] in hand_geoms or c.geom[1] in hand_geoms for c in d.contact[:d.ncon])
+    w = env._wrench_ee_true()
+    rg = d.site_xmat[r.grasp_site].reshape(3, 3)
+    np.testing.assert_allclose(w[:3], rg.T @ force_world, atol=0.02)
+    lever = d.xipos[r.hand_body] - d.site_xpos[r.grasp_site]
+    np.testing.assert_allclose(w[3:], rg.T @ np.cross(lever, force_world), atol=0.02)
+
+
+def test_bad_inputs_raise_clear_errors():
+    env = DoorEnv(family="drawer")
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.zeros(10))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(9))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan] + [0.0] * 9))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.inf] + [0.0] * 9))
+    obs, *_ = env.step(np.full(10, 5.0))  # out of range: clipped, not an error
+    with pytest.raises(ValueError, match="family"):
+        DoorEnv(family="garage")
+    with pytest.raises(ValueError, match="distance"):
+        DoorEnv(distance=(0.9, 0.5))
+    with pytest.raises(ValueError, match="unknown configuration field"):
+        DoorEnv(grasp_strength=3)
+    with pytest.raises(ValueError, match="timestep"):
+        DoorEnv(timestep=0.01)
+
+
+def test_overrides_reach_the_model():
+    env = DoorEnv(family="drawer", control_dt=0.1, grasp_force=50.0)
+    env.reset(seed=0)
+    assert env.config.sim.n_substeps == 50
+    assert env.data.ctrl[env._idx.robot.finger_act[0]] == -50.0
+
+
+def test_async_vector_env_runs():
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("door_gym/Drawer-v0") for _ in range(2)])
+    try:
+        obs, info = envs.reset(seed=[0, 1])
+        assert obs["arm_qpos"].shape == (2, 7)
+        for _ in range(5):
+            obs, r, term, trunc, info = envs.step(np.zeros((2, 10)))
+        assert r.shape == (2,)
+    finally:
+        envs.close()
+
+
+def test_rgb_array_render():
+    env = DoorEnv(family="room_door", render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    try:
+        img = env.render()
+    except Exception as err:  # pragma: no cover - no GL on this machine
+        pytest.skip(f"offscreen GL unavailable: {err}")
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8
+    assert img.std() > 5  # not a blank frame
+    env.close()
+    assert env._renderer is None
