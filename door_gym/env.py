@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -20,7 +21,14 @@ OBS_KEYS: tuple[tuple[str, int], ...] = (
     ("arm_qpos", 7), ("arm_qvel", 7), ("arm_torque", 7), ("base_pose", 3), ("base_velocity", 3),
     ("ee_pos_base", 3), ("ee_quat_base", 4), ("wrench_ee", 6), ("gripper_opening", 1),
 )
+_OBS_SIZE = sum(n for _, n in OBS_KEYS)
+_OBS_SLICES = tuple((k, sum(n for _, n in OBS_KEYS[:i]), sum(n for _, n in OBS_KEYS[:i + 1])) for i, (k, _) in enumerate(OBS_KEYS))
 FAILURE_REASONS = ("grasp_lost", "base_collision", "physics_unstable")
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (numpy's np.cross costs ~20 us per call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _yaw_rot(yaw: float) -> np.ndarray:
@@ -169,6 +177,10 @@ class DoorEnv(gym.Env):
         self._close_renderer()
         idx, d = self._idx, self.data
         self._base_pose0 = d.qpos[idx.robot.base_qpos].copy()
+        x0, y0, yaw0 = self._base_pose0
+        self._odom_origin = (x0, y0, yaw0, np.cos(yaw0), np.sin(yaw0))
+        self._quat_buf = np.empty(4)
+        self._jac_buf = np.zeros((6, self.model.nv))
         self._handle_in_grasp0 = self._handle_in_grasp()
         s = cfg.sensors
         self._wrench_bias = np.concatenate([
@@ -226,8 +238,9 @@ class DoorEnv(gym.Env):
         mujoco.mj_step(m, d, nstep=self.config.sim.n_substeps)
         self._steps += 1
 
-        unstable = (not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel))
-                    or np.max(np.abs(d.qvel)) > self.config.termination.max_qvel
+        # NaN fails the comparison too, so this catches non-finite states.
+        unstable = (not np.abs(d.qvel).max() <= self.config.termination.max_qvel
+                    or not np.isfinite(d.qpos).all()
                     or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)
         fraction = self._opening_fraction() if not unstable else self._prev_fraction
         success = (not unstable) and d.qpos[idx.mech_qpos] >= self.mechanism.success_position
@@ -237,7 +250,8 @@ class DoorEnv(gym.Env):
             failure = "physics_unstable"
         else:
             self._contact_loss_steps = self._contact_loss_steps + 1 if contacts == 0 else 0
-            if self._slip() > self.config.termination.max_slip or \
+            slip = self._slip()
+            if slip > self.config.termination.max_slip or \
                     self._contact_loss_steps >= self.config.termination.max_contact_loss_steps:
                 failure = "grasp_lost"
             elif base_hit:
@@ -248,7 +262,7 @@ class DoorEnv(gym.Env):
         wrench = self._wrench_ee_true() if not unstable else np.zeros(6)
         terms = {
             "progress": rc.progress_weight * (fraction - self._prev_fraction),
-            "force": -rc.force_weight * max(0.0, float(np.linalg.norm(wrench[:3])) - rc.force_free) / 100.0,
+            "force": -rc.force_weight * max(0.0, math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2) - rc.force_free) / 100.0,
             "action": -rc.action_weight * float(action @ action) / 10.0,
             "success": rc.success_bonus if success else 0.0,
             "failure": -rc.failure_penalty if failure is not None else 0.0,
@@ -263,7 +277,7 @@ class DoorEnv(gym.Env):
             self._wrench_history.append(wrench)
             self._wrench_history.pop(0)
             obs = self._observation()
-            info = self._info(terms, success, failure, contacts=contacts)
+            info = self._info(terms, success, failure, contacts=contacts, slip=slip, fraction=fraction)
         if terminated:
             self._needs_reset = True
         if self.render_mode == "human":
@@ -281,21 +295,22 @@ class DoorEnv(gym.Env):
         return rg.T @ (d.site_xpos[idx.handle_site] - d.site_xpos[g])
 
     def _slip(self) -> float:
-        return float(np.linalg.norm(self._handle_in_grasp() - self._handle_in_grasp0))
+        dx, dy, dz = self._handle_in_grasp() - self._handle_in_grasp0
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def _contacts(self) -> tuple[int, bool]:
         """(number of pads touching the handle's body, base touching the mechanism)."""
         d, idx = self.data, self._idx
-        n = d.ncon
-        if n == 0:
+        if d.ncon == 0:
             return 0, False
-        g = d.contact.geom[:n]
+        g = d.contact.geom
         g1, g2 = g[:, 0], g[:, 1]
-        pad_handle = (idx.geom_is_pad[g1] & idx.geom_is_handle[g2]) | (idx.geom_is_pad[g2] & idx.geom_is_handle[g1])
-        pads = set(g1[pad_handle]) | set(g2[pad_handle])
-        pads &= set(idx.robot.pad_geoms.tolist())
-        base_hit = bool(np.any((idx.geom_is_base[g1] & idx.geom_is_mech[g2]) | (idx.geom_is_base[g2] & idx.geom_is_mech[g1])))
-        return len(pads), base_hit
+        pad_left, pad_right = idx.robot.pad_geoms
+        h1, h2 = idx.geom_is_handle[g1], idx.geom_is_handle[g2]
+        left = bool(((g1 == pad_left) & h2).any() or ((g2 == pad_left) & h1).any())
+        right = bool(((g1 == pad_right) & h2).any() or ((g2 == pad_right) & h1).any())
+        base_hit = bool(((idx.geom_is_base[g1] & idx.geom_is_mech[g2]) | (idx.geom_is_base[g2] & idx.geom_is_mech[g1])).any())
+        return int(left) + int(right), base_hit
 
     def _wrench_ee_true(self) -> np.ndarray:
         """External wrench on the hand in the grasp frame (torque about the TCP), weight removed."""
@@ -311,49 +326,46 @@ class DoorEnv(gym.Env):
         com = d.subtree_com[r.hand_body]
         p_s = d.site_xpos[r.ft_site]
         f_w = -(rs @ f_s) - weight_world
-        t_w = -(rs @ t_s) - np.cross(com - p_s, weight_world)
+        t_w = -(rs @ t_s) - _cross(com - p_s, weight_world)
         p_g = d.site_xpos[r.grasp_site]
-        t_w_g = t_w + np.cross(p_s - p_g, f_w)
+        t_w_g = t_w + _cross(p_s - p_g, f_w)
         rg = d.site_xmat[r.grasp_site].reshape(3, 3)
         return np.concatenate([rg.T @ f_w, rg.T @ t_w_g])
 
     def _observation(self):
         d, r = self.data, self._idx.robot
         cfg = self.config.sensors
-        rng = self.np_random
-        q = d.qpos[r.arm_qpos].copy()
-        qd = d.qvel[r.arm_dof].copy()
+        flat = np.empty(_OBS_SIZE)  # filled in OBS_KEYS order, converted to float32 once
+        flat[0:7] = d.qpos[r.arm_qpos]
+        flat[7:14] = d.qvel[r.arm_dof]
         if cfg.joint_noise_std > 0:
-            q += rng.normal(0.0, cfg.joint_noise_std, 7)
-            qd += rng.normal(0.0, cfg.joint_noise_std / self.config.sim.control_dt / 10.0, 7)
-        tau = d.qfrc_actuator[r.arm_dof] + d.qfrc_gravcomp[r.arm_dof] + d.qfrc_applied[r.arm_dof]
-        base = d.qpos[r.base_qpos]
-        yaw0 = self._base_pose0[2]
-        rot0 = _yaw_rot(yaw0)
-        rel = rot0.T @ np.array([base[0] - self._base_pose0[0], base[1] - self._base_pose0[1], 0.0])
-        dyaw = (base[2] - yaw0 + np.pi) % (2 * np.pi) - np.pi
-        rb = _yaw_rot(base[2])
-        vel_world = d.qvel[r.base_dof]
-        vel_base = np.array([*(rb.T @ np.array([vel_world[0], vel_world[1], 0.0]))[:2], vel_world[2]])
-        p_b = np.array([base[0], base[1], 0.0])
+            flat[0:7] += self.np_random.normal(0.0, cfg.joint_noise_std, 7)
+            flat[7:14] += self.np_random.normal(0.0, cfg.joint_noise_std / self.config.sim.control_dt / 10.0, 7)
+        flat[14:21] = d.qfrc_actuator[r.arm_dof] + d.qfrc_gravcomp[r.arm_dof] + d.qfrc_applied[r.arm_dof]
+        bx, by, byaw = d.qpos[r.base_qpos]
+        x0, y0, yaw0, c0, s0 = self._odom_origin
+        dx, dy = bx - x0, by - y0
+        cb, sb = np.cos(byaw), np.sin(byaw)
+        vx, vy, wz = d.qvel[r.base_dof]
+        pg = d.site_xpos[r.grasp_site]
+        ex, ey = pg[0] - bx, pg[1] - by
+        flat[21:30] = (c0 * dx + s0 * dy, -s0 * dx + c0 * dy, (byaw - yaw0 + np.pi) % (2 * np.pi) - np.pi,
+                       cb * vx + sb * vy, -sb * vx + cb * vy, wz,
+                       cb * ex + sb * ey, -sb * ex + cb * ey, pg[2])
         rg = d.site_xmat[r.grasp_site].reshape(3, 3)
-        ee_pos = rb.T @ (d.site_xpos[r.grasp_site] - p_b)
-        ee_quat = np.zeros(4)
-        mujoco.mju_mat2Quat(ee_quat, (rb.T @ rg).flatten())
-        wrench = self._wrench_history[0] + self._wrench_bias
-        if max(cfg.wrench_noise_std) > 0:
-            wrench = wrench + np.concatenate([rng.normal(0.0, cfg.wrench_noise_std[0], 3),
-                                              rng.normal(0.0, cfg.wrench_noise_std[1], 3)])
-        opening = d.qpos[r.finger_qpos].sum()
-        obs = {
-            "arm_qpos": q, "arm_qvel": qd, "arm_torque": tau, "base_pose": np.array([rel[0], rel[1], dyaw]),
-            "base_velocity": vel_base, "ee_pos_base": ee_pos, "ee_quat_base": ee_quat, "wrench_ee": wrench,
-            "gripper_opening": np.array([opening]),
-        }
-        obs = {k: np.asarray(v, dtype=np.float32) for k, v in obs.items()}
+        rb_t = np.array([[cb, sb, 0.0], [-sb, cb, 0.0], [0.0, 0.0, 1.0]])
+        mujoco.mju_mat2Quat(self._quat_buf, (rb_t @ rg).ravel())
+        flat[30:34] = self._quat_buf
+        flat[34:40] = self._wrench_history[0]
+        flat[34:40] += self._wrench_bias
+        if cfg.wrench_noise_std[0] > 0 or cfg.wrench_noise_std[1] > 0:
+            flat[34:37] += self.np_random.normal(0.0, cfg.wrench_noise_std[0], 3)
+            flat[37:40] += self.np_random.normal(0.0, cfg.wrench_noise_std[1], 3)
+        flat[40] = d.qpos[r.finger_qpos[0]] + d.qpos[r.finger_qpos[1]]
+        obs = flat.astype(np.float32)
         if self.config.flat_obs:
-            return np.concatenate([obs[k] for k, _ in OBS_KEYS])
-        return obs
+            return obs
+        return {k: obs[a:b] for k, a, b in _OBS_SLICES}
 
     def _zero_observation(self):
         obs = {k: np.zeros(self._dict_space[k].shape, np.float32) for k, _ in OBS_KEYS}
@@ -363,13 +375,12 @@ class DoorEnv(gym.Env):
     def manipulability(self) -> float:
         """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3)."""
         m, d, r = self.model, self.data, self._idx.robot
-        jp = np.zeros((3, m.nv))
-        jr = np.zeros((3, m.nv))
-        mujoco.mj_jacSite(m, d, jp, jr, r.grasp_site)
-        j = np.vstack([jp[:, r.arm_dof], jr[:, r.arm_dof]])
-        return float(np.sqrt(max(np.linalg.det(j @ j.T), 0.0)))
+        jac = self._jac_buf
+        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], r.grasp_site)
+        j = jac[:, r.arm_dof]
+        return math.sqrt(max(np.linalg.det(j @ j.T), 0.0))
 
-    def _info(self, terms, success, failure, contacts=None) -> dict[str, Any]:
+    def _info(self, terms, success, failure, contacts=None, slip=None, fraction=None) -> dict[str, Any]:
         d, idx = self.data, self._idx
         direction = true_direction_world(self.model, d, self.mechanism)
         rg = d.site_xmat[idx.robot.grasp_site].reshape(3, 3)
@@ -380,8 +391,8 @@ class DoorEnv(gym.Env):
             "true_direction_world": direction,
             "true_direction_ee": rg.T @ direction,
             "mechanism_qpos": float(d.qpos[idx.mech_qpos]),
-            "opening_fraction": self._opening_fraction(),
-            "slip": self._slip(),
+            "opening_fraction": self._opening_fraction() if fraction is None else fraction,
+            "slip": self._slip() if slip is None else slip,
             "grasp_contacts": int(contacts),
             "manipulability": self.manipulability(),
             "is_success": bool(success),

@@ -243,10 +243,7 @@ def test_async_vector_env_runs():
 def test_rgb_array_render():
     env = DoorEnv(family="room_door", render_mode="rgb_array", width=160, height=120)
     env.reset(seed=0)
-    try:
-        img = env.render()
-    except Exception as err:  # pragma: no cover - no GL on this machine
-        pytest.skip(f"offscreen GL unavailable: {err}")
+    img = env.render()
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8
     assert img.std() > 5  # not a blank frame
     env.close()

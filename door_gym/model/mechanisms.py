@@ -790,7 +790,7 @@ def true_direction_world(model: mujoco.MjModel, data: mujoco.MjData, desc: Mecha
 def opening_fraction(qpos_joint: float, desc: MechanismDescription) -> float:
     """(q - lo) / (hi - lo), clipped to [0, 1]."""
     lo, hi = desc.joint_range
-    return float(np.clip((float(qpos_joint) - lo) / (hi - lo), 0.0, 1.0))
+    return min(1.0, max(0.0, (float(qpos_joint) - lo) / (hi - lo)))
 
 
 def is_success(qpos_joint: float, desc: MechanismDescription) -> bool:

@@ -1,0 +1,125 @@
+"""Env speed benchmark: env steps/s (random actions, oracle) beside the raw physics ceiling, reset time.
+
+Usage: ``python -m benchmarks.env_speed [--steps 3000] [--resets 100] [--out benchmarks/results]``.
+Everything is measured in one run, so the ratios are meaningful on a noisy machine. The ceiling is
+the same compiled model stepped with ``mj_step(model, data, nstep=n_substeps)`` only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+import door_gym  # noqa: F401
+from door_gym.env import DoorEnv
+from door_gym.oracle import OraclePolicy
+
+
+def bench_family(family: str, steps: int, resets: int, seed: int = 0) -> dict:
+    env = DoorEnv(family=family)
+    rng = np.random.default_rng(seed)
+    # Reset time.
+    reset_times = []
+    for i in range(resets):
+        t = time.perf_counter()
+        env.reset(seed=seed + i)
+        reset_times.append(time.perf_counter() - t)
+    # Random actions (small, so that episodes last; resets excluded from the timing). The physics
+    # inside env.step is timed too (mj_step wrapped), so the ceiling is measured on the very same
+    # states, model and substeps.
+    import door_gym.env as env_module
+
+    physics_time = [0.0]
+    real_step = mujoco.mj_step
+
+    def timed_step(m, d, nstep=1):
+        t = time.perf_counter()
+        real_step(m, d, nstep=nstep)
+        physics_time[0] += time.perf_counter() - t
+
+    env.reset(seed=seed)
+    step_time, n = 0.0, 0
+    env_module.mujoco.mj_step = timed_step
+    try:
+        while n < steps:
+            a = rng.uniform(-0.1, 0.1, 10)
+            t = time.perf_counter()
+            _, _, term, trunc, _ = env.step(a)
+            step_time += time.perf_counter() - t
+            n += 1
+            if term or trunc:
+                physics_time[0] -= 0.0
+                t_reset = physics_time[0]
+                env.reset(seed=int(rng.integers(1 << 30)))
+                physics_time[0] = t_reset  # reset's settling is not part of the step timing
+    finally:
+        env_module.mujoco.mj_step = real_step
+    random_sps = n / step_time
+    raw_sps = n / physics_time[0]
+    # Oracle: env.step time and oracle+env time.
+    oracle = OraclePolicy()
+    obs, info = env.reset(seed=seed)
+    oracle.reset()
+    env_time, total_time, n = 0.0, 0.0, 0
+    while n < steps:
+        t0 = time.perf_counter()
+        a = oracle.act(obs, info)
+        t1 = time.perf_counter()
+        obs, _, term, trunc, info = env.step(a)
+        t2 = time.perf_counter()
+        env_time += t2 - t1
+        total_time += t2 - t0
+        n += 1
+        if term or trunc or n % 150 == 0:
+            obs, info = env.reset(seed=int(rng.integers(1 << 30)))
+            oracle.reset()
+    nsub = env.config.sim.n_substeps
+    return {
+        "family": family,
+        "random_steps_per_s": random_sps,
+        "oracle_env_steps_per_s": n / env_time,
+        "oracle_total_steps_per_s": n / total_time,
+        "raw_ceiling_steps_per_s": raw_sps,
+        "step_cost_vs_ceiling": raw_sps / random_sps,
+        "reset_ms_median": 1e3 * float(np.median(reset_times)),
+        "reset_ms_p95": 1e3 * float(np.percentile(reset_times, 95)),
+        "n_substeps": nsub,
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--resets", type=int, default=100)
+    parser.add_argument("--families", default=",".join(door_gym.FAMILIES))
+    parser.add_argument("--out", default="benchmarks/results")
+    args = parser.parse_args(argv)
+    rows = []
+    for fam in args.families.split(","):
+        row = bench_family(fam, args.steps, args.resets)
+        rows.append(row)
+        print(f"{fam:13s} random {row['random_steps_per_s']:7.0f}/s  oracle env {row['oracle_env_steps_per_s']:7.0f}/s"
+              f"  raw {row['raw_ceiling_steps_per_s']:7.0f}/s  ratio {row['step_cost_vs_ceiling']:.2f}"
+              f"  reset median {row['reset_ms_median']:.1f} ms p95 {row['reset_ms_p95']:.1f} ms", flush=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
+            "mujoco": mujoco.__version__, "date": time.strftime("%Y-%m-%d %H:%M")}
+    (out / "env_speed.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+    lines = ["| family | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env | reset median [ms] | reset p95 [ms] |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['family']} | {r['random_steps_per_s']:.0f} | {r['oracle_env_steps_per_s']:.0f} | "
+                     f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.1f} | {r['reset_ms_p95']:.1f} |")
+    (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, `python -m benchmarks.env_speed`\n\n" + "\n".join(lines) + "\n")
+    print(f"wrote {out / 'env_speed.json'} and {out / 'env_speed.md'}")
+
+
+if __name__ == "__main__":
+    main()

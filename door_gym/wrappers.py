@@ -1,0 +1,309 @@
+"""Wrappers for learning on door_gym: residual RL on top of a base policy, flat observations.
+
+* :class:`ResidualWrapper`: the agent learns a correction ``a_agent`` added to a base policy's
+  action (default: the classical pipeline, ``policies.classical.ClassicalPolicy(controller="c2")``);
+  the env receives ``clip(a_base + scale * a_agent, -1, 1)``.
+* :class:`FlatObservation`: the same flat observation without a base policy (RL from scratch).
+* :class:`ResidualAgent`: a trained SB3 model plus its base policy as one SB3-style policy that
+  consumes raw env observations (what ``scripts.train_residual:load_agent`` returns).
+
+Flat observation layout (``flat=True``): the env observation's keys in ``door_gym.env.OBS_KEYS``
+order (41 values), then, when enabled, ``base_action`` (10) and ``base_direction`` (3), each
+optionally divided by a fixed per-key scale (``obs_scale``, see :data:`DEFAULT_OBS_SCALE`) so that
+an MLP sees values of order one. All wrappers are picklable (``copy.deepcopy``, ``SubprocVecEnv``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from door_gym.env import OBS_KEYS
+
+#: Sizes of the extra observation entries.
+EXTRA_KEYS: tuple[tuple[str, int], ...] = (("base_action", 10), ("base_direction", 3))
+
+#: Typical magnitude of each observation entry, per key (scalar or per element). Dividing by it
+#: gives values of order one (wrench: 20 N and 2 N m; torques: 20 N m; gripper opening: 4 cm).
+DEFAULT_OBS_SCALE: dict[str, Any] = {
+    "arm_qpos": 1.0, "arm_qvel": 1.0, "arm_torque": 20.0, "base_pose": 1.0, "base_velocity": 1.0,
+    "ee_pos_base": 1.0, "ee_quat_base": 1.0, "wrench_ee": np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0]),
+    "gripper_opening": 0.04, "base_action": 1.0, "base_direction": 1.0,
+}
+
+
+def _as_dict(obs, batched: bool | None = None) -> dict[str, np.ndarray]:
+    """Dict form of a door_gym observation (Dict, or flat 41 values / (n, 41))."""
+    if isinstance(obs, Mapping):
+        return {k: np.asarray(obs[k], dtype=np.float32) for k, _ in OBS_KEYS}
+    flat = np.asarray(obs, dtype=np.float32)
+    out, i = {}, 0
+    for key, n in OBS_KEYS:
+        out[key] = flat[..., i:i + n]
+        i += n
+    if i != flat.shape[-1]:
+        raise ValueError(f"flat observation must have {i} values, got shape {flat.shape}")
+    return out
+
+
+def _scale_vector(obs_scale: Mapping[str, Any] | None, keys: tuple[tuple[str, int], ...]) -> np.ndarray:
+    if obs_scale is None:
+        return np.ones(sum(n for _, n in keys), np.float32)
+    parts = []
+    for k, n in keys:
+        s = np.broadcast_to(np.asarray(obs_scale.get(k, 1.0), dtype=np.float32), (n,))
+        if np.any(s <= 0):
+            raise ValueError(f"obs_scale[{k!r}] must be > 0")
+        parts.append(s)
+    return np.concatenate(parts).astype(np.float32)
+
+
+def _resolve_obs_scale(obs_scale) -> dict[str, Any] | None:
+    if obs_scale is None or obs_scale is False:
+        return None
+    if obs_scale is True or obs_scale == "default":
+        return dict(DEFAULT_OBS_SCALE)
+    return dict(obs_scale)
+
+
+def _direction(policy, index: int = 0) -> np.ndarray:
+    """The base policy's direction estimate (EE frame), zeros if it offers none."""
+    diag = None
+    if index and hasattr(policy, "diagnostics_of"):
+        diag = policy.diagnostics_of(index)
+    elif hasattr(policy, "diagnostics"):
+        diag = policy.diagnostics
+    if isinstance(diag, Mapping) and diag.get("direction_ee") is not None:
+        d = np.asarray(diag["direction_ee"], dtype=np.float32).reshape(-1)
+        if d.shape == (3,) and np.all(np.isfinite(d)):
+            return d
+    return np.zeros(3, np.float32)
+
+
+def default_base_policy():
+    from policies.classical import ClassicalPolicy
+
+    return ClassicalPolicy(controller="c2")
+
+
+class _ObservationBuilder:
+    """Builds the agent's observation from the raw one (+ base action and direction)."""
+
+    def __init__(self, include_base_action: bool, include_direction: bool, obs_scale) -> None:
+        self.include_base_action = bool(include_base_action)
+        self.include_direction = bool(include_direction)
+        self.obs_scale = _resolve_obs_scale(obs_scale)
+        self.extra_keys = tuple(kv for kv, on in zip(EXTRA_KEYS, (self.include_base_action, self.include_direction)) if on)
+        self.keys = OBS_KEYS + self.extra_keys
+        self.size = sum(n for _, n in self.keys)
+        self.divisor = _scale_vector(self.obs_scale, self.keys)
+
+    def flat(self, obs, base_action=None, direction=None) -> np.ndarray:
+        d = _as_dict(obs)
+        parts = [d[k] for k, _ in OBS_KEYS]
+        lead = parts[0].shape[:-1]
+        if self.include_base_action:
+            parts.append(np.broadcast_to(np.asarray(base_action, np.float32), lead + (10,)))
+        if self.include_direction:
+            parts.append(np.broadcast_to(np.asarray(direction, np.float32), lead + (3,)))
+        return (np.concatenate(parts, axis=-1) / self.divisor).astype(np.float32)
+
+    def dict(self, obs, base_action=None, direction=None) -> dict[str, np.ndarray]:
+        d = _as_dict(obs)
+        if self.include_base_action:
+            d["base_action"] = np.asarray(base_action, np.float32)
+        if self.include_direction:
+            d["base_direction"] = np.asarray(direction, np.float32)
+        if self.obs_scale is not None:
+            d = {k: (v / np.asarray(self.obs_scale.get(k, 1.0), np.float32)).astype(np.float32) for k, v in d.items()}
+        return d
+
+    def space(self, env_space: spaces.Space, flat: bool) -> spaces.Space:
+        base = env_space
+        if isinstance(base, spaces.Box):  # the env already returns flat observations
+            base_dict = {}
+            i = 0
+            for k, n in OBS_KEYS:
+                base_dict[k] = spaces.Box(base.low[i:i + n], base.high[i:i + n], dtype=np.float32)
+                i += n
+            base = spaces.Dict(base_dict)
+        boxes = {k: base[k] for k, _ in OBS_KEYS}
+        if self.include_base_action:
+            boxes["base_action"] = spaces.Box(-1.0, 1.0, (10,), np.float32)
+        if self.include_direction:
+            boxes["base_direction"] = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        if self.obs_scale is not None:
+            boxes = {k: spaces.Box((b.low / np.asarray(self.obs_scale.get(k, 1.0))).astype(np.float32),
+                                   (b.high / np.asarray(self.obs_scale.get(k, 1.0))).astype(np.float32),
+                                   dtype=np.float32) for k, b in boxes.items()}
+        if not flat:
+            return spaces.Dict(boxes)
+        lo = np.concatenate([boxes[k].low for k, _ in self.keys]).astype(np.float32)
+        hi = np.concatenate([boxes[k].high for k, _ in self.keys]).astype(np.float32)
+        return spaces.Box(lo, hi, dtype=np.float32)
+
+
+class ResidualWrapper(gym.Wrapper):
+    """Residual RL: the agent's action corrects a base policy's action.
+
+    Every step the base policy (anything with an SB3-style ``predict(obs, state, episode_start,
+    deterministic)``; default ``ClassicalPolicy(controller="c2")``) is run on the env's raw
+    observation, and the env receives ``clip(a_base + scale * a_agent, -1, 1)``. With a zero agent
+    action the wrapped env therefore behaves exactly like the base policy alone. The base policy is
+    reset (``reset()`` if it has one) on every ``reset``.
+
+    Args:
+        env: a door_gym env (``Dict`` or ``flat_obs=True`` observations).
+        base_policy: the base policy (default: the classical pipeline with controller c2).
+        scale: residual scale, a float or a (10,) array (per action entry).
+        include_base_action: add the base action (10) to the agent's observation.
+        include_direction: add the base policy's estimate of the unconstrained direction (3, EE
+            frame) from ``base_policy.diagnostics["direction_ee"]`` (zeros if unavailable).
+        flat: a flat ``Box`` observation (OBS_KEYS order, then the extras) for SB3's ``MlpPolicy``;
+            ``False`` gives a ``Dict`` with the extra keys ``base_action`` and ``base_direction``.
+        obs_scale: ``None`` (raw values), ``True``/``"default"`` (:data:`DEFAULT_OBS_SCALE`) or a
+            dict key -> divisor.
+
+    Observation: see the module doc. Action: ``Box(-1, 1, (10,))`` (the residual before ``scale``).
+    ``info`` gains ``base_action`` (the base action sent with this step), ``residual_action``
+    (``scale * a_agent``) and ``env_action`` (what the env received).
+    """
+
+    def __init__(self, env: gym.Env, base_policy=None, scale: float | np.ndarray = 0.1,
+                 include_base_action: bool = True, include_direction: bool = True, flat: bool = True,
+                 obs_scale=None) -> None:
+        super().__init__(env)
+        self.base_policy = base_policy if base_policy is not None else default_base_policy()
+        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
+        if np.any(self.scale < 0):
+            raise ValueError(f"scale must be >= 0, got {scale}")
+        self.flat = bool(flat)
+        self._builder = _ObservationBuilder(include_base_action, include_direction, obs_scale)
+        self.observation_space = self._builder.space(env.observation_space, self.flat)
+        self.action_space = spaces.Box(-1.0, 1.0, (10,), np.float32)
+        self._base_action = np.zeros(10, np.float32)
+        self._direction = np.zeros(3, np.float32)
+        self._raw_obs = None
+
+    @property
+    def include_base_action(self) -> bool:
+        return self._builder.include_base_action
+
+    @property
+    def include_direction(self) -> bool:
+        return self._builder.include_direction
+
+    @property
+    def obs_scale(self):
+        return self._builder.obs_scale
+
+    @property
+    def base_action(self) -> np.ndarray:
+        """The base policy's action for the current observation (sent with the next step)."""
+        return self._base_action.copy()
+
+    @property
+    def raw_observation(self):
+        return self._raw_obs
+
+    def _run_base(self, obs, episode_start: bool) -> None:
+        action, _ = self.base_policy.predict(obs, state=None, episode_start=np.array([episode_start]),
+                                             deterministic=True)
+        self._base_action = np.clip(np.asarray(action, dtype=np.float32).reshape(10), -1.0, 1.0)
+        self._direction = _direction(self.base_policy)
+
+    def _observation(self, obs):
+        self._raw_obs = obs
+        if self.flat:
+            return self._builder.flat(obs, self._base_action, self._direction)
+        return self._builder.dict(obs, self._base_action, self._direction)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        if hasattr(self.base_policy, "reset"):
+            self.base_policy.reset()
+        self._run_base(obs, episode_start=True)
+        return self._observation(obs), info
+
+    def step(self, action):
+        residual = self.scale * np.asarray(action, dtype=np.float64).reshape(10)
+        base = self._base_action.astype(np.float64)
+        env_action = np.clip(base + residual, -1.0, 1.0).astype(np.float32)
+        obs, reward, terminated, truncated, info = self.env.step(env_action)
+        info = dict(info)
+        info["base_action"] = base.astype(np.float32)
+        info["residual_action"] = residual.astype(np.float32)
+        info["env_action"] = env_action
+        if terminated:
+            # No bootstrapping from a terminal observation: skip the base policy (its input may be
+            # the env's zero observation after a physics failure).
+            self._base_action = np.zeros(10, np.float32)
+            self._direction = np.zeros(3, np.float32)
+        else:
+            self._run_base(obs, episode_start=False)
+        return self._observation(obs), reward, terminated, truncated, info
+
+
+class FlatObservation(gym.ObservationWrapper):
+    """The flat observation of :class:`ResidualWrapper` without base policy and extras (RL from
+    scratch): OBS_KEYS order, optionally divided by ``obs_scale``; the agent's action goes to the
+    env unchanged."""
+
+    def __init__(self, env: gym.Env, obs_scale=None) -> None:
+        super().__init__(env)
+        self._builder = _ObservationBuilder(False, False, obs_scale)
+        self.observation_space = self._builder.space(env.observation_space, True)
+
+    @property
+    def obs_scale(self):
+        return self._builder.obs_scale
+
+    def observation(self, observation):
+        return self._builder.flat(observation)
+
+
+class ResidualAgent:
+    """A trained agent as one SB3-style policy on raw door_gym observations.
+
+    ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)`` accepts
+    a single or a batched observation (``Dict`` or flat); with ``residual=True`` it runs the base
+    policy, builds the agent's observation exactly as :class:`ResidualWrapper` does and returns
+    ``clip(a_base + scale * a_agent, -1, 1)``; with ``residual=False`` (a from-scratch agent) it
+    returns the model's action on the :class:`FlatObservation` observation.
+    """
+
+    def __init__(self, model, residual: bool = True, base_policy=None, scale: float | np.ndarray = 0.1,
+                 include_base_action: bool = True, include_direction: bool = True, obs_scale=None) -> None:
+        self.model = model
+        self.residual = bool(residual)
+        self.base_policy = (base_policy if base_policy is not None else default_base_policy()) if residual else None
+        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
+        self._builder = _ObservationBuilder(include_base_action and residual, include_direction and residual, obs_scale)
+
+    def reset(self) -> None:
+        if self.base_policy is not None and hasattr(self.base_policy, "reset"):
+            self.base_policy.reset()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        d = _as_dict(observation)
+        batched = d["arm_qpos"].ndim == 2
+        if not self.residual:
+            action, _ = self.model.predict(self._builder.flat(d), deterministic=deterministic)
+            return np.asarray(action, np.float32), state
+        base, _ = self.base_policy.predict(observation, state=None, episode_start=episode_start, deterministic=True)
+        base = np.clip(np.asarray(base, dtype=np.float32), -1.0, 1.0)
+        if batched:
+            direction = np.stack([_direction(self.base_policy, i) for i in range(base.shape[0])])
+        else:
+            direction = _direction(self.base_policy)
+        agent_obs = self._builder.flat(d, base, direction)
+        residual, _ = self.model.predict(agent_obs, deterministic=deterministic)
+        action = np.clip(base.astype(np.float64) + self.scale * np.asarray(residual, np.float64), -1.0, 1.0)
+        return action.astype(np.float32), state
+
+
+__all__ = ["ResidualWrapper", "FlatObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
+           "default_base_policy"]
