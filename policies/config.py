@@ -66,6 +66,10 @@ class InitialEstimationConfig:
     """V [m/s], speed of each probing movement (ch. 8: 0.005)."""
     probe_steps: int = 3
     """N_m [iterations], length of each forth and each back movement (ch. 8: 3 at 0.05 s)."""
+    force_reference: str = "max_end"
+    """Reference of the weights (eq. 3.3): "start" = |F_start| as printed in the thesis; "max_end" =
+    the largest |F_end| over all probes (our default: a compensated wrench reads ~0 N at rest, which
+    makes every thesis weight 0; see ``initial_direction_from_probes``)."""
 
     def __post_init__(self) -> None:
         for name in ("n_x", "n_y"):
@@ -73,6 +77,8 @@ class InitialEstimationConfig:
             if not isinstance(value, int) or value < 3 or value % 2 == 0:
                 raise ValueError(f"InitialEstimationConfig.{name} must be an odd int >= 3, got {value!r}")
         _positive(self, "probe_speed")
+        if self.force_reference not in ("start", "max_end"):
+            raise ValueError(f"InitialEstimationConfig.force_reference must be 'start' or 'max_end', got {self.force_reference!r}")
         if not isinstance(self.probe_steps, int) or self.probe_steps < 1:
             raise ValueError(f"InitialEstimationConfig.probe_steps must be an int >= 1, got {self.probe_steps!r}")
 
@@ -265,6 +271,19 @@ class ClassicalPolicyConfig:
     def n_startup(self) -> int:
         """N_start-up [iterations] = floor(N_total / 10) (eq. 2.1); also L_buff (sec. 7.1)."""
         return self.n_total // 10
+
+    @classmethod
+    def tuned(cls) -> "ClassicalPolicyConfig":
+        """The thesis's simulation values with the filter cut-off raised to f_c = 1/(20 Delta T)
+        (2.5 f0; 1 Hz at 0.05 s).
+
+        Why: the thesis's per-iteration parameters were chosen for its 240 Hz loop. At our 20 Hz
+        the same f0 = 1/(50 Delta T) = 0.4 Hz lets the estimate turn ~12x slower in physical time
+        while the pulling speed (v1, v2 in m/s) is unchanged, so the interaction force builds up
+        before the estimate follows and the friction grasp slips. A faster filter restores the
+        balance (measured in docs/policy.md); alpha stays 0.1."""
+        base = cls()
+        return replace(base, online=replace(base.online, cutoff_hz=1.0 / (20.0 * base.control_dt)))
 
     @classmethod
     def real_robot(cls) -> "ClassicalPolicyConfig":

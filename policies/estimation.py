@@ -69,8 +69,16 @@ def initial_direction_from_probes(
     force_start_norms: np.ndarray,
     force_end_norms: np.ndarray,
     gravity_dir_ee: np.ndarray,
+    force_reference: str = "start",
 ) -> np.ndarray:
     """d_init (3,), EE frame, unit (eqs. 3.3-3.8).
+
+    ``force_reference="start"`` is eq. 3.3 as printed: w_i = max(0, 1 - |F_end,i| / |F_start,i|).
+    It presumes a standing force at the grasp that a free movement relaxes. With a gravity-
+    compensated wrench that reads ~0 N at rest (our simulator, and a well-calibrated real sensor),
+    every probe raises |F| and all weights vanish. ``"max_end"`` (our variant, documented in
+    docs/policy.md) keeps the thesis's idea — directions that meet less resistance weigh more — with
+    the largest end force over all probes as the reference: w_i = max(0, 1 - |F_end,i| / max_j |F_end,j|).
 
     candidates (N, 3); force_start_norms, force_end_norms (N,) [N] = |F| before/after each
     forth movement; gravity_dir_ee (3,) the gravity axis in the EE frame (sign irrelevant).
@@ -85,7 +93,13 @@ def initial_direction_from_probes(
     end = np.asarray(force_end_norms, dtype=float)
     if candidates.ndim != 2 or candidates.shape[1] != 3 or start.shape != (len(candidates),) or end.shape != start.shape:
         raise ValueError("candidates must be (N, 3) and the force norms (N,)")
-    ratio = np.divide(end, start, out=np.ones_like(end), where=start > _TINY)
+    if force_reference == "start":
+        reference = start
+    elif force_reference == "max_end":
+        reference = np.full_like(end, end.max() if end.size else 0.0)
+    else:
+        raise ValueError(f"force_reference must be 'start' or 'max_end', got {force_reference!r}")
+    ratio = np.divide(end, reference, out=np.ones_like(end), where=reference > _TINY)
     weights = np.maximum(0.0, 1.0 - ratio)  # eq. 3.3
     total = weights.sum()
     if total <= _TINY:
@@ -141,7 +155,7 @@ class InitialDirectionProber:
         index, within = divmod(self._calls, 2 * n_m)
         if index >= len(self.candidates):
             self._result = initial_direction_from_probes(
-                self.candidates, self.force_start, self.force_end, gravity_dir_ee
+                self.candidates, self.force_start, self.force_end, gravity_dir_ee, self.config.force_reference
             )
             return ProberOutput(np.zeros(3), True, self._result.copy())
         if within == 0:
