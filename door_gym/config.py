@@ -47,14 +47,14 @@ class SimConfig:
 class ResetConfig:
     """Initial state: the robot stands in front of the mechanism with the handle grasped.
 
-    The base is placed at ``distance`` along the mechanism's outward (horizontal) normal from the
-    handle, ``lateral`` sideways, and turned by ``yaw`` from facing the handle. The hand's approach
+    The base faces the mechanism (its x axis along the inward normal, turned by ``yaw``) with the
+    handle ``distance`` ahead of its centre along the normal and ``lateral`` to the side. The hand's approach
     axis is turned by the grasp misalignment about the fingers' closing axis (for a vertical face with
     a horizontal bar: in the horizontal plane, between approach axis and door normal, as in the thesis).
     """
 
     distance: tuple[float, float] = (0.70, 0.85)
-    """Handle-to-base-centre distance along the normal [m] (before the misalignment's correction)."""
+    """Handle-to-base-centre distance along the mechanism's normal [m]."""
     lateral: tuple[float, float] = (-0.10, 0.10)
     """Lateral offset of the base [m] (thesis: -0.1 to 0.1)."""
     yaw: tuple[float, float] = (-np.deg2rad(15), np.deg2rad(15))
@@ -65,8 +65,8 @@ class ResetConfig:
     """World yaw of the mechanism [rad], so that a policy cannot memorize world axes."""
     mechanism_offset: float = 2.0
     """Half side of the square [m] in which the mechanism's origin is placed."""
-    joint_margin: float = 0.05
-    """Required distance of every arm joint from its limits at the grasp [rad]."""
+    joint_margin: float = 0.1
+    """Required distance of every arm joint from its limits at the grasp [rad] (room to move)."""
     min_manipulability: float = 0.01
     """Floor on sqrt(det(J J^T)) at the grasp (thesis values are 0.03 to 0.08)."""
     max_tries: int = 50

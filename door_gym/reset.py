@@ -1,10 +1,16 @@
 """Reset placement: put the robot in front of the mechanism with the handle in its hand.
 
 This stands in for the thesis's "navigate" and "grasp" skills (sec. 2.3): sample a base pose
-(distance, lateral offset, yaw) and a grasp misalignment, solve the grasp IK with dm_control's
-``qpos_from_site_pose`` (arm joints only), check feasibility (joint limits with margin, no
-collision, manipulability floor), close the fingers and let the contact settle. Infeasible samples
-are redrawn, at most ``ResetConfig.max_tries`` times.
+(distance, lateral offset, yaw) and a grasp misalignment, solve the grasp IK (arm joints only),
+check feasibility (joint limits with margin, no collision, manipulability floor), close the
+fingers and let the contact settle. Infeasible samples are redrawn, at most
+``ResetConfig.max_tries`` times.
+
+The IK is a damped least-squares solver projected onto the joint limits (:func:`projected_ik`).
+We first used dm_control's ``inverse_kinematics.qpos_from_site_pose``, but it ignores joint limits:
+for a straight-on grasp (misalignment 0) every one of its answers left the Panda's limits (joint 6
+above 3.75 rad), and each call costs ~5 ms plus ~5 ms to wrap the model in a dm_control
+``Physics``, which alone would exceed the 20 ms reset budget.
 """
 
 from __future__ import annotations
@@ -13,23 +19,18 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
-from dm_control.utils import inverse_kinematics
-
-import logging
-
-logging.getLogger("absl").setLevel(logging.ERROR)  # dm_control's IK logs every non-converged try
 
 from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import MechanismDescription
-from door_gym.model.robot import ARM_JOINTS, PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START
+from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START
 from door_gym.model.scene import SceneIndices
 
-# IK seeds [rad]: the thesis's start pose, and a pose with the hand pointing forward.
+# IK seeds [rad]: the two wrist-rolled postures most grasp solutions lie near (measured over all
+# families), then the thesis's start pose; two random seeds per try follow.
 _IK_SEEDS = (
-    np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, np.pi / 4]),
+    np.array([0.0, 0.2, 0.0, -2.3, -1.8, 1.9, -0.6]),
+    np.array([0.0, -0.3, 0.0, -2.2, 1.4, 2.4, 0.1]),
     PANDA_Q_START,
-    np.array([0.0, 0.2, 0.0, -1.8, 0.0, 2.0, -np.pi / 4]),
 )
 
 
@@ -68,6 +69,55 @@ def arm_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
     return float(np.sqrt(max(np.linalg.det(j @ j.T), 0.0)))
 
 
+def projected_ik(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, target_pos: np.ndarray,
+                 target_rot: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray, max_steps: int = 100,
+                 damping: float = 1e-4, posture_gain: float = 0.1) -> bool:
+    """Damped least-squares IK on the arm joints, projected onto [q_lo, q_hi] after every step.
+
+    While the error is large a null-space term pulls toward the middle of the joint ranges. Gives
+    up after 10 steps without progress (stuck against a limit). Returns True on convergence
+    (1e-5 m, 1e-4 rad); the arm's qpos in ``data`` holds the result."""
+    r = idx.robot
+    jp = np.zeros((3, model.nv))
+    jr = np.zeros((3, model.nv))
+    err = np.zeros(6)
+    quat_site, quat_target, quat_err = np.zeros(4), np.zeros(4), np.zeros(4)
+    q_mid = 0.5 * (q_lo + q_hi)
+    mujoco.mju_mat2Quat(quat_target, target_rot.flatten())
+    best, stalled = np.inf, 0
+    for _ in range(max_steps):
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        err[:3] = target_pos - data.site_xpos[r.grasp_site]
+        mujoco.mju_mat2Quat(quat_site, data.site_xmat[r.grasp_site])
+        mujoco.mju_negQuat(quat_err, quat_site)
+        mujoco.mju_mulQuat(quat_err, quat_target, quat_err)
+        mujoco.mju_quat2Vel(err[3:], quat_err, 1.0)
+        err_norm = float(np.linalg.norm(err))
+        if np.linalg.norm(err[:3]) < 1e-5 and np.linalg.norm(err[3:]) < 1e-4:
+            return True
+        if err_norm < best - 1e-6:
+            best, stalled = err_norm, 0
+        else:
+            stalled += 1
+            if stalled >= 10:  # stuck against the limits: give up on this seed
+                return False
+        mujoco.mj_jacSite(model, data, jp, jr, r.grasp_site)
+        j = np.vstack([jp[:, r.arm_dof], jr[:, r.arm_dof]])
+        j_pinv = j.T @ np.linalg.inv(j @ j.T + damping * np.eye(6))
+        q = data.qpos[r.arm_qpos]
+        # Task step plus a null-space pull toward the middle of the range (keeps off the limits).
+        dq = j_pinv @ err
+        if err_norm > 1e-3:
+            null = np.eye(7) - np.linalg.pinv(j) @ j  # exact null-space projector (no task leak)
+            dq += null @ (posture_gain * (q_mid - q))
+        norm = np.linalg.norm(dq)
+        if norm > 0.5:
+            dq *= 0.5 / norm
+        data.qpos[r.arm_qpos] = np.clip(data.qpos[r.arm_qpos] + dq, q_lo, q_hi)
+    return False
+
+
 def _robot_env_contact(data: mujoco.MjData, idx: SceneIndices) -> bool:
     n = data.ncon
     if n == 0:
@@ -84,18 +134,18 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
     """Sample placements until one is feasible; leaves ``data`` settled with the handle grasped."""
     rc = config.reset
     r = idx.robot
-    physics = dm_mujoco.Physics.from_model(dm_mujoco.wrapper.MjModel(model))
-    pdata = physics.data.ptr
-    mujoco.mj_kinematics(model, pdata)
-    p_h = pdata.site_xpos[idx.handle_site].copy()
-    r_h = pdata.site_xmat[idx.handle_site].reshape(3, 3).copy()
+    mujoco.mj_kinematics(model, data)
+    p_h = data.site_xpos[idx.handle_site].copy()
+    r_h = data.site_xmat[idx.handle_site].reshape(3, 3).copy()
     # The mechanism root's x axis points out of its face toward the robot (horizontal).
-    root_rot = pdata.xmat[model.body(mech.root_body_name).id].reshape(3, 3)
+    root_rot = data.xmat[model.body(mech.root_body_name).id].reshape(3, 3)
     normal = np.array([root_rot[0, 0], root_rot[1, 0], 0.0])
     if np.linalg.norm(normal) < 1e-6:
         raise PlacementError("mechanism has no horizontal outward normal")
     normal /= np.linalg.norm(normal)
+    side = np.cross([0.0, 0.0, 1.0], normal)
     margin = rc.joint_margin
+    lo, hi = PANDA_Q_MIN + margin, PANDA_Q_MAX - margin
     last_reason = "no try"
     for attempt in range(1, rc.max_tries + 1):
         phi = float(rng.uniform(*rc.misalignment)) if misalignment is None else float(misalignment)
@@ -103,54 +153,39 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         lateral = rng.uniform(*rc.lateral)
         yaw_off = rng.uniform(*rc.yaw)
         flip_first = bool(rng.integers(2))
-        # Stand along the (horizontal) reverse of the approach axis, facing the handle.
-        r_target0 = grasp_rotation(r_h, phi, False)
-        approach = r_target0[:, 2]
-        back = -np.array([approach[0], approach[1], 0.0])
-        back = back / np.linalg.norm(back) if np.linalg.norm(back) > 0.3 else normal
-        side = np.cross([0.0, 0.0, 1.0], back)
-        base_xy = p_h[:2] + dist * back[:2] + lateral * side[:2]
-        base_yaw = float(np.arctan2(-back[1], -back[0]) + yaw_off)
+        # The base faces the mechanism (thesis: "base placed facing the mechanism"), yawed by
+        # yaw_off, with the handle at (dist, lateral) ahead of it; the hand approaches the handle
+        # turned by the misalignment phi from the door normal.
+        base_xy = p_h[:2] + dist * normal[:2] + lateral * side[:2]
+        base_yaw = float(np.arctan2(-normal[1], -normal[0]) + yaw_off)
+        seeds = _IK_SEEDS + tuple(rng.uniform(lo, hi) for _ in range(2))
         found = None
         for flip in (flip_first, not flip_first):
-            quat = np.zeros(4)
-            mujoco.mju_mat2Quat(quat, grasp_rotation(r_h, phi, flip).flatten())
-            for seed in _IK_SEEDS:
-                physics.data.qpos[:] = model.qpos0
-                physics.data.qpos[r.base_qpos] = [base_xy[0], base_xy[1], base_yaw]
-                physics.data.qpos[r.arm_qpos] = seed
-                physics.data.qpos[r.finger_qpos] = 0.04
-                res = inverse_kinematics.qpos_from_site_pose(
-                    physics, "grasp_site", target_pos=p_h, target_quat=quat, joint_names=list(ARM_JOINTS),
-                    tol=1e-10, max_steps=60, inplace=True,
-                )
-                q = physics.data.qpos[r.arm_qpos].copy()
-                if not res.success:
-                    last_reason = "IK did not converge"
+            target_rot = grasp_rotation(r_h, phi, flip)
+            for seed in seeds:
+                data.qpos[:] = model.qpos0
+                data.qpos[r.base_qpos] = [base_xy[0], base_xy[1], base_yaw]
+                data.qpos[r.arm_qpos] = seed
+                data.qpos[r.finger_qpos] = 0.04
+                if not projected_ik(model, data, idx, p_h, target_rot, lo, hi):
+                    last_reason = "IK found no solution within the joint limits"
                     continue
-                if np.any(q < PANDA_Q_MIN + margin) or np.any(q > PANDA_Q_MAX - margin):
-                    last_reason = "IK solution violates joint limits"
-                    continue
-                mujoco.mj_forward(model, pdata)
-                if arm_manipulability(model, pdata, idx) < rc.min_manipulability:
+                mujoco.mj_forward(model, data)
+                if arm_manipulability(model, data, idx) < rc.min_manipulability:
                     last_reason = "manipulability below the floor"
                     continue
-                if _robot_env_contact(pdata, idx):
+                if _robot_env_contact(data, idx):
                     last_reason = "robot in collision"
                     continue
-                found = q
+                found = data.qpos[r.arm_qpos].copy()
                 break
             if found is not None:
                 break
         if found is None:
             continue
-        if not _close_and_settle(model, pdata, idx, mech, config):
+        if not _close_and_settle(model, data, idx, mech, config):
             last_reason = "fingers did not close on the handle"
             continue
-        data.qpos[:] = pdata.qpos
-        data.qvel[:] = pdata.qvel
-        data.act[:] = pdata.act
-        data.ctrl[:] = pdata.ctrl
         data.time = 0.0
         mujoco.mj_forward(model, data)
         return Placement(np.array([base_xy[0], base_xy[1], base_yaw]), found, phi, attempt)

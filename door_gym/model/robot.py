@@ -236,7 +236,7 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
     hand.gravcomp = 1.0
     hand.add_site(name="ft_site", pos=[0, 0, 0], size=[0.01, 0, 0])
     hand.add_geom(
-        name="hand_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.1, 0.025], pos=[0, 0, 0.033],
+        name="hand_col", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.025, 0.1, 0.025], pos=[0, 0, 0.033],
         mass=0.6, rgba=[0.95, 0.95, 0.95, 1], contype=COLLIDE_ARM, conaffinity=COLLIDE_ENV | COLLIDE_BASE,
     )
     hand.add_geom(
