@@ -51,9 +51,24 @@ def _rot_y(angle: float) -> np.ndarray:
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
+def grasp_reference(handle_rot: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Frame the hand grasps against (3x3, world): x = the horizontal direction the hand approaches
+    against, y = the bar's axis, z = x cross y. For vertical faces this is the handle site frame; for a
+    horizontal face (the sliding lid, site x up) the hand approaches horizontally from the robot's side
+    (x = the mechanism's outward normal), fingers closing vertically, like on a drawer handle."""
+    if abs(handle_rot[2, 0]) < 0.9:
+        return handle_rot
+    x = np.asarray(normal, dtype=float)
+    y = handle_rot[:, 1] - (handle_rot[:, 1] @ x) * x
+    y /= np.linalg.norm(y)
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
 def grasp_rotation(handle_rot: np.ndarray, misalignment: float, flip: bool) -> np.ndarray:
-    """Target grasp-frame rotation (world): z = -handle x (approach into the face), y = +-handle z
-    (fingers close across the bar), then turned by ``misalignment`` about the fingers' closing axis."""
+    """Target grasp-frame rotation (world) from a grasp reference frame (:func:`grasp_reference`):
+    z = -reference x (approach), y = +-reference z (fingers close across the bar), then turned by
+    ``misalignment`` about the fingers' closing axis: for a horizontal bar a turn in the horizontal
+    plane, between the approach axis and the door normal (the thesis's definition)."""
     x_h, z_h = handle_rot[:, 0], handle_rot[:, 2]
     z = -x_h
     y = -z_h if flip else z_h
@@ -144,6 +159,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         raise PlacementError("mechanism has no horizontal outward normal")
     normal /= np.linalg.norm(normal)
     side = np.cross([0.0, 0.0, 1.0], normal)
+    r_ref = grasp_reference(r_h, normal)
     margin = rc.joint_margin
     lo, hi = PANDA_Q_MIN + margin, PANDA_Q_MAX - margin
     last_reason = "no try"
@@ -161,7 +177,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         seeds = _IK_SEEDS + tuple(rng.uniform(lo, hi) for _ in range(2))
         found = None
         for flip in (flip_first, not flip_first):
-            target_rot = grasp_rotation(r_h, phi, flip)
+            target_rot = grasp_rotation(r_ref, phi, flip)
             for seed in seeds:
                 data.qpos[:] = model.qpos0
                 data.qpos[r.base_qpos] = [base_xy[0], base_xy[1], base_yaw]

@@ -136,7 +136,8 @@ def test_site_frame_convention(built):
         root_y = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
         if p.family == "sliding_lid":
             np.testing.assert_allclose(R[:, 0], [0, 0, 1], atol=1e-9)
-            np.testing.assert_allclose(R[:, 1], root_x, atol=1e-9)
+            # Nominal lid bar lies along the slide axis (root y), graspable from the robot's side.
+            np.testing.assert_allclose(R[:, 1], root_y if p.handle_vertical else root_x, atol=1e-9)
         else:
             np.testing.assert_allclose(R[:, 0], root_x, atol=1e-9)
             np.testing.assert_allclose(R[:, 1], root_y, atol=1e-9)
