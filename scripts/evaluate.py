@@ -27,7 +27,6 @@ import importlib
 import json
 import math
 import multiprocessing as mp
-import os
 import sys
 import time
 import zlib
@@ -66,7 +65,8 @@ METRICS: tuple[tuple[str, str], ...] = (
     ("dt_avr", "Delta t^avr [s]"),
 )
 METRIC_FORMAT = {"rmse_init": "{:.4f}", "dot_avr": "{:.4f}", "mu_avr": "{:.4f}", "mu_end": "{:.4f}",
-                 "t_total": "{:.4f}", "dt_avr": "{:.6f}"}
+                 "t_total": "{:.4f}", "dt_avr": "{:.6f}", "success_rate": "{:.2f}", "mean_opening": "{:.3f}",
+                 "expected_n_fail": "{:.4f}"}
 #: Record fields that hold wall-clock measurements (differ between otherwise identical runs).
 TIMING_FIELDS: tuple[str, ...] = ("t_total", "dt_avr", "wall_s", "reset_wall_s")
 TIMING_SERIES: tuple[str, ...] = ("dt_plan", "dt_wall")
@@ -109,6 +109,9 @@ class PolicySpec:
     label: str = "c2"
     controller: str | None = "c2"
     initial_estimation: bool = False
+    preset: str = "default"
+    """Base ``ClassicalPolicyConfig``: "default" (``ClassicalPolicyConfig()``) or the name of one of
+    its classmethod presets (e.g. "tuned", "real_robot"); the overrides below apply on top."""
     mixing: float | None = None
     """m of eq. 4.19 (``online.mixing``); None keeps the policy default."""
     cutoff_scale: float | None = None
@@ -118,6 +121,8 @@ class PolicySpec:
     c1c2_ratio: float | None = None
     """c1 / c2 of eq. 5.16/5.30: sets ``splitter.c1 = ratio * splitter.c2``."""
     factory: str | None = None
+    factory_args: tuple[str, ...] = ()
+    """Positional arguments for ``factory`` (``--policy-arg``, e.g. a model path)."""
     factory_kwargs: str = "{}"
     """JSON object of keyword arguments for ``factory``."""
     wrapper: str | None = None
@@ -133,7 +138,11 @@ class PolicySpec:
         json.loads(self.factory_kwargs)
 
     def key(self) -> tuple:
-        """Identity of the behaviour (everything but the label)."""
+        """Identity of the behaviour (everything but the label). A classical spec is identified by
+        its resolved configuration, so an override equal to the default (for example the nominal
+        m = 0.5 of a parameter sweep) is the same run as no override."""
+        if self.kind == "classical":
+            return ("classical", repr(self.classical_config()), self.wrapper)
         d = dataclasses.asdict(self)
         d.pop("label")
         return tuple(sorted(d.items()))
@@ -142,7 +151,13 @@ class PolicySpec:
         """The ``ClassicalPolicyConfig`` of a classical spec (policy defaults + the overrides)."""
         from policies.config import ClassicalPolicyConfig
 
-        cfg = ClassicalPolicyConfig()
+        if self.preset == "default":
+            cfg = ClassicalPolicyConfig()
+        else:
+            make = getattr(ClassicalPolicyConfig, self.preset, None)
+            if not callable(make):
+                raise ValueError(f"unknown ClassicalPolicyConfig preset {self.preset!r}")
+            cfg = make()
         rep = dataclasses.replace
         splitter = rep(cfg.splitter, controller=self.controller or cfg.splitter.controller)
         if self.beta is not None:
@@ -153,7 +168,9 @@ class PolicySpec:
         if self.mixing is not None:
             online = rep(online, mixing=float(self.mixing))
         if self.cutoff_scale is not None:
-            online = rep(online, cutoff_hz=float(self.cutoff_scale) / (50.0 * cfg.control_dt))
+            f_c = float(self.cutoff_scale) / (50.0 * cfg.control_dt)
+            if not math.isclose(f_c, online.cutoff(cfg.control_dt), rel_tol=1e-12):  # keep None for f0
+                online = rep(online, cutoff_hz=f_c)
         initial = rep(cfg.initial, enabled=bool(self.initial_estimation))
         return rep(cfg, splitter=splitter, online=online, initial=initial)
 
@@ -186,14 +203,27 @@ class EpisodeTask:
     def key(self) -> tuple:
         return (self.policy.key(), self.family, self.seed, self.env_kwargs, self.max_steps, self.misalignment)
 
-    def misalignment_value(self) -> float | None:
+    def misalignment_value(self, seed: int | None = None) -> float | None:
         if self.misalignment is None:
             return None
         if isinstance(self.misalignment, (tuple, list)):
             lo, hi = self.misalignment
-            rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x6D6973]))
+            rng = np.random.default_rng(np.random.SeedSequence([self.seed if seed is None else seed, 0x6D6973]))
             return float(rng.uniform(lo, hi))
         return float(self.misalignment)
+
+
+RESET_ATTEMPTS = 5
+"""Placement attempts per episode: when ``reset`` finds no feasible placement for the episode seed,
+the runner retries with seeds derived from it (the same for every policy, so all policies still
+start from the same configuration); after that the run counts as "reset_failed" (not a run)."""
+
+
+def reset_seed(seed: int, attempt: int) -> int:
+    """The env seed of placement attempt ``attempt`` (0: the episode seed itself)."""
+    if attempt == 0:
+        return int(seed)
+    return int(np.random.SeedSequence([int(seed), 0x726573, int(attempt)]).generate_state(1, dtype=np.uint32)[0])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -218,7 +248,7 @@ def _make_policy(spec: PolicySpec):
         return OraclePolicy(), "act", default_startup
     key = spec.key()
     if key not in _FACTORY_CACHE:  # factories (e.g. SB3 model loading) are built once per process
-        _FACTORY_CACHE[key] = _load_callable(spec.factory)(**json.loads(spec.factory_kwargs))
+        _FACTORY_CACHE[key] = _load_callable(spec.factory)(*spec.factory_args, **json.loads(spec.factory_kwargs))
     pol = _FACTORY_CACHE[key]
     mode = "predict" if hasattr(pol, "predict") else "act"
     if mode == "act" and not hasattr(pol, "act"):
@@ -288,23 +318,34 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     kwargs = dict(json.loads(task.env_kwargs))
     if task.max_steps is not None:
         kwargs["max_episode_steps"] = int(task.max_steps)
-    env = gym.make(FAMILY_TO_ID[task.family], **kwargs)
     policy, mode, n_startup = _make_policy(spec)
-    if spec.wrapper:
-        env = _load_callable(spec.wrapper)(env)
-    elif hasattr(policy, "wrap_env"):
-        env = policy.wrap_env(env)
+
+    def make_env():
+        e = gym.make(FAMILY_TO_ID[task.family], **kwargs)
+        if spec.wrapper:
+            return _load_callable(spec.wrapper)(e)
+        return policy.wrap_env(e) if hasattr(policy, "wrap_env") else e
+
+    env = make_env()
     control_dt = float(env.unwrapped.config.sim.control_dt)
     record.update(n_startup=int(n_startup), control_dt=control_dt)
-    mis = task.misalignment_value()
     t0 = time.perf_counter()
-    try:
-        obs, info = env.reset(seed=task.seed, options={"misalignment": mis} if mis is not None else None)
-    except RuntimeError as err:
+    for attempt in range(RESET_ATTEMPTS):
+        env_seed = reset_seed(task.seed, attempt)
+        mis = task.misalignment_value(env_seed)
+        try:
+            obs, info = env.reset(seed=env_seed, options={"misalignment": mis} if mis is not None else None)
+            break
+        except RuntimeError as err:
+            reset_error = str(err)
+            env.close()
+            env = make_env()  # a fresh env: gymnasium's checkers keep state across a failed reset
+    else:
         env.close()
-        record.update(success=False, failure_reason="reset_failed", error=str(err), steps=0)
+        record.update(success=False, failure_reason="reset_failed", error=reset_error, steps=0,
+                      reset_attempts=RESET_ATTEMPTS)
         return record, {}
-    record["reset_wall_s"] = time.perf_counter() - t0
+    record.update(env_seed=env_seed, reset_attempts=attempt + 1, reset_wall_s=time.perf_counter() - t0)
     record["misalignment_deg"] = float(np.degrees(info.get("misalignment", np.nan)))
     if hasattr(policy, "reset"):
         policy.reset()
@@ -448,11 +489,6 @@ def _run_task_safe(task: EpisodeTask):
         return rec, {}
 
 
-def _pool_init() -> None:
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-
-
 def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 2, progress: bool = True,
               desc: str = "episodes") -> list[tuple[dict[str, Any], dict[str, np.ndarray]]]:
     """Run episodes (identical tasks only once), in ``workers`` processes (forkserver, or spawn
@@ -476,12 +512,11 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 2, progress: bool = T
                 results[i] = _run_task_safe(t)
                 bar.update()
         else:
-            for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-                os.environ.setdefault(var, "1")
             method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
             worker_fn = importlib.import_module("scripts.evaluate")._run_task_safe
-            with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context(method),
-                                     initializer=importlib.import_module("scripts.evaluate")._pool_init) as ex:
+            # The workers inherit this process's environment (BLAS thread settings included), so that
+            # their floating-point results equal an in-process run's bit for bit.
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context(method)) as ex:
                 futures = {ex.submit(worker_fn, t): i for i, t in enumerate(todo)}
                 for f in as_completed(futures):
                     results[futures[f]] = f.result()
@@ -584,8 +619,8 @@ def family_table(agg_label: Mapping[str, Any], which: str = "successful") -> str
     rows.append(["N_fail"] + [str(cells[f]["n_fail"]) for f in fams])
     rows.append(["N_runs"] + [str(cells[f]["n_runs"]) for f in fams])
     rows.append(["failures"] + [_reasons(cells[f]["fail_reasons"]) for f in fams])
-    rows.append(["success rate"] + [fmt(cells[f]["success_rate"]) for f in fams])
-    rows.append(["mean opening"] + [fmt(cells[f]["mean_opening"]) for f in fams])
+    rows.append(["success rate"] + [fmt(cells[f]["success_rate"], "success_rate") for f in fams])
+    rows.append(["mean opening"] + [fmt(cells[f]["mean_opening"], "mean_opening") for f in fams])
     return markdown_table(header, rows)
 
 
@@ -594,10 +629,10 @@ def overall_table(agg: Mapping[str, Any], labels: Sequence[str] | None = None, w
     labels = list(labels or agg)
     header = ["Metric"] + labels
     rows = [[name] + [fmt(agg[lab]["overall"][which][k], k) for lab in labels] for k, name in METRICS]
-    rows.append(["hat N_fail (7.7)"] + [fmt(agg[lab]["overall"]["expected_n_fail"]) for lab in labels])
+    rows.append(["hat N_fail (7.7)"] + [fmt(agg[lab]["overall"]["expected_n_fail"], "expected_n_fail") for lab in labels])
     rows.append(["N_fail / N_runs"] + [f"{agg[lab]['overall']['n_fail']} / {agg[lab]['overall']['n_runs']}" for lab in labels])
-    rows.append(["success rate"] + [fmt(agg[lab]["overall"]["success_rate"]) for lab in labels])
-    rows.append(["mean opening"] + [fmt(agg[lab]["overall"]["mean_opening"]) for lab in labels])
+    rows.append(["success rate"] + [fmt(agg[lab]["overall"]["success_rate"], "success_rate") for lab in labels])
+    rows.append(["mean opening"] + [fmt(agg[lab]["overall"]["mean_opening"], "mean_opening") for lab in labels])
     return markdown_table(header, rows)
 
 
@@ -697,6 +732,8 @@ class EvalConfig:
     workers: int = 2
     randomization: float = 1.0
     initial_estimation: bool = False
+    preset: str = "default"
+    """``ClassicalPolicyConfig`` preset of the classical controllers ("default", "tuned", ...)."""
     misalignment_deg: float | tuple[float, float] | None = None
     """Grasp misalignment [deg] (value or (lo, hi) range); None: the env's own random draw."""
     mixing: float | None = None
@@ -705,6 +742,7 @@ class EvalConfig:
     c1c2_ratio: float | None = None
     policy: str | None = None
     """"module:callable" factory of an extra policy (see docs/evaluation.md)."""
+    policy_args: tuple[str, ...] = ()
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     policy_label: str | None = None
     wrapper: str | None = None
@@ -722,11 +760,12 @@ class EvalConfig:
             if c == "oracle":
                 specs.append(PolicySpec(kind="oracle", label="oracle", controller=None, wrapper=self.wrapper))
             else:
-                specs.append(PolicySpec(kind="classical", label=c, controller=c,
+                specs.append(PolicySpec(kind="classical", label=c, controller=c, preset=self.preset,
                                         initial_estimation=self.initial_estimation, wrapper=self.wrapper, **over))
         if self.policy:
             specs.append(PolicySpec(kind="factory", label=self.policy_label or self.policy.rpartition(":")[2] or "policy",
                                     controller=None, factory=self.policy, wrapper=self.wrapper,
+                                    factory_args=tuple(str(a) for a in self.policy_args),
                                     factory_kwargs=json.dumps(self.policy_kwargs, sort_keys=True)))
         labels = [s.label for s in specs]
         if len(set(labels)) != len(labels):
@@ -776,7 +815,7 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
     agg = aggregate(records, labels, config.families)
     wall = time.perf_counter() - t0
     mis = "env's random draw" if config.misalignment_deg is None else f"{config.misalignment_deg} deg"
-    note = (f"{len(records)} episodes, {config.episodes} per cell, base seed {config.seed}, randomization "
+    note = (f"{len(records)} episodes, {config.episodes} per cell, base seed {config.seed}, policy preset {config.preset}, randomization "
             f"{config.randomization}, initial estimation {'on' if config.initial_estimation else 'off'}, grasp "
             f"misalignment {mis}; {wall:.1f} s wall with {config.workers} worker(s).")
     summary = summary_markdown(agg, note=note)
@@ -836,11 +875,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--randomization", type=float, default=1.0, help="mechanism randomization scale in [0, 1]")
     p.add_argument("--initial-estimation", choices=("on", "off"), default="off", help="Algorithm 1 probing (sec. 7.1: off, e0 = [0,0,-1])")
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
+    p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default, tuned, real_robot")
     p.add_argument("--mixing", type=float, default=None, help="m of eq. 4.19 (policy default 0.5)")
     p.add_argument("--cutoff-scale", type=float, default=None, help="f_c / f0 (policy default 1)")
     p.add_argument("--beta", type=float, default=None, help="beta of eq. 5.15 (policy default 0.5)")
     p.add_argument("--c1c2-ratio", type=float, default=None, help="c1 / c2 of eq. 5.16/5.30 (policy default 1)")
     p.add_argument("--policy", default=None, help="extra policy: 'module:callable' returning an object with predict() (SB3-style) or act(obs, info)")
+    p.add_argument("--policy-arg", action="append", default=[], help="positional argument for --policy (repeatable), e.g. a model path")
     p.add_argument("--policy-kwargs", default="{}", help="JSON keyword arguments for --policy")
     p.add_argument("--policy-label", default=None, help="column name of --policy in the tables")
     p.add_argument("--wrapper", default=None, help="'module:callable' applied to every env (env = wrapper(env))")
@@ -861,8 +902,10 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
     return EvalConfig(
         families=parse_families(args.families), controllers=controllers, episodes=args.episodes, seed=args.seed,
         workers=args.workers, randomization=args.randomization, initial_estimation=args.initial_estimation == "on",
+        preset=args.preset,
         misalignment_deg=_misalignment(args.misalignment_deg), mixing=args.mixing, cutoff_scale=args.cutoff_scale,
-        beta=args.beta, c1c2_ratio=args.c1c2_ratio, policy=args.policy, policy_kwargs=json.loads(args.policy_kwargs),
+        beta=args.beta, c1c2_ratio=args.c1c2_ratio, policy=args.policy, policy_args=tuple(args.policy_arg),
+        policy_kwargs=json.loads(args.policy_kwargs),
         policy_label=args.policy_label, wrapper=args.wrapper, env_kwargs=json.loads(args.env_kwargs),
         max_steps=args.max_steps, out=args.out or None, save_series=not args.no_series, progress=not args.no_progress,
         plots=args.plots,

@@ -102,10 +102,11 @@ def performance_figure(records: Sequence[Mapping], series: Mapping[str, Mapping[
 
     handles = [Line2D([0], [0], color=col, lw=1.5, label=(label_names or {}).get(lab, lab))
                for lab, col in zip(labels, colors)]
-    fig.legend(handles=handles, loc="upper center", ncol=min(len(handles), 6), fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.965), ncol=min(len(handles), 6),
+               fontsize=8, frameon=False)
     if title:
         fig.suptitle(title, y=0.995, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -140,10 +141,10 @@ def velocity_figure(records: Sequence[Mapping], series: Mapping[str, Mapping[str
         axes[-1, j].set_xlabel("time since start of the online loop [s]")
     h, n = axes[0, 0].get_legend_handles_labels()
     if h:
-        fig.legend(h, n, loc="upper center", ncol=3, fontsize=8, frameon=False)
+        fig.legend(h, n, loc="upper center", bbox_to_anchor=(0.5, 0.965), ncol=3, fontsize=8, frameon=False)
     if title:
         fig.suptitle(title, y=0.995, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
