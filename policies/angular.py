@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .config import AngularPlannerConfig
@@ -9,14 +11,21 @@ from .config import AngularPlannerConfig
 Z_EE = np.array([0.0, 0.0, 1.0])
 
 
+def _misalignment(x: float, y: float, z: float, theta_des: float) -> float:
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm <= 1e-12:
+        return 0.0
+    cosine = -z / norm  # <-n, z_EE> / |n|
+    if cosine != cosine:  # nan stays nan (as np.arccos(np.clip(nan)))
+        return math.nan
+    return math.acos(min(1.0, max(-1.0, cosine))) - theta_des
+
+
 def misalignment_angle(direction_ee: np.ndarray, theta_des: float = 0.0) -> float:
     """theta [rad] = arccos(<-n_EE, z_EE>) - theta_des (eq. 5.5); n normalized, the cosine
     clipped to [-1, 1] so rounding never leaves arccos's domain."""
-    n = np.asarray(direction_ee, dtype=float)
-    norm = np.linalg.norm(n)
-    if norm <= 1e-12:
-        return 0.0
-    return float(np.arccos(np.clip(-(n @ Z_EE) / norm, -1.0, 1.0))) - theta_des
+    x, y, z = np.asarray(direction_ee, dtype=float).tolist()
+    return _misalignment(x, y, z, theta_des)
 
 
 def plan_angular_velocity(direction_ee: np.ndarray, config: AngularPlannerConfig) -> np.ndarray:
@@ -28,10 +37,20 @@ def plan_angular_velocity(direction_ee: np.ndarray, config: AngularPlannerConfig
     the axis z x (-n) is not normalized (its norm is sin of the angle), so omega vanishes both
     when aligned and when n = +z (antiparallel: no unique rotation axis; we command none).
     The caller zeroes omega during the start-up period."""
-    n = np.asarray(direction_ee, dtype=float)
-    norm = np.linalg.norm(n)
+    x, y, z = np.asarray(direction_ee, dtype=float).tolist()
+    norm = math.sqrt(x * x + y * y + z * z)
     if norm <= 1e-12:
         return np.zeros(3)
-    n = n / norm
-    theta = misalignment_angle(n, config.theta_des)
-    return config.k * theta * np.cross(Z_EE, -n)
+    x, y, z = x / norm, y / norm, z / norm
+    # theta (eq. 5.5) = _misalignment(x, y, z, theta_des), inlined
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm <= 1e-12:
+        theta = 0.0
+    else:
+        cosine = -z / norm
+        if cosine != cosine:
+            theta = math.nan
+        else:
+            theta = math.acos(1.0 if cosine > 1.0 else (-1.0 if cosine < -1.0 else cosine)) - config.theta_des
+    gain = config.k * theta
+    return np.array([gain * y, gain * -x, 0.0])  # z x (-n) = (n_y, -n_x, 0)

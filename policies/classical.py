@@ -14,6 +14,7 @@ and the time per module.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from door_gym.env import OBS_KEYS
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import PANDA_QDOT_MAX, RobotConfig
 
+from ._records import make
 from .config import ClassicalPolicyConfig, SplitterConfig
 from .planner import PlannerInput, PlannerOutput, WholeBodyPlanner
 
@@ -29,7 +31,7 @@ _FLAT_SIZE = sum(n for _, n in OBS_KEYS)
 
 
 def _yaw_rot(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
@@ -71,6 +73,7 @@ class ClassicalPolicy:
         self.reference = reference
         self._action_scale = np.concatenate(
             [PANDA_QDOT_MAX, [robot.base_max_speed, robot.base_max_speed, robot.base_max_yaw_rate]])
+        self._action_scale_list = self._action_scale.astype(float).tolist()
         self._kinematics: list[RobotKinematics] = []
         self._planners: list[WholeBodyPlanner] = []
         self._diagnostics: list[dict[str, Any] | None] = []
@@ -122,34 +125,53 @@ class ClassicalPolicy:
 
     def planner_input(self, obs: dict[str, np.ndarray], env_index: int = 0) -> PlannerInput:
         """Measurements -> planner input, with the robot's own model (no simulator state)."""
+        return self._planner_input(obs, env_index)[0]
+
+    def _planner_input(self, obs: dict[str, np.ndarray], env_index: int) -> tuple[PlannerInput, tuple[float, float]]:
+        """planner_input and (cos, sin) of the base yaw (R_world_base = _yaw_rot(yaw))."""
         kin = self._kinematics[env_index]
         q, qdot = obs["arm_qpos"], obs["arm_qvel"]
-        if q.shape != (7,) or not np.all(np.isfinite(q)) or not np.all(np.isfinite(qdot)):
+        # (a finite sum means all finite; nan, inf or an overflow goes to the exact check)
+        if q.shape != (7,) or (not math.isfinite(sum(q.tolist()) + sum(qdot.ravel().tolist()))
+                               and not (np.isfinite(q).all() and np.isfinite(qdot).all())):
             raise ValueError(f"observation arm_qpos/arm_qvel must be finite (7,) arrays, got {q.shape}")
         kin.update(q, qdot)
         p_base_ee = kin.ee_pos
         r_base_ee = kin.ee_rot
-        x, y, yaw = obs["base_pose"]
-        r_world_base = _yaw_rot(float(yaw))
-        p_world_ee = np.array([x, y, 0.0]) + r_world_base @ p_base_ee
-        return PlannerInput(
-            q=q, qdot=qdot, force_ee=np.asarray(obs["wrench_ee"][:3], dtype=float),
+        x, y, yaw = np.asarray(obs["base_pose"], dtype=float).tolist()
+        c, s = math.cos(yaw), math.sin(yaw)
+        # R_world_base = [[c, -s, 0], [s, c, 0], [0, 0, 1]] applied on Python floats (cheaper than
+        # building it and two small matmuls)
+        px, py, pz = p_base_ee.tolist()
+        p_world_ee = np.array([x + (c * px - s * py), y + (s * px + c * py), pz])  # [x, y, 0] + R_world_base p_base_ee
+        (a0, a1, a2), (b0, b1, b2), row2 = r_base_ee.tolist()
+        r_world_ee = np.array([c * a0 - s * b0, c * a1 - s * b1, c * a2 - s * b2,
+                               s * a0 + c * b0, s * a1 + c * b1, s * a2 + c * b2, *row2]).reshape(3, 3)  # R_world_base R_base_ee
+        inp = make(
+            PlannerInput,
+            q=q, qdot=qdot, force_ee=np.array(obs["wrench_ee"][:3], dtype=float),
             p_base_ee=p_base_ee, R_base_ee=r_base_ee, J_base_ee=kin.jacobian(), bias_torque=kin.bias_torque(),
-            p_world_ee=p_world_ee, R_world_ee=r_world_base @ r_base_ee,
+            p_world_ee=p_world_ee, R_world_ee=r_world_ee,
         )
+        return inp, (c, s)
 
     def _act(self, i: int, obs: dict[str, np.ndarray]) -> np.ndarray:
-        inp = self.planner_input(obs, i)
+        inp, (c, s) = self._planner_input(obs, i)
         out: PlannerOutput = self._planners[i].step(inp)
-        cmd = np.concatenate([out.qdot_arm, out.base_velocity])
-        action = np.clip(cmd / self._action_scale, -1.0, 1.0).astype(np.float32)
-        r_world_base = inp.R_world_ee @ inp.R_base_ee.T
+        # np.clip(cmd / scale, -1, 1) as float32, on Python floats (nan stays nan)
+        action = []
+        for value, scale in zip(out.qdot_arm.tolist() + out.base_velocity.tolist(), self._action_scale_list):
+            value /= scale
+            action.append(-1.0 if value < -1.0 else (1.0 if value > 1.0 else value))
+        action = np.array(action, dtype=np.float32)
+        dx, dy, dz = out.unconstrained_direction_base.tolist()
+        direction_world = np.array([c * dx - s * dy, s * dx + c * dy, dz])  # R_world_base direction_base
         self._diagnostics[i] = {
             "phase": out.phase,
             "iteration": out.iteration,
             "direction_ee": out.unconstrained_direction_ee,
             "direction_base": out.unconstrained_direction_base,
-            "direction_world": r_world_base @ out.unconstrained_direction_base,
+            "direction_world": direction_world,
             "v_des_base": out.v_des_base,
             "v_arm_base": out.v_arm_base,
             "v_base_base": out.v_base_base,

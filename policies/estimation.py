@@ -13,21 +13,30 @@ Frames and signs
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 from .config import InitialEstimationConfig, OnlineEstimationConfig
 
 _TINY = 1e-12
 E0_EE = np.array([0.0, 0.0, -1.0])
 """Fixed initial estimate e0 (sec. 7.1), EE frame."""
+_EYE3 = np.eye(3)
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    norm = float(np.linalg.norm(v))
+    norm = math.sqrt(float(v @ v)) if v.ndim == 1 else float(np.linalg.norm(v))
     return v / norm if norm > _TINY else np.array(fallback, dtype=float)
+
+
+def _unit3(x: float, y: float, z: float, fallback: list[float]) -> list[float]:
+    """_unit on a 3-vector of Python floats (the hot path works on floats, not small arrays)."""
+    norm = math.sqrt(x * x + y * y + z * z)
+    return [x / norm, y / norm, z / norm] if norm > _TINY else list(fallback)
 
 
 def projection(n: np.ndarray) -> np.ndarray:
@@ -39,7 +48,7 @@ def projection(n: np.ndarray) -> np.ndarray:
     if norm <= _TINY:
         return np.eye(3)
     n = n / norm
-    return np.eye(3) - np.outer(n, n)
+    return _EYE3 - np.outer(n, n)
 
 
 # --------------------------------------------------------------------------- ch. 3
@@ -195,20 +204,59 @@ class ButterworthFilter:
 
     def __init__(self, cutoff_hz: float, dt: float, initial: np.ndarray | None = None) -> None:
         self.b, self.a = butterworth_coefficients(cutoff_hz, dt)
+        self._coef = (float(self.b[0]), float(self.b[1]), float(self.b[2]), float(self.a[1]), float(self.a[2]))
         self.reset(np.zeros(3) if initial is None else initial)
 
     def reset(self, initial: np.ndarray) -> None:
         value = np.array(initial, dtype=float)
-        self._x = [value.copy(), value.copy()]  # x[k-1], x[k-2]
-        self._y = [value.copy(), value.copy()]  # y[k-1], y[k-2]
+        v = value.ravel().tolist()
+        # x[k-1], x[k-2], y[k-1], y[k-2] as lists of floats (never mutated in place)
+        self._x1, self._x2, self._y1, self._y2 = v, v, v, v
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
-        b, a = self.b, self.a
-        y = b[0] * x + b[1] * self._x[0] + b[2] * self._x[1] - a[1] * self._y[0] - a[2] * self._y[1]
-        self._x = [x.copy(), self._x[0]]
-        self._y = [y.copy(), self._y[0]]
+        return np.array(self.step_list(x.ravel().tolist())).reshape(x.shape)
+
+    def step_list(self, x: list[float]) -> list[float]:
+        """``__call__`` on a flat list of floats (same arithmetic, left to right as in eq. 4.10)."""
+        b0, b1, b2, a1, a2 = self._coef
+        x1, x2, y1, y2 = self._x1, self._x2, self._y1, self._y2
+        if len(x) == 3 == len(x1):  # the estimator's case, unrolled
+            y = [b0 * x[0] + b1 * x1[0] + b2 * x2[0] - a1 * y1[0] - a2 * y2[0],
+                 b0 * x[1] + b1 * x1[1] + b2 * x2[1] - a1 * y1[1] - a2 * y2[1],
+                 b0 * x[2] + b1 * x1[2] + b2 * x2[2] - a1 * y1[2] - a2 * y2[2]]
+        else:
+            y = [b0 * xi + b1 * xa + b2 * xb - a1 * ya - a2 * yb for xi, xa, xb, ya, yb in zip(x, x1, x2, y1, y2)]
+        self._x1, self._x2 = list(x), x1
+        self._y1, self._y2 = y, y1
         return y
+
+
+def _principal_direction(points: np.ndarray) -> list[float] | None:
+    """pca_direction on an (L >= 2, 3) float array, as a list of floats (or None)."""
+    centered = points - points.sum(axis=0) / len(points)  # eq. 4.7 (same arithmetic as .mean)
+    return _top_direction(centered, points[0].tolist(), points[-1].tolist())
+
+
+def _top_direction(centered: np.ndarray, first: list[float], last: list[float]) -> list[float] | None:
+    """First principal direction of the centered points (L, 3), oriented from first to last.
+
+    It is the top eigenvector of the 3x3 scatter matrix X^T X (X = U S V^T gives
+    X^T X = V S^2 V^T: the first right singular vector of eq. 4.8, at a fraction of the cost of
+    the L x 3 SVD)."""
+    w, v, info = _lapack.dsyev(centered.T @ centered)  # eq. 4.8; eigenvalues ascending
+    if info != 0:  # LAPACK failed to converge (never seen): the SVD of eq. 4.8
+        _, sigma, vt = np.linalg.svd(centered, full_matrices=False)
+        top, v1 = float(sigma[0]), vt[0].tolist()
+    else:
+        top, v1 = math.sqrt(max(0.0, float(w[2]))), v[:, 2].tolist()
+    if not top > _TINY:
+        return None
+    alignment = v1[0] * (last[0] - first[0]) + v1[1] * (last[1] - first[1]) + v1[2] * (last[2] - first[2])  # eq. 4.9
+    if abs(alignment) <= _TINY:
+        return None
+    sign = 1.0 if alignment > 0 else -1.0
+    return [sign * v1[0], sign * v1[1], sign * v1[2]]
 
 
 def pca_direction(buffer: np.ndarray) -> np.ndarray | None:
@@ -220,15 +268,8 @@ def pca_direction(buffer: np.ndarray) -> np.ndarray | None:
     points = np.asarray(buffer, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
         return None
-    centered = points - points.mean(axis=0)  # eq. 4.7
-    _, sigma, vt = np.linalg.svd(centered, full_matrices=False)  # eq. 4.8
-    if sigma[0] <= _TINY:
-        return None
-    v1 = vt[0]
-    alignment = float(v1 @ (points[-1] - points[0]))  # eq. 4.9
-    if abs(alignment) <= _TINY:
-        return None
-    return v1 * np.sign(alignment)
+    direction = _principal_direction(points)
+    return None if direction is None else np.array(direction)
 
 
 class OnlineDirectionEstimator:
@@ -242,6 +283,10 @@ class OnlineDirectionEstimator:
         self.n_startup = int(n_startup)
         self.filter = ButterworthFilter(config.cutoff(control_dt), control_dt)
         self.buffer: deque[np.ndarray] = deque(maxlen=max(2, self.n_startup))
+        # The same points as a ring buffer array (the scatter of eq. 4.7-4.8 does not depend on
+        # their order), as (x, y, z) tuples, and their running sum (for the mean: an error d in
+        # the mean changes the scatter only by L d d^T, far below rounding).
+        self._points = np.zeros((self.buffer.maxlen, 3))
         self.reset()
 
     def reset(self, e0: np.ndarray | None = None) -> None:
@@ -249,8 +294,66 @@ class OnlineDirectionEstimator:
         self.estimate = _unit(np.asarray(E0_EE if e0 is None else e0, dtype=float), E0_EE)
         self.filter.reset(self.estimate)
         self.buffer.clear()
+        self._ring: list[tuple[float, float, float] | None] = [None] * len(self._points)
+        self._next = 0  # ring index of the next point (= of the oldest once full)
+        self._count = 0
+        self._sum = [0.0, 0.0, 0.0]
         self.last_haptic = self.estimate.copy()
-        self.last_pca_ee: np.ndarray | None = None
+        self.last_pca_ee = None
+
+    # last_haptic / last_pca_ee (diagnostics) are kept as lists on the hot path and become arrays
+    # when read.
+    @property
+    def last_haptic(self) -> np.ndarray:
+        """The haptic estimate e_hat of the last update (eq. 4.4), EE frame (3,)."""
+        value = self._last_haptic
+        if type(value) is list:
+            value = self._last_haptic = np.array(value)
+        return value
+
+    @last_haptic.setter
+    def last_haptic(self, value) -> None:
+        self._last_haptic = value
+
+    @property
+    def last_pca_ee(self) -> np.ndarray | None:
+        """The PCA estimate of the last update in the EE frame (3,), or None (start-up, no spread)."""
+        value = self._last_pca_ee
+        if type(value) is list:
+            value = self._last_pca_ee = np.array(value)
+        return value
+
+    @last_pca_ee.setter
+    def last_pca_ee(self, value) -> None:
+        self._last_pca_ee = value
+
+    def _log_point(self, p: np.ndarray, point: tuple[float, float, float]) -> None:
+        self.buffer.append(p)
+        i, total = self._next, self._sum
+        old = self._ring[i]
+        if old is not None:  # full: the oldest point leaves
+            total[0] -= old[0]
+            total[1] -= old[1]
+            total[2] -= old[2]
+        else:
+            self._count += 1
+        total[0] += point[0]
+        total[1] += point[1]
+        total[2] += point[2]
+        self._ring[i] = point
+        self._points[i] = p
+        self._next = (i + 1) % len(self._ring)
+
+    def _pca(self) -> list[float] | None:
+        """pca_direction of the buffer (None with fewer than 2 points)."""
+        n = self._count
+        if n < 2:
+            return None
+        ring, newest = self._ring, self._next - 1
+        first = ring[self._next] if n == len(ring) else ring[0]
+        points = self._points if n == len(ring) else self._points[:n]
+        sx, sy, sz = self._sum
+        return _top_direction(points - np.array([sx / n, sy / n, sz / n]), first, ring[newest])  # eq. 4.7-4.9
 
     def update(
         self,
@@ -265,27 +368,57 @@ class OnlineDirectionEstimator:
         k: online iteration index (0-based); force_ee (3,) [N] force of the environment on the
         EE, EE frame; p_world_ee (3,) [m] EE position, world frame; R_world_ee (3, 3) EE->world
         rotation; gravity_dir_ee (3,) the gravity axis n_EE in the EE frame."""
-        p = np.asarray(p_world_ee, dtype=float)
-        if not self.buffer or np.linalg.norm(p - self.buffer[-1]) > self.config.buffer_epsilon:
-            self.buffer.append(p.copy())  # eq. 4.5
+        # 3-vector arithmetic on Python floats: numpy's per-call overhead dominates at this size.
+        p = np.array(p_world_ee, dtype=float)
+        point = tuple(p.tolist())
+        last = self._ring[self._next - 1] if self._count else None
+        if last is None:
+            self._log_point(p, point)  # eq. 4.5
+        else:
+            dx, dy, dz = point[0] - last[0], point[1] - last[1], point[2] - last[2]
+            if math.sqrt(dx * dx + dy * dy + dz * dz) > self.config.buffer_epsilon:
+                self._log_point(p, point)  # eq. 4.5
 
-        e = self.estimate
-        force_on_environment = -np.asarray(force_ee, dtype=float)  # thesis's F^k_EE
-        perpendicular = projection(e) @ projection(gravity_dir_ee) @ force_on_environment  # eq. 4.2
-        norm = np.linalg.norm(perpendicular)
-        e_hat = e - self.config.alpha * perpendicular / norm if norm > _TINY else e.copy()  # eq. 4.3
-        e_hat = _unit(e_hat, e)  # eq. 4.4
-        self.last_haptic = e_hat.copy()
+        ex, ey, ez = self.estimate.tolist()
+        fx, fy, fz = np.asarray(force_ee, dtype=float).tolist()
+        fx, fy, fz = -fx, -fy, -fz  # thesis's F^k_EE: the force on the environment
+        # eq. 4.2: P(e) P(n) F with P(u) = I - u u^T / |u|^2 (identity for u ~ 0)
+        gx, gy, gz = np.asarray(gravity_dir_ee, dtype=float).tolist()
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if norm > _TINY:
+            gx, gy, gz = gx / norm, gy / norm, gz / norm
+            dot = gx * fx + gy * fy + gz * fz
+            fx, fy, fz = fx - gx * dot, fy - gy * dot, fz - gz * dot
+        norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+        if norm > _TINY:
+            nx, ny, nz = ex / norm, ey / norm, ez / norm
+            dot = nx * fx + ny * fy + nz * fz
+            fx, fy, fz = fx - nx * dot, fy - ny * dot, fz - nz * dot
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if norm > _TINY:  # eq. 4.3
+            alpha = self.config.alpha
+            hx, hy, hz = ex - alpha * fx / norm, ey - alpha * fy / norm, ez - alpha * fz / norm
+        else:
+            hx, hy, hz = ex, ey, ez
+        e_hat = _unit3(hx, hy, hz, [ex, ey, ez])  # eq. 4.4
+        self._last_haptic = e_hat
 
-        self.last_pca_ee = None
+        self._last_pca_ee = None
         if k > self.n_startup:
-            pca_world = pca_direction(np.array(self.buffer))
+            pca_world = self._pca()
             if pca_world is not None:
-                self.last_pca_ee = np.asarray(R_world_ee, dtype=float).T @ pca_world
+                (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(R_world_ee, dtype=float).tolist()
+                wx, wy, wz = pca_world
+                qx = r00 * wx + r10 * wy + r20 * wz  # R_world_ee^T pca_world
+                qy = r01 * wx + r11 * wy + r21 * wz
+                qz = r02 * wx + r12 * wy + r22 * wz
+                self._last_pca_ee = [qx, qy, qz]
                 m = self.config.mixing
-                e_hat = _unit(m * e_hat + (1.0 - m) * self.last_pca_ee, e_hat)  # eq. 4.19
+                mc = 1.0 - m
+                e_hat = _unit3(m * e_hat[0] + mc * qx, m * e_hat[1] + mc * qy, m * e_hat[2] + mc * qz, e_hat)  # eq. 4.19
 
         # The filter keeps its raw outputs as state (linear filter); the estimate handed on
         # is its output normalized to a unit vector.
-        self.estimate = _unit(self.filter(e_hat), e_hat)
+        y = self.filter.step_list(e_hat)
+        self.estimate = np.array(_unit3(y[0], y[1], y[2], e_hat))
         return self.estimate.copy()

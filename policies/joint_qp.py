@@ -12,12 +12,14 @@ cannot be met inside the box), "failed_<solver status>" / "failed_exception:<typ
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
 
+from ._records import make
 from .config import JointQPConfig, RobotLimits
 
 _FEAS_TOL = 1e-9
@@ -64,31 +66,44 @@ def box_bounds(
     velocity/acceleration interval that moves back toward the position range; if velocity and
     acceleration bounds cross too (|qdot| beyond qdot_max + qddot_max dt), the velocity bound
     alone is kept and zeta is pinned to its end nearest qdot."""
-    q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
     v_max = np.asarray(limits.qdot_max, dtype=float)
-    pos_lo = (np.asarray(limits.q_min) - q) / dt  # eq. 5.46
-    pos_hi = (np.asarray(limits.q_max) - q) / dt
-    hard_lo, hard_hi = -v_max.copy(), v_max.copy()  # eq. 5.47
-    if use_acceleration_limits:
-        a_max = np.asarray(limits.qddot_max, dtype=float)
-        hard_lo = np.maximum(hard_lo, qdot - a_max * dt)  # eq. 5.48
-        hard_hi = np.minimum(hard_hi, qdot + a_max * dt)
+    a_max = np.asarray(limits.qddot_max, dtype=float)
+    return _box_bounds(
+        np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), np.asarray(limits.q_min, dtype=float),
+        np.asarray(limits.q_max, dtype=float), -v_max, v_max, a_max * dt if use_acceleration_limits else None, dt,
+    )
+
+
+def _box_bounds(q, qdot, q_min, q_max, v_min, v_max, a_max_dt, dt):
+    """box_bounds on float arrays: v_min = -qdot_max; a_max_dt = qddot_max * dt, or None without
+    acceleration limits. Returns new arrays (the inputs are never written)."""
+    pos_lo = (q_min - q) / dt  # eq. 5.46
+    pos_hi = (q_max - q) / dt
+    if a_max_dt is not None:
+        hard_lo = np.maximum(v_min, qdot - a_max_dt)  # eq. 5.47-5.48
+        hard_hi = np.minimum(v_max, qdot + a_max_dt)
+    else:
+        hard_lo, hard_hi = v_min, v_max  # eq. 5.47
     lower, upper = np.maximum(pos_lo, hard_lo), np.minimum(pos_hi, hard_hi)  # eq. 5.49-5.50
     relaxed = []
-    for i in np.flatnonzero(lower > upper + _FEAS_TOL):
-        relaxed.append(int(i))
-        if hard_lo[i] <= hard_hi[i]:
-            value = hard_hi[i] if pos_lo[i] > hard_hi[i] else hard_lo[i]
-        else:
-            value = np.clip(qdot[i], -v_max[i], v_max[i])
-        lower[i] = upper[i] = value
+    crossed = lower > upper + _FEAS_TOL
+    if crossed.any():
+        for i in np.flatnonzero(crossed):
+            relaxed.append(int(i))
+            if hard_lo[i] <= hard_hi[i]:
+                value = hard_hi[i] if pos_lo[i] > hard_hi[i] else hard_lo[i]
+            else:
+                value = np.clip(qdot[i], -v_max[i], v_max[i])
+            lower[i] = upper[i] = value
     upper = np.maximum(upper, lower)  # remove sub-tolerance crossings
     return lower, upper, tuple(relaxed)
 
 
 class JointVelocityQP:
-    """Eq. 5.40-5.57 solved with piqp DenseSolver, set up once and then ``update``d (measured
-    ~50 us per solve vs ~55 us with a fresh setup); re-set up after any non-solved status."""
+    """Eq. 5.40-5.57 solved with piqp DenseSolver, set up once and then ``update``d each step;
+    re-set up after any non-solved status. The constant data (limits, eps I, G = Kp dt + Kd) are
+    converted once and the bounds are computed on floats, so a step costs little beyond the solve.
+    The built problem's G is that one shared, read-only matrix."""
 
     def __init__(self, config: JointQPConfig, limits: RobotLimits, control_dt: float) -> None:
         self.config = config
@@ -98,58 +113,162 @@ class JointVelocityQP:
         self.kd = kd
         self.torque_gain = kp * self.control_dt + kd  # diagonal of Kp dt + Kd (eq. 5.53)
         self._solver = None
+        # Constant data, converted once (arrays for the numpy path, lists for the float path).
+        dt = self.control_dt
+        self._reg_eye = config.regularization * np.eye(7)
+        self._q_min = np.asarray(limits.q_min, dtype=float)
+        self._q_max = np.asarray(limits.q_max, dtype=float)
+        self._v_max = np.asarray(limits.qdot_max, dtype=float)
+        self._v_min = -self._v_max
+        self._a_max_dt = np.asarray(limits.qddot_max, dtype=float) * dt if config.use_acceleration_limits else None
+        self._tau_max = np.asarray(limits.tau_max, dtype=float)
+        self._tau_min = -self._tau_max
+        self._G = np.diag(self.torque_gain)
+        self._G.flags.writeable = False  # shared by every built problem
+        self._G_f = np.asfortranarray(self._G)
+        self._joint_constants = list(zip(
+            self._q_min.tolist(), self._q_max.tolist(), self._v_min.tolist(), self._v_max.tolist(),
+            (self._a_max_dt if self._a_max_dt is not None else np.zeros(7)).tolist(),
+            self._tau_min.tolist(), self._tau_max.tolist(), self.kd.tolist(), self.torque_gain.tolist(),
+        ))
 
     def build(self, J: np.ndarray, v_total: np.ndarray, q: np.ndarray, qdot: np.ndarray, bias_torque: np.ndarray) -> JointQPProblem:
         """Assemble the QP. J (6, 7) base-frame [linear; angular] Jacobian; v_total (6,) =
         [v_arm (m/s); omega (rad/s)] in the base frame; q, qdot (7,); bias_torque (7,) [Nm]."""
+        return self._assemble(J, v_total, q, qdot, bias_torque)[0]
+
+    def _assemble(self, J, v_total, q, qdot, bias_torque) -> tuple[JointQPProblem, bool]:
+        """(problem, torque rows infeasible within the box)."""
         J = np.asarray(J, dtype=float)
-        P = J.T @ J + self.config.regularization * np.eye(7)  # eq. 5.44 + eps I
-        c = -J.T @ np.asarray(v_total, dtype=float)  # -a, eq. 5.45
-        lower, upper, relaxed = box_bounds(q, qdot, self.limits, self.control_dt, self.config.use_acceleration_limits)
+        Jt = J.T
+        P = Jt @ J + self._reg_eye  # eq. 5.44 + eps I
+        c = -(Jt @ np.asarray(v_total, dtype=float))  # -a, eq. 5.45
+        torque = self.config.use_torque_limits
+        q_l = np.asarray(q, dtype=float).tolist()
+        qdot_l = np.asarray(qdot, dtype=float).tolist()
+        bias_l = np.asarray(bias_torque, dtype=float).tolist() if torque else [0.0] * 7
+        if not (len(q_l) == len(qdot_l) == len(bias_l) == 7 and math.isfinite(sum(q_l) + sum(qdot_l) + sum(bias_l))):
+            return self._assemble_numpy(P, c, q, qdot, bias_torque)
+        # The bounds, one joint at a time on Python floats: ~25 numpy calls on 7-vectors cost
+        # more than this loop. Same arithmetic as box_bounds and the numpy path, operation by
+        # operation (np.maximum(a, b) = a if a >= b else b for numbers).
+        dt, acc, tol = self.control_dt, self._a_max_dt is not None, _FEAS_TOL
+        lower, upper, h_l, h_u, relaxed, infeasible = [], [], [], [], [], False
+        for qi, qdi, bi, (q_min, q_max, v_min, v_max, a_dt, tau_min, tau_max, kd, gain) in zip(
+                q_l, qdot_l, bias_l, self._joint_constants):
+            pos_lo = (q_min - qi) / dt  # eq. 5.46
+            pos_hi = (q_max - qi) / dt
+            if acc:  # eq. 5.47-5.48
+                t = qdi - a_dt
+                hard_lo = v_min if v_min >= t else t
+                t = qdi + a_dt
+                hard_hi = v_max if v_max <= t else t
+            else:
+                hard_lo, hard_hi = v_min, v_max
+            lo = pos_lo if pos_lo >= hard_lo else hard_lo  # eq. 5.49-5.50
+            hi = pos_hi if pos_hi <= hard_hi else hard_hi
+            if lo > hi + tol:  # crossed: relaxed as in box_bounds
+                relaxed.append(len(lower))  # (the joint's index)
+                if hard_lo <= hard_hi:
+                    lo = hi = hard_hi if pos_lo > hard_hi else hard_lo
+                else:
+                    v = qdi if qdi >= -v_max else -v_max
+                    lo = hi = v if v <= v_max else v_max
+            if not hi >= lo:
+                hi = lo
+            lower.append(lo)
+            upper.append(hi)
+            if torque:  # eq. 5.53-5.55, and the interval check of solve()
+                offset = kd * qdi - bi
+                hl, hu = tau_min + offset, tau_max + offset
+                h_l.append(hl)
+                h_u.append(hu)
+                t_lo, t_hi = hl / gain, hu / gain
+                if (t_lo if t_lo >= lo else lo) > (t_hi if t_hi <= hi else hi) + tol:
+                    infeasible = True
+        relaxed = tuple(relaxed)
+        if torque:  # (one fromiter is cheaper than four np.array of lists)
+            lower, upper, h_l, h_u = np.fromiter(lower + upper + h_l + h_u, float, 28).reshape(4, 7)
+            G = self._G
+        else:
+            lower, upper = np.fromiter(lower + upper, float, 14).reshape(2, 7)
+            G = h_l = h_u = None
+        problem = make(JointQPProblem, P=P, c=c, lower=lower, upper=upper, G=G, h_l=h_l, h_u=h_u, relaxed_joints=relaxed)
+        return problem, infeasible
+
+    def _assemble_numpy(self, P, c, q, qdot, bias_torque) -> tuple[JointQPProblem, bool]:
+        """_assemble with numpy (any input, e.g. nan, inf or the wrong length)."""
+        qdot = np.asarray(qdot, dtype=float)
+        lower, upper, relaxed = _box_bounds(np.asarray(q, dtype=float), qdot, self._q_min, self._q_max, self._v_min,
+                                            self._v_max, self._a_max_dt, self.control_dt)
         G = h_l = h_u = None
+        infeasible = False
         if self.config.use_torque_limits:
-            tau_max = np.asarray(self.limits.tau_max, dtype=float)
-            offset = self.kd * np.asarray(qdot, dtype=float) - np.asarray(bias_torque, dtype=float)
-            G = np.diag(self.torque_gain)
-            h_l, h_u = -tau_max + offset, tau_max + offset  # eq. 5.53-5.55
-        return JointQPProblem(P, c, lower, upper, G, h_l, h_u, relaxed)
+            offset = self.kd * qdot - np.asarray(bias_torque, dtype=float)
+            G, h_l, h_u = self._G, self._tau_min + offset, self._tau_max + offset  # eq. 5.53-5.55
+            gain = self.torque_gain
+            infeasible = bool(np.any(np.maximum(h_l / gain, lower) > np.minimum(h_u / gain, upper) + _FEAS_TOL))
+        return JointQPProblem(P, c, lower, upper, G, h_l, h_u, relaxed), infeasible
 
     def solve(self, J: np.ndarray, v_total: np.ndarray, q: np.ndarray, qdot: np.ndarray, bias_torque: np.ndarray) -> JointQPResult:
         """zeta* for one control step (arguments as in ``build``); never raises."""
         start = time.perf_counter()
         try:
-            problem = self.build(J, v_total, q, qdot, bias_torque)
-            if problem.G is not None:
-                # Kp dt + Kd is diagonal, so each torque row is an interval on one joint:
-                # check it against the box up front instead of relying on the solver's
-                # infeasibility detection.
-                t_lo, t_hi = problem.h_l / self.torque_gain, problem.h_u / self.torque_gain
-                if np.any(np.maximum(t_lo, problem.lower) > np.minimum(t_hi, problem.upper) + _FEAS_TOL):
-                    return JointQPResult(np.zeros(7), "infeasible_torque", time.perf_counter() - start, problem.relaxed_joints)
+            # Kp dt + Kd is diagonal, so each torque row is an interval on one joint: _assemble
+            # checks it against the box up front instead of relying on the solver's
+            # infeasibility detection.
+            problem, infeasible = self._assemble(J, v_total, q, qdot, bias_torque)
+            if infeasible:
+                return JointQPResult(np.zeros(7), "infeasible_torque", time.perf_counter() - start, problem.relaxed_joints)
             qdot_star, status = self._solve(problem)
         except Exception as exc:
             return JointQPResult(np.zeros(7), f"failed_exception:{type(exc).__name__}", time.perf_counter() - start)
-        if qdot_star is None or not np.all(np.isfinite(qdot_star)):
+        if qdot_star is None or not (math.isfinite(sum(qdot_star.tolist())) or np.isfinite(qdot_star).all()):
             return JointQPResult(np.zeros(7), f"failed_{status}", time.perf_counter() - start, problem.relaxed_joints)
         status = "solved_relaxed" if problem.relaxed_joints else "solved"
-        return JointQPResult(qdot_star, status, time.perf_counter() - start, problem.relaxed_joints)
+        return make(JointQPResult, qdot=qdot_star, status=status, solve_time_s=time.perf_counter() - start,
+                    relaxed_joints=problem.relaxed_joints)
 
     def _solve(self, problem: JointQPProblem) -> tuple[np.ndarray | None, str]:
-        import piqp
-
+        piqp = _piqp()
         P = np.asfortranarray(problem.P)
-        G = None if problem.G is None else np.asfortranarray(problem.G)
-        if self._solver is None:
-            self._solver = piqp.DenseSolver()
-            self._solver.settings.verbose = False
-            self._solver.setup(P, problem.c, None, None, G, problem.h_l, problem.h_u, problem.lower, problem.upper)
-        else:
-            self._solver.update(P=P, c=problem.c, G=G, h_l=problem.h_l, h_u=problem.h_u, x_l=problem.lower, x_u=problem.upper)
-        status = self._solver.solve()
+        G = problem.G
+        if G is not None:
+            G = self._G_f if G is self._G else np.asfortranarray(G)
+        try:
+            if self._solver is None:
+                self._solver = piqp.DenseSolver()
+                self._solver.settings.verbose = False
+                # Keep the setup's Ruiz scaling on update (halves the update's cost; the scaling
+                # only conditions the problem: the solution changes within the solver tolerance,
+                # ~1e-11 here, at the same iteration counts).
+                self._solver.settings.preconditioner_reuse_on_update = True
+                self._solver.setup(P, problem.c, None, None, G, problem.h_l, problem.h_u, problem.lower, problem.upper)
+            else:
+                # G is constant, but passing it again keeps piqp's results bit-identical to the
+                # earlier every-field update (leaving it out changes them at the 1e-11 level).
+                self._solver.update(P=P, c=problem.c, G=G, h_l=problem.h_l, h_u=problem.h_u, x_l=problem.lower, x_u=problem.upper)
+            status = self._solver.solve()
+        except Exception:
+            self._solver = None  # never reuse a solver left in an unknown state
+            raise
         if status != piqp.Status.PIQP_SOLVED:
             self._solver = None
             return None, status.name
-        return np.array(self._solver.result.x), "solved"
+        return self._solver.result.x.copy(), "solved"  # (x is a read-only view into the solver)
+
+
+_PIQP = None
+
+
+def _piqp():
+    """piqp, imported on first use (the reference pipeline never needs it)."""
+    global _PIQP
+    if _PIQP is None:
+        import piqp
+
+        _PIQP = piqp
+    return _PIQP
 
 
 class JointVelocitySLSQP(JointVelocityQP):

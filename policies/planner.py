@@ -14,11 +14,13 @@ stopped arm); if the splitter fails it has already fallen back to all-to-the-arm
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._records import make
 from .angular import plan_angular_velocity
 from .config import ClassicalPolicyConfig
 from .estimation import E0_EE, InitialDirectionProber, OnlineDirectionEstimator
@@ -28,6 +30,8 @@ from .velocity_profile import VelocityProfile
 
 Z_BASE = np.array([0.0, 0.0, 1.0])
 """Gravity axis in the base frame (gravity along -z_base)."""
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False  # shared zero vector (every output field gets its own copy)
 
 
 @dataclass(frozen=True)
@@ -113,22 +117,24 @@ class WholeBodyPlanner:
         return self.estimator.estimate.copy()
 
     def step(self, m: PlannerInput) -> PlannerOutput:
-        t_start = time.perf_counter()
+        clock = time.perf_counter
+        t_start = clock()
         timings: dict[str, float] = {}
         R_base_ee = np.asarray(m.R_base_ee, dtype=float)
         J = np.asarray(m.J_base_ee, dtype=float)
-        gravity_dir_ee = R_base_ee.T @ Z_BASE
+        gravity_dir_ee = R_base_ee[2]  # = R_base_ee^T Z_BASE (a view: only read)
 
         if self.probing:
-            t = time.perf_counter()
-            probe = self.prober.step(float(np.linalg.norm(m.force_ee)), gravity_dir_ee)
-            timings["probing"] = time.perf_counter() - t
+            t = clock()
+            fx, fy, fz = np.asarray(m.force_ee, dtype=float).tolist()
+            probe = self.prober.step(math.sqrt(fx * fx + fy * fy + fz * fz), gravity_dir_ee)
+            timings["probing"] = clock() - t
             if not probe.done:
                 v_probe = R_base_ee @ probe.velocity_ee  # V d in the base frame
-                qp = self._joint_qp(J, np.concatenate([v_probe, np.zeros(3)]), m, timings)
+                qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
                 e = self.estimator.estimate
                 return self._output(
-                    qp, np.zeros(3), "probing", e, R_base_ee, v_probe, v_probe, np.zeros(3), np.zeros(3),
+                    qp, _ZERO3, "probing", e, R_base_ee, v_probe, v_probe, _ZERO3, _ZERO3,
                     0.0, "probing", timings, t_start,
                 )
             self.probing = False
@@ -136,34 +142,34 @@ class WholeBodyPlanner:
 
         if self.k >= self.config.n_total:
             e = self.estimator.estimate
-            zero = np.zeros(3)
             qp = JointQPResult(np.zeros(7), "done", 0.0)
-            return self._output(qp, zero, "done", e, R_base_ee, zero, zero, zero, zero, 0.0, "done", timings, t_start)
+            return self._output(qp, _ZERO3, "done", e, R_base_ee, _ZERO3, _ZERO3, _ZERO3, _ZERO3, 0.0, "done", timings, t_start)
 
         k = self.k
         phase = "startup" if k <= self.config.n_startup else "regular"
-        t = time.perf_counter()
+        t = clock()
         e = self.estimator.update(k, m.force_ee, m.p_world_ee, m.R_world_ee, gravity_dir_ee)
-        timings["estimation"] = time.perf_counter() - t
+        timings["estimation"] = clock() - t
 
-        t = time.perf_counter()
+        t = clock()
         speed = self.profile(k)
-        v_des = speed * (R_base_ee @ e)
-        timings["profile"] = time.perf_counter() - t
+        e_base = R_base_ee @ e
+        v_des = speed * e_base
+        timings["profile"] = clock() - t
 
-        t = time.perf_counter()
+        t = clock()
         omega_ee = plan_angular_velocity(e, self.config.angular) if phase == "regular" else np.zeros(3)
-        timings["angular"] = time.perf_counter() - t
+        timings["angular"] = clock() - t
 
         split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed)
         timings["splitter"] = split.solve_time_s
 
-        v_total = np.concatenate([split.v_arm_base, R_base_ee @ omega_ee])
+        v_total = np.concatenate((split.v_arm_base, R_base_ee @ omega_ee))
         qp = self._joint_qp(J, v_total, m, timings)
         self.k += 1
         return self._output(
             qp, split.v_base_base, phase, e, R_base_ee, v_des, split.v_arm_base, split.v_base_base, omega_ee,
-            split.lam, split.status, timings, t_start,
+            split.lam, split.status, timings, t_start, e_base=e_base,
         )
 
     def _joint_qp(self, J: np.ndarray, v_total: np.ndarray, m: PlannerInput, timings: dict[str, float]) -> JointQPResult:
@@ -171,19 +177,32 @@ class WholeBodyPlanner:
         timings["joint_qp"] = qp.solve_time_s
         return qp
 
-    def _output(self, qp, v_base, phase, e, R_base_ee, v_des, v_arm, v_base_share, omega_ee, lam, split_status, timings, t_start) -> PlannerOutput:
-        base_cmd = np.array([v_base[0], v_base[1], 0.0]) if qp.ok else np.zeros(3)
+    def _output(self, qp, v_base, phase, e, R_base_ee, v_des, v_arm, v_base_share, omega_ee, lam, split_status, timings,
+                t_start, e_base=None) -> PlannerOutput:
+        """The step's output. With e_base given (the regular path) every array argument is a fresh
+        array of this step that nothing else holds, so it is handed on without a copy."""
+        if qp.ok:
+            vx, vy = v_base.tolist()[:2]
+            base_cmd = np.array([vx, vy, 0.0])
+        else:
+            base_cmd = np.zeros(3)
         timings["total"] = time.perf_counter() - t_start
-        return PlannerOutput(
-            qdot_arm=qp.qdot.copy(),
+        if e_base is None:  # probing / done: shared or aliased arrays
+            qdot, e, e_base = qp.qdot.copy(), e.copy(), R_base_ee @ e
+            v_des, v_arm, v_base_share, omega_ee = (np.array(v, dtype=float) for v in (v_des, v_arm, v_base_share, omega_ee))
+        else:
+            qdot = qp.qdot
+        return make(
+            PlannerOutput,
+            qdot_arm=qdot,
             base_velocity=base_cmd,
             phase=phase,
-            unconstrained_direction_ee=e.copy(),
-            unconstrained_direction_base=R_base_ee @ e,
-            v_des_base=np.asarray(v_des, dtype=float).copy(),
-            v_arm_base=np.asarray(v_arm, dtype=float).copy(),
-            v_base_base=np.asarray(v_base_share, dtype=float).copy(),
-            omega_ee=np.asarray(omega_ee, dtype=float).copy(),
+            unconstrained_direction_ee=e,
+            unconstrained_direction_base=e_base,
+            v_des_base=v_des,
+            v_arm_base=v_arm,
+            v_base_base=v_base_share,
+            omega_ee=omega_ee,
             lam=float(lam),
             splitter_status=split_status,
             qp_status=qp.status,

@@ -15,6 +15,7 @@ safe fixed-base split (all to the arm, base zero), which the joint QP still boun
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -22,6 +23,7 @@ import numpy as np
 import scipy.optimize
 import scipy.sparse
 
+from ._records import make
 from .config import ClassicalPolicyConfig, RobotLimits, SplitterConfig
 
 LAMBDA_EPS = 1e-4
@@ -32,8 +34,11 @@ def adaptive_scaling(distance: float, r_lim: float, rate: float) -> float:
     """lambda = sgn(R - R_lim) (1 - exp(-alpha |R - R_lim|)) (eq. 5.9), in (-1, 1).
 
     distance R [m] = horizontal EE-base distance (eq. 5.8); r_lim R_lim [m]; rate alpha [1/m]."""
-    gap = distance - r_lim
-    return float(np.sign(gap) * (1.0 - np.exp(-rate * abs(gap))))
+    gap = float(distance) - r_lim
+    if gap != gap:  # nan in, nan out (as np.sign)
+        return math.nan
+    sign = 1.0 if gap > 0 else (-1.0 if gap < 0 else 0.0)
+    return sign * (1.0 - math.exp(-rate * abs(gap)))
 
 
 def mid_range_joint_velocity(
@@ -100,6 +105,8 @@ class VelocitySplitter:
         self.control_dt = float(control_dt)
         self.q_mid = limits.q_mid
         self.qdot_max = np.asarray(limits.qdot_max, dtype=float)
+        self._q_mid_list = np.asarray(self.q_mid, dtype=float).tolist()
+        self._qdot_max_list = self.qdot_max.tolist()
 
     def split(
         self,
@@ -114,33 +121,48 @@ class VelocitySplitter:
         p_base_ee (3,) [m] EE position in the base frame; J_lin_base (3, 7) arm linear Jacobian
         in the base frame; q (7,) [rad]; speed |v|(k) [m/s] sets the bound beta |v|(k) (5.15)."""
         start = time.perf_counter()
+        cfg = self.config
         v_des = np.asarray(v_des_base, dtype=float)
-        p = np.asarray(p_base_ee, dtype=float)
-        lam = adaptive_scaling(float(np.hypot(p[0], p[1])), self.config.r_lim, self.config.lambda_rate)  # 5.8-5.9
-        qdot_mid = mid_range_joint_velocity(
-            q, self.q_mid, self.control_dt, self.config.gamma, -self.qdot_max, self.qdot_max
-        )
-        mid_xy = (np.asarray(J_lin_base, dtype=float) @ qdot_mid)[:2]  # = lam * hat v_mid (eq. 5.16)
+        px, py = np.asarray(p_base_ee, dtype=float)[:2].tolist()
+        lam = adaptive_scaling(math.hypot(px, py), cfg.r_lim, cfg.lambda_rate)  # 5.8-5.9
+        # qdot_mid of mid_range_joint_velocity (eq. 5.12-5.13) on Python floats (cheaper than
+        # numpy calls on 7-vectors; same arithmetic, and nan stays nan as in np.clip)
+        gamma, dt = cfg.gamma, self.control_dt
+        q_l = np.asarray(q, dtype=float).tolist()
+        if len(q_l) != len(self._q_mid_list):
+            raise ValueError(f"q must have {len(self._q_mid_list)} values, got {len(q_l)}")
+        qdot_mid = []
+        for q_mid, qi, v_max in zip(self._q_mid_list, q_l, self._qdot_max_list):
+            step = gamma * (q_mid - qi) / dt
+            qdot_mid.append(-v_max if step < -v_max else (v_max if step > v_max else step))
+        mid_x, mid_y = (np.asarray(J_lin_base, dtype=float) @ np.array(qdot_mid))[:2].tolist()  # = lam * hat v_mid (eq. 5.16)
         lam_safe = lam if abs(lam) >= LAMBDA_EPS else (LAMBDA_EPS if lam >= 0 else -LAMBDA_EPS)
-        v_hat_mid = mid_xy / lam_safe
-        radius = self.config.beta * max(0.0, float(speed))
+        v_hat_mid = np.array([mid_x / lam_safe, mid_y / lam_safe])
+        radius = cfg.beta * max(0.0, float(speed))
         try:
             delta, status = self._solve(v_des[:2].copy(), v_hat_mid, lam, radius)
         except Exception as exc:  # a solver must never take the control loop down
             delta, status = None, f"fallback_exception:{type(exc).__name__}"
-        if delta is None or not np.all(np.isfinite(delta)):
+        if delta is not None:
+            delta = np.asarray(delta, dtype=float)
+        if delta is None or not all(map(math.isfinite, delta.ravel().tolist())):
             status = status if status.startswith("fallback") else f"fallback_{status}"
             return self._result(v_des, np.zeros(2), lam, status, start, all_to_arm=True)
-        return self._result(v_des, np.asarray(delta, dtype=float), lam, status, start)
+        return self._result(v_des, delta, lam, status, start)
 
     def _result(self, v_des: np.ndarray, delta: np.ndarray, lam: float, status: str, start: float, all_to_arm: bool = False) -> SplitResult:
         if all_to_arm:  # safe split: the arm takes v_des, the base stays still
             v_arm, delta = v_des.copy(), np.zeros(2)
+            v_base = v_des - v_arm  # eq. 5.7 / 5.11
+            v_base[2] = 0.0
         else:
-            v_arm = np.array([lam * delta[0], lam * delta[1], v_des[2]])  # eq. 5.10
-        v_base = v_des - v_arm  # eq. 5.7 / 5.11
-        v_base[2] = 0.0
-        return SplitResult(v_arm, v_base, delta, lam, status, time.perf_counter() - start)
+            vx, vy, vz = v_des.tolist()
+            d0, d1 = delta.tolist()
+            ax, ay = lam * d0, lam * d1
+            v_arm = np.array([ax, ay, vz])  # eq. 5.10
+            v_base = np.array([vx - ax, vy - ay, 0.0])  # eq. 5.7 / 5.11
+        return make(SplitResult, v_arm_base=v_arm, v_base_base=v_base, delta=delta, lam=lam, status=status,
+                    solve_time_s=time.perf_counter() - start)
 
     def _solve(self, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, radius: float) -> tuple[np.ndarray | None, str]:
         raise NotImplementedError
@@ -153,7 +175,8 @@ class FixedBaseSplitter(VelocitySplitter):
 
     def split(self, v_des_base, p_base_ee, J_lin_base, q, speed) -> SplitResult:  # type: ignore[override]
         v_des = np.asarray(v_des_base, dtype=float)
-        return SplitResult(v_des.copy(), np.zeros(3), np.zeros(2), 0.0, "fixed_base", 0.0)
+        return make(SplitResult, v_arm_base=v_des.copy(), v_base_base=np.zeros(3), delta=np.zeros(2), lam=0.0,
+                    status="fixed_base", solve_time_s=0.0)
 
 
 class LCQPSplitter(VelocitySplitter):
@@ -161,8 +184,8 @@ class LCQPSplitter(VelocitySplitter):
     s.t. N Delta <= beta |v| (N_p-gon, eq. 5.35-5.39), as the QP 1/2 Delta^T G Delta - a^T Delta
     with G = (c2 + c1 lam^2) I (5.33), a = c1 lam hat v_des + c2 hat v_mid (5.34).
 
-    ``backend="piqp"`` (default, set up once then ``update``: ~50 us vs ~55 us per solve with
-    a fresh setup, measured on this machine) or ``"slsqp"`` (reference for benchmarks)."""
+    ``backend="piqp"`` (default; set up once, then each step ``update``s G, a and the bound) or
+    ``"slsqp"`` (reference for benchmarks)."""
 
     name = "c2"
 
@@ -174,36 +197,64 @@ class LCQPSplitter(VelocitySplitter):
         self.normals, _ = polygon_constraints(config.n_polygon, 1.0)
         self._normals_f = np.asfortranarray(self.normals)
         self._solver = None
+        # piqp copies its data on setup/update, so these buffers are refilled in place each step.
+        self._P = np.zeros((2, 2), order="F")
+        self._h = np.empty(len(self.normals))
+        self._lower = np.full(len(self.normals), -np.inf)
 
     def _solve(self, v_hat_des, v_hat_mid, lam, radius):
         if radius <= 0.0:
             return np.zeros(2), "zero_speed"
         c = self.config
         g = c.c2 + c.c1 * lam**2  # eq. 5.33
-        a = c.c1 * lam * v_hat_des + c.c2 * v_hat_mid  # eq. 5.34
-        h = np.full(len(self.normals), radius)  # eq. 5.38
         if self.backend == "slsqp":
+            a = c.c1 * lam * v_hat_des + c.c2 * v_hat_mid  # eq. 5.34
+            h = np.full(len(self.normals), radius)  # eq. 5.38
             res = scipy.optimize.minimize(
                 lambda x: 0.5 * g * x @ x - a @ x, np.zeros(2), jac=lambda x: g * x - a, method="SLSQP",
                 constraints=[{"type": "ineq", "fun": lambda x: h - self.normals @ x, "jac": lambda x: -self.normals}],
                 options={"ftol": 1e-12, "maxiter": 200},
             )
             return (res.x, "solved") if res.success else (None, f"slsqp_{res.status}")
-        import piqp
-
-        P = np.asfortranarray(g * np.eye(2))
-        lower = np.full(len(h), -np.inf)
-        if self._solver is None:
-            self._solver = piqp.DenseSolver()
-            self._solver.settings.verbose = False
-            self._solver.setup(P, -a, None, None, self._normals_f, lower, h, None, None)
-        else:
-            self._solver.update(P=P, c=-a, h_u=h)
-        status = self._solver.solve()
+        piqp = _piqp()
+        c1_lam = c.c1 * lam
+        (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
+        minus_a = np.array([-(c1_lam * d0 + c.c2 * m0), -(c1_lam * d1 + c.c2 * m1)])  # -a, eq. 5.34
+        P = self._P
+        P[0, 0] = P[1, 1] = g  # G = g I (eq. 5.33)
+        h = self._h
+        h.fill(radius)  # eq. 5.38
+        try:
+            if self._solver is None:
+                self._solver = piqp.DenseSolver()
+                self._solver.settings.verbose = False
+                # Keep the setup's Ruiz scaling on update (halves the update's cost; the solution
+                # changes within the solver tolerance, ~1e-8, at the same iteration counts).
+                self._solver.settings.preconditioner_reuse_on_update = True
+                self._solver.setup(P, minus_a, None, None, self._normals_f, self._lower, h, None, None)
+            else:  # only what changes: G (via lambda), a and the bound
+                self._solver.update(P=P, c=minus_a, h_u=h)
+            status = self._solver.solve()
+        except Exception:
+            self._solver = None  # never reuse a solver left in an unknown state
+            raise
         if status != piqp.Status.PIQP_SOLVED:
             self._solver = None  # set up afresh next time
             return None, f"piqp_{status.name}"
-        return np.array(self._solver.result.x), "solved"
+        return self._solver.result.x.copy(), "solved"  # (x is a read-only view into the solver)
+
+
+_PIQP = None
+
+
+def _piqp():
+    """piqp, imported on first use (the reference pipeline never needs it)."""
+    global _PIQP
+    if _PIQP is None:
+        import piqp
+
+        _PIQP = piqp
+    return _PIQP
 
 
 class QCCOSplitter(VelocitySplitter):
@@ -244,39 +295,69 @@ class QCCOSplitter(VelocitySplitter):
 class SOCPSplitter(VelocitySplitter):
     """c4: eq. 5.17-5.29 with x = [x1, x2, D1, D2]: min c1 x1 + c2 x2 s.t.
     ||lam Delta - hat v_des|| <= x1, ||Delta - hat v_mid|| <= x2, ||Delta|| <= beta |v|,
-    each written as s_k = h_k - G_k x in a 3-dim second-order cone (eq. 5.25-5.29), clarabel."""
+    each written as s_k = h_k - G_k x in a 3-dim second-order cone (eq. 5.25-5.29), clarabel.
+
+    The clarabel solver is built once and then updated in place (``DefaultSolver.update``: G's
+    lambda entries and h), which skips the setup (equilibration, symbolic factorization) and the
+    scipy.sparse construction of a fresh solver each step. The update reuses the first problem's
+    equilibration, so the result differs from a fresh setup's within clarabel's tolerances (both
+    are equally close to the exact optimum)."""
 
     name = "c4"
+
+    # x = [x1, x2, D1, D2]; the 9 x 4 G of eq. 5.27-5.29 in CSC form with a fixed pattern: column
+    # j holds rows _G_INDICES[_G_INDPTR[j]:_G_INDPTR[j + 1]], all -1 except data[2] = G[1, 2] and
+    # data[5] = G[2, 3] = -lam (kept as entries even when lambda = 0, so clarabel's data update
+    # applies). The problem is set up once; each step updates these values and h.
+    _G_INDICES = np.array([0, 3, 1, 4, 7, 2, 5, 8], dtype=np.int64)
+    _G_INDPTR = np.array([0, 1, 2, 5, 8], dtype=np.int64)
+
+    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float) -> None:
+        super().__init__(config, limits, control_dt)
+        self._solver = None
+        self._G_data = np.full(8, -1.0)
+        self._h = np.zeros(9)
+
+    def _setup(self) -> None:
+        import clarabel
+
+        c = self.config
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False  # no rows to presolve away here; and it blocks data updates
+        settings.input_sparse_dropzeros = False
+        G = scipy.sparse.csc_matrix((self._G_data.copy(), self._G_INDICES, self._G_INDPTR), shape=(9, 4))
+        self._solver = clarabel.DefaultSolver(
+            scipy.sparse.csc_matrix((4, 4)),
+            np.array([c.c1, c.c2, 0.0, 0.0]),  # eq. 5.18
+            G,
+            self._h.copy(),
+            [clarabel.SecondOrderConeT(3)] * 3,
+            settings,
+        )
+        self._ok_statuses = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 
     def _solve(self, v_hat_des, v_hat_mid, lam, radius):
         if radius <= 0.0:
             return np.zeros(2), "zero_speed"
-        import clarabel
-
-        c = self.config
-        G = np.array(
-            [
-                [-1, 0, 0, 0], [0, 0, -lam, 0], [0, 0, 0, -lam],  # eq. 5.27
-                [0, -1, 0, 0], [0, 0, -1, 0], [0, 0, 0, -1],  # eq. 5.28
-                [0, 0, 0, 0], [0, 0, -1, 0], [0, 0, 0, -1],  # eq. 5.29
-            ],
-            dtype=float,
-        )
-        h = np.array([0.0, -v_hat_des[0], -v_hat_des[1], 0.0, -v_hat_mid[0], -v_hat_mid[1], radius, 0.0, 0.0])
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        solver = clarabel.DefaultSolver(
-            scipy.sparse.csc_matrix((4, 4)),
-            np.array([c.c1, c.c2, 0.0, 0.0]),  # eq. 5.18
-            scipy.sparse.csc_matrix(G),
-            h,
-            [clarabel.SecondOrderConeT(3)] * 3,
-            settings,
-        )
-        solution = solver.solve()
-        if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+        data, h = self._G_data, self._h
+        data[2] = data[5] = -lam  # eq. 5.27
+        (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
+        h[1], h[2], h[4], h[5], h[6] = -d0, -d1, -m0, -m1, radius  # eq. 5.27-5.29
+        try:
+            if self._solver is None:
+                self._setup()  # the problem is built once; later steps update G's values and h
+            else:
+                self._solver.update(A=data, b=h)
+            solution = self._solver.solve()
+        except Exception:
+            self._solver = None  # never reuse a solver left in an unknown state
+            raise
+        if solution.status not in self._ok_statuses:
+            self._solver = None  # set up afresh next time
             return None, f"clarabel_{solution.status}"
-        return np.array(solution.x[2:4]), "solved"
+        x = solution.x
+        return np.array([x[2], x[3]]), "solved"
 
 
 def make_splitter(config: ClassicalPolicyConfig, reference: bool = False) -> VelocitySplitter:
