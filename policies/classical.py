@@ -182,6 +182,8 @@ class ClassicalPolicy:
             "splitter_status": out.splitter_status,
             "qp_status": out.qp_status,
             "timings": dict(out.timings),
+            # d_init of Algorithm 1 once probing has finished (None before, or with probing off).
+            "initial_direction_ee": self._planners[i].initial_direction_ee,
         }
         return action
 

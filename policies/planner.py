@@ -113,6 +113,12 @@ class WholeBodyPlanner:
         self.estimator.reset(E0_EE)
 
     @property
+    def initial_direction_ee(self) -> np.ndarray | None:
+        """d_init (3,) of Algorithm 1 (EE frame) once probing has finished, else None."""
+        result = self.prober._result
+        return None if result is None else result.copy()
+
+    @property
     def direction_ee(self) -> np.ndarray:
         return self.estimator.estimate.copy()
 

@@ -293,13 +293,11 @@ def _vec3(d: Mapping | None, key: str) -> np.ndarray:
 
 
 def _prober_direction(policy) -> np.ndarray | None:
-    """d_init of Algorithm 1 right after probing (before the first online update), if accessible.
-    NOTE: reads ClassicalPolicy internals; falls back to the first online estimate when absent."""
-    try:
-        res = policy._planners[0].prober._result  # noqa: SLF001
-        return None if res is None else np.asarray(res, dtype=float).copy()
-    except AttributeError:
-        return None
+    """d_init of Algorithm 1 right after probing (``diagnostics["initial_direction_ee"]``), if the
+    policy reports it; None otherwise (the caller falls back to the first online estimate)."""
+    diag = getattr(policy, "diagnostics", None)
+    value = diag.get("initial_direction_ee") if isinstance(diag, Mapping) else None
+    return None if value is None else np.asarray(value, dtype=float).copy()
 
 
 def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
