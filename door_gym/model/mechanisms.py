@@ -189,7 +189,7 @@ _NOMINAL: dict[str, dict] = {
         body_size=(0.2, 0.3, 0.1), support_height=0.625, joint_range=(0.0, 0.27),
         damping=8.0, frictionloss=0.0, spring_stiffness=0.0,
         handle_length=0.16, handle_radius=0.01, handle_standoff=0.05, handle_mass=0.01,
-        handle_position=(0.1575, 0.022), hinge_side="left", success_fraction=0.6,
+        handle_position=(0.1575, 0.0), hinge_side="left", success_fraction=0.6,
         # Bar along the slide axis, so that the robot grasps it from its side like a drawer handle
         # (hand horizontal, fingers closing vertically) and pulls along e0 = -z_EE as in the thesis.
         handle_shape="cylinder", handle_vertical=True),
@@ -285,7 +285,7 @@ RANDOMIZATION: dict[str, RandomizationRanges] = {
         size_scale=(0.9, 1.15), range_max=(0.2, 0.27), panel_mass=(0.02, 0.3), damping=(1.0, 10.0),
         frictionloss=(0.0, 0.5), spring_stiffness=(0.5, 3.0), handle_length=(0.1, 0.16),
         handle_radius=(0.0075, 0.0125), handle_lateral_frac=(0.35, 0.65),
-        handle_height_frac=(0.09, 0.13), handle_mass_scale=(0.5, 2.0), support_height=(0.55, 0.8)),
+        handle_height_frac=(0.0, 0.05), handle_mass_scale=(0.5, 2.0), support_height=(0.55, 0.8)),
     "room_door": RandomizationRanges(
         size_scale=(0.9, 1.1), range_max=(math.radians(80), math.radians(110)), panel_mass=(1.0, 15.0),
         damping=(1.0, 8.0), frictionloss=(0.0, 2.0), spring_stiffness=(1.0, 5.0),
@@ -406,7 +406,8 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
     if family == "sliding_lid":  # bar along x: lateral extent is the bar's thickness
         lat_half, vert_half = (half_w, half_l) if not nom.handle_vertical else (half_l, half_w)
     lat = float(np.clip(lat, lat_half, panel[1] - lat_half))
-    lo_v = (0.0 if family == "sliding_lid" else bottom) + vert_half
+    # The lid's bar may sit right over its front edge (a lip handle), so the hand clears the box.
+    lo_v = 0.0 if family == "sliding_lid" else bottom + vert_half
     hi_v = (0.0 if family == "sliding_lid" else bottom) + panel[2] - vert_half
     vert = float(np.clip(vert, lo_v, hi_v))
     kw["handle_position"] = (lat, vert)
@@ -621,7 +622,8 @@ def _layout(p: MechanismParams) -> _Layout:
         ext_d = p.handle_length / 2 if along_x else p.handle_radius
         _check(ext_lat - 1e-9 <= lat <= w - ext_lat + 1e-9, "handle_position",
                f"lateral {lat:.3f} puts the bar off the lid (width {w:.3f})")
-        _check(ext_d - 1e-9 <= vert <= h - ext_d + 1e-9, "handle_position",
+        # The bar may sit over the lid's front edge (vert >= 0, a lip handle), not beyond it.
+        _check(-1e-9 <= vert <= h - ext_d + 1e-9, "handle_position",
                f"depth {vert:.3f} puts the bar off the lid (depth {h:.3f})")
     return L
 
