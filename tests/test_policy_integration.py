@@ -1,0 +1,52 @@
+"""Integration: the classical policy opens every mechanism family in the env, friction grasp.
+
+Nominal mechanism parameters, the thesis's 45 deg grasp misalignment, the policy's ``tuned`` preset
+(the thesis's values with the filter cut-off raised for the 20 Hz loop, see docs/policy.md), each
+controller, initial direction estimation off and on.
+
+The mobile-base controllers (c2, c3, c4) must open all six families. The fixed base (c1) runs out
+of room on three of them, as the thesis's fixed-base baseline does more often than its mobile ones:
+the room door swings into the base before reaching its 45 deg target (measured at base distances
+up to 1.0 m; the env counts it as a failure and the test asserts exactly that), and the sliding
+door's 0.5 m travel and the dishwasher's arc leave the arm's workspace (grasp lost; not asserted).
+"""
+
+import numpy as np
+import pytest
+
+import door_gym
+from door_gym.env import DoorEnv
+from policies import ClassicalPolicy, ClassicalPolicyConfig
+
+FAMILIES = door_gym.FAMILIES
+
+
+def run_episode(family: str, controller: str, initial_estimation: bool, max_steps: int = 600):
+    env = DoorEnv(family=family, randomization=0.0)
+    obs, info = env.reset(seed=0, options={"misalignment": np.radians(45.0)})
+    assert env.config.grasp == "friction"
+    policy = ClassicalPolicy(ClassicalPolicyConfig.tuned(), controller=controller,
+                             initial_estimation=initial_estimation)
+    for _ in range(max_steps):
+        action, _ = policy.predict(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    return info, policy
+
+
+@pytest.mark.parametrize("initial_estimation", [False, True], ids=["e0", "probing"])
+@pytest.mark.parametrize("controller", ["c1", "c2", "c3", "c4"])
+def test_policy_opens_every_family(controller, initial_estimation):
+    outcomes = {}
+    for family in FAMILIES:
+        info, policy = run_episode(family, controller, initial_estimation)
+        outcomes[family] = "success" if info["is_success"] else info["failure_reason"] or "not_opened"
+        if initial_estimation:
+            assert policy.diagnostics["initial_direction_ee"] is not None
+    expected = {f: "success" for f in FAMILIES}
+    if controller == "c1":
+        expected["room_door"] = "base_collision"
+        for family in ("sliding_door", "dishwasher"):
+            del expected[family], outcomes[family]
+    assert outcomes == expected
