@@ -15,6 +15,7 @@ an MLP sees values of order one. All wrappers are picklable (``copy.deepcopy``, 
 
 from __future__ import annotations
 
+import pickle
 from typing import Any, Mapping
 
 import gymnasium as gym
@@ -168,6 +169,9 @@ class ResidualWrapper(gym.Wrapper):
             dict key -> divisor.
 
     Observation: see the module doc. Action: ``Box(-1, 1, (10,))`` (the residual before ``scale``).
+    Pickling: if the base policy cannot be pickled in its current state (the classical pipeline
+    holds QP solver objects after its first step), a copy of it taken at construction is restored
+    instead, i.e. an unpickled wrapper's base policy restarts from scratch (call ``reset``).
     ``info`` gains ``base_action`` (the base action sent with this step), ``residual_action``
     (``scale * a_agent``) and ``env_action`` (what the env received).
     """
@@ -177,6 +181,10 @@ class ResidualWrapper(gym.Wrapper):
                  obs_scale=None) -> None:
         super().__init__(env)
         self.base_policy = base_policy if base_policy is not None else default_base_policy()
+        try:
+            self._base_policy_blob = pickle.dumps(self.base_policy)
+        except Exception:  # noqa: BLE001 - an unpicklable base policy only makes the wrapper unpicklable
+            self._base_policy_blob = None
         self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
         if np.any(self.scale < 0):
             raise ValueError(f"scale must be >= 0, got {scale}")
@@ -187,6 +195,21 @@ class ResidualWrapper(gym.Wrapper):
         self._base_action = np.zeros(10, np.float32)
         self._direction = np.zeros(3, np.float32)
         self._raw_obs = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        try:
+            pickle.dumps(self.base_policy)
+        except Exception:  # noqa: BLE001
+            if self._base_policy_blob is None:
+                raise
+            state["base_policy"] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if self.base_policy is None:
+            self.base_policy = pickle.loads(self._base_policy_blob)
 
     @property
     def include_base_action(self) -> bool:
@@ -286,6 +309,11 @@ class ResidualAgent:
     def reset(self) -> None:
         if self.base_policy is not None and hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
+
+    @property
+    def diagnostics(self):
+        """The base policy's diagnostics of the last step (None from scratch)."""
+        return getattr(self.base_policy, "diagnostics", None) if self.base_policy is not None else None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         d = _as_dict(observation)

@@ -294,6 +294,10 @@ class SeededEvalCallback(BaseCallback):
             self._run()
         return True
 
+    def _on_training_end(self) -> None:
+        if self._last != self.num_timesteps:
+            self._run()
+
 
 class CheckpointSaver(BaseCallback):
     """Every ``save_freq`` env steps save ``checkpoints/model_<steps>.zip`` and ``checkpoints/last.zip``
@@ -348,7 +352,7 @@ class TqdmProgress(BaseCallback):
 # Training
 # --------------------------------------------------------------------------------------------------
 DEFAULTS: dict[str, Any] = dict(
-    env_id="door_gym/HardAnyMechanism-v0", env_kwargs={}, algo="sac", residual=True, scale=0.1,
+    env_id="door_gym/HardAnyMechanism-v0", env_kwargs={}, algo="sac", residual=True, scale=0.05,
     include_base_action=True, include_direction=True, obs_scale="default", base_controller="c2",
     steps=100_000, n_envs=1, seed=0, net_arch=[256, 256], learning_rate=3e-4, gamma=0.99,
     batch_size=256, buffer_size=300_000, learning_starts=None, train_freq=1, gradient_steps=1,
@@ -366,12 +370,13 @@ def resolve_config(cfg: dict[str, Any]) -> dict[str, Any]:
     if cfg["learning_starts"] is None:
         cfg["learning_starts"] = 1000
     if cfg["critic_warmup"] is None:
-        cfg["critic_warmup"] = 2000 if res else 0
+        cfg["critic_warmup"] = 5000 if res else 0
     if cfg["policy_warmup"] is None:
         cfg["policy_warmup"] = bool(res)
     if not res:
         cfg["zero_init"] = cfg["zero_init"] if cfg.get("_zero_init_set") else False
     cfg.pop("_zero_init_set", None)
+    cfg.pop("_steps_set", None)
     return cfg
 
 
@@ -505,7 +510,7 @@ def parse_args(argv=None) -> tuple[dict[str, Any], str, Any]:
     p.add_argument("--no-direction-obs", dest="include_direction", action="store_false", help="do not observe the base direction estimate")
     p.add_argument("--raw-obs", dest="obs_scale", action="store_const", const=None, default=d["obs_scale"],
                    help="no fixed per-key observation scaling")
-    p.add_argument("--steps", type=int, default=d["steps"], help="total env steps (all envs)")
+    p.add_argument("--steps", type=int, default=None, help=f"total env steps, all envs (default {d['steps']}; with --resume: the original run's)")
     p.add_argument("--n-envs", type=int, default=d["n_envs"], help="parallel envs (SubprocVecEnv if > 1)")
     p.add_argument("--seed", type=int, default=d["seed"])
     p.add_argument("--net-arch", default="256,256", help="hidden layer sizes (actor and critic)")
@@ -525,7 +530,7 @@ def parse_args(argv=None) -> tuple[dict[str, Any], str, Any]:
     p.add_argument("--zero-init", type=_onoff, default=None, help="zero residual at start (default: on with --residual on)")
     p.add_argument("--init-std", type=float, default=d["init_std"], help="initial policy std with --zero-init (SAC, PPO)")
     p.add_argument("--critic-warmup", type=int, default=None,
-                   help="critic-only gradient steps (PPO: epochs) before the actor moves (default: 2000 residual, 0 scratch)")
+                   help="critic-only gradient steps (PPO: epochs) before the actor moves (default: 5000 residual, 0 scratch)")
     p.add_argument("--policy-warmup", type=_onoff, default=None,
                    help="collect with the policy, not uniform noise, before learning_starts (default: on residual)")
     p.add_argument("--eval-freq", type=int, default=d["eval_freq"], help="env steps between evaluations (0: only at start/end)")
@@ -547,6 +552,8 @@ def parse_args(argv=None) -> tuple[dict[str, Any], str, Any]:
         cfg["ent_coef"] = float(a.ent_coef)
     except ValueError:
         cfg["ent_coef"] = a.ent_coef
+    cfg["steps"] = a.steps if a.steps is not None else d["steps"]
+    cfg["_steps_set"] = a.steps is not None
     cfg["zero_init"] = a.residual if a.zero_init is None else a.zero_init
     cfg["_zero_init_set"] = True
     out = a.out or f"results/residual/{a.env_id.split('/')[-1]}_{a.algo}_{'residual' if a.residual else 'scratch'}_s{a.seed}"
@@ -560,7 +567,8 @@ def main(argv=None) -> int:
         if cfg_path.exists():  # keep the original run's settings (the step budget may be raised)
             with open(cfg_path) as f:
                 old = json.load(f)
-            old["steps"] = cfg["steps"]
+            if cfg["_steps_set"]:
+                old["steps"] = cfg["steps"]
             old["progress"] = cfg["progress"]
             cfg = old
     model = train(cfg, out, resume=resume)

@@ -1,0 +1,173 @@
+"""Residual RL: wrapper equivalence, short SAC training with save/load, vectorized envs, hard tasks."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import door_gym  # noqa: F401
+from door_gym.hard import HardDoorEnv
+from door_gym.wrappers import FlatObservation, ResidualAgent, ResidualWrapper
+from policies.classical import ClassicalPolicy
+
+ENV_ID = "door_gym/HardAnyMechanism-v0"
+TINY = dict(net_arch=[16, 16], batch_size=16, learning_starts=40, buffer_size=2000, eval_episodes=1, eval_freq=0,
+            checkpoint_freq=0, progress=False, threads=1)
+
+
+def _base_alone(seed: int, n: int):
+    env = gym.make(ENV_ID)
+    pol = ClassicalPolicy(controller="c2")
+    obs, _ = env.reset(seed=seed)
+    pol.reset()
+    actions, observations = [], [obs]
+    for _ in range(n):
+        a, _ = pol.predict(obs)
+        actions.append(a)
+        obs, _, term, trunc, _ = env.step(a)
+        observations.append(obs)
+        if term or trunc:
+            break
+    return actions, observations
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_zero_residual_reproduces_base_policy(seed):
+    n = 40
+    ref_actions, ref_obs = _base_alone(seed, n)
+    env = ResidualWrapper(gym.make(ENV_ID), scale=0.3, obs_scale=True)
+    obs, _ = env.reset(seed=seed)
+    assert env.observation_space.contains(obs) or obs.shape == env.observation_space.shape
+    for t, ref in enumerate(ref_actions):
+        np.testing.assert_array_equal(env.base_action, ref)
+        obs, _, term, trunc, info = env.step(np.zeros(10, np.float32))
+        np.testing.assert_array_equal(info["env_action"], np.clip(ref, -1, 1))
+        np.testing.assert_array_equal(info["base_action"], ref)
+        for k in ref_obs[t + 1]:
+            np.testing.assert_array_equal(env.raw_observation[k], ref_obs[t + 1][k])
+        if term or trunc:
+            break
+    assert obs.shape == (41 + 10 + 3,)
+
+
+def test_wrapper_observation_layout_and_pickle():
+    env = ResidualWrapper(gym.make(ENV_ID), scale=0.1)
+    obs, _ = env.reset(seed=0)
+    raw = env.raw_observation
+    np.testing.assert_array_equal(obs[:7], raw["arm_qpos"])
+    np.testing.assert_array_equal(obs[41:51], env.base_action)
+    np.testing.assert_array_equal(obs[51:54], env.base_policy.diagnostics["direction_ee"].astype(np.float32))
+    # Mid-episode the classical policy holds unpicklable solvers: the clone gets a fresh base policy.
+    clone = pickle.loads(pickle.dumps(env))
+    clone.step(np.zeros(10, np.float32))
+    # A fresh wrapper round-trips: same env state, a working base policy of the same kind.
+    fresh = ResidualWrapper(gym.make(ENV_ID), scale=0.1)
+    twin = pickle.loads(pickle.dumps(fresh))
+    assert type(twin.base_policy) is type(fresh.base_policy)
+    o1, _ = fresh.reset(seed=2)
+    o2, _ = twin.reset(seed=2)
+    np.testing.assert_array_equal(o1[:41], o2[:41])
+    a = np.full(10, 0.5, np.float32)
+    for _ in range(3):
+        fresh.step(a)
+        twin.step(a)
+    d = ResidualWrapper(gym.make(ENV_ID), flat=False, include_direction=False)
+    od, _ = d.reset(seed=0)
+    assert set(od) == {k for k in d.observation_space.spaces} and "base_action" in od and "base_direction" not in od
+    f = FlatObservation(gym.make(ENV_ID, flat_obs=True))
+    of, _ = f.reset(seed=0)
+    assert of.shape == (41,) and f.observation_space.shape == (41,)
+
+
+def test_base_policy_pickle_roundtrip_is_exact():
+    """The wrapper's pickling relies on the base policy's: an unpickled ClassicalPolicy must act
+    exactly like the original (e.g. RobotKinematics must not lose its Jacobian views)."""
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=2)
+    pol = ClassicalPolicy(controller="c2")
+    twin = pickle.loads(pickle.dumps(pol))
+    for _ in range(3):
+        a1, _ = pol.predict(obs)
+        a2, _ = twin.predict(obs)
+        np.testing.assert_array_equal(a1, a2, err_msg="unpickled ClassicalPolicy differs from the original")
+        obs, *_ = env.step(a1)
+
+
+def test_hard_env_is_seeded_and_harder():
+    e1, e2 = gym.make(ENV_ID), gym.make(ENV_ID)
+    _, i1 = e1.reset(seed=5)
+    _, i2 = e2.reset(seed=5)
+    assert i1["mechanism"] == i2["mechanism"]
+    assert isinstance(e1.unwrapped, HardDoorEnv)
+    cfg = e1.unwrapped.config
+    assert cfg.sensors.wrench_delay_steps > 0 and cfg.reset.misalignment[1] > np.deg2rad(59)
+    e3 = gym.make("door_gym/HardDrawer-v0", wrench_delay_steps=0)
+    _, i3 = e3.reset(seed=1)
+    assert i3["family"] == "drawer" and e3.unwrapped.config.sensors.wrench_delay_steps == 0
+
+
+def test_short_sac_training_save_load_and_critic_warmup(tmp_path):
+    th = pytest.importorskip("torch")
+    from scripts.train_residual import load_agent, train
+
+    # Critic warm-up longer than the run: the zero-initialized actor must stay bit-for-bit unchanged.
+    model = train({**TINY, "steps": 200, "critic_warmup": 10_000, "seed": 1}, tmp_path / "frozen")
+    assert model._n_updates > 100
+    mu = model.actor.mu
+    assert th.count_nonzero(mu.weight) == 0 and th.count_nonzero(mu.bias) == 0
+    assert np.allclose(model.actor.log_std.bias.detach().numpy(), np.log(0.1))
+    # The same seed rebuilds the initial networks: the actor's hidden layers are unchanged, the critic learned.
+    init = type(model)("MlpPolicy", model.env, policy_kwargs=dict(net_arch=[16, 16]), seed=1, device="cpu")
+    for a, b in zip(model.actor.latent_pi.parameters(), init.actor.latent_pi.parameters()):
+        assert th.equal(a, b)
+    assert any(not th.equal(a, b) for a, b in zip(model.critic.parameters(), init.critic.parameters()))
+
+    # The loaded agent consumes raw observations; with a zero residual it is the base policy.
+    agent = load_agent(tmp_path / "frozen")
+    env = gym.make(ENV_ID)
+    base = ClassicalPolicy(controller="c2")
+    obs, _ = env.reset(seed=7)
+    agent.reset()
+    base.reset()
+    for _ in range(5):
+        a, _ = agent.predict(obs, None, None, True)
+        b, _ = base.predict(obs)
+        np.testing.assert_allclose(a, b, atol=1e-7)
+        obs, *_ = env.step(a)
+
+    # Without warm-up the actor moves; save/load round trip keeps its actions.
+    model = train({**TINY, "steps": 200, "critic_warmup": 0, "seed": 2}, tmp_path / "moving")
+    assert th.count_nonzero(model.actor.mu.weight) > 0
+    agent = load_agent(tmp_path / "moving" / "model.zip")
+    wrapped = ResidualWrapper(gym.make(ENV_ID), scale=agent.scale, obs_scale=agent.config["obs_scale"])
+    wobs, _ = wrapped.reset(seed=3)
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=3)
+    agent.reset()
+    a_agent, _ = agent.predict(obs, deterministic=True)
+    a_model, _ = model.predict(wobs, deterministic=True)
+    np.testing.assert_allclose(a_agent, np.clip(wrapped.base_action + agent.scale * a_model, -1, 1), atol=1e-6)
+
+
+def test_vectorized_training_and_batched_agent(tmp_path):
+    pytest.importorskip("torch")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from scripts.train_residual import load_agent, train
+
+    model = train({**TINY, "steps": 120, "n_envs": 2, "critic_warmup": 0, "seed": 4}, tmp_path / "vec")
+    assert model.num_timesteps >= 120 and model.n_envs == 2
+    agent = load_agent(tmp_path / "vec")
+    venv = DummyVecEnv([lambda: gym.make(ENV_ID)] * 2)
+    venv.seed(0)
+    obs = venv.reset()
+    starts = np.ones(2, bool)
+    for _ in range(3):
+        a, _ = agent.predict(obs, None, starts, True)
+        assert a.shape == (2, 10) and np.all(np.abs(a) <= 1)
+        obs, _, dones, _ = venv.step(a)
+        starts = dones
+    assert isinstance(agent, ResidualAgent)
