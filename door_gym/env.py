@@ -26,6 +26,22 @@ _OBS_SLICES = tuple((k, sum(n for _, n in OBS_KEYS[:i]), sum(n for _, n in OBS_K
 FAILURE_REASONS = ("grasp_lost", "base_collision", "physics_unstable")
 
 
+def _as_slice(index: np.ndarray):
+    """A contiguous index array as a slice (numpy slicing costs a fraction of fancy indexing)."""
+    index = np.asarray(index)
+    if index.size and np.all(np.diff(index) == 1):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
+
+
+class _Slices:
+    """Per-scene slices of the robot's qpos/dof/actuator ranges, built once per reset."""
+
+    def __init__(self, r) -> None:
+        for name in ("arm_qpos", "arm_dof", "base_qpos", "base_dof", "arm_p_act", "arm_d_act", "base_act"):
+            setattr(self, name, _as_slice(getattr(r, name)))
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """3-vector cross product (numpy's np.cross costs ~20 us per call)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -180,6 +196,7 @@ class DoorEnv(gym.Env):
         x0, y0, yaw0 = self._base_pose0
         self._odom_origin = (x0, y0, yaw0, np.cos(yaw0), np.sin(yaw0))
         self._quat_buf = np.empty(4)
+        self._sl = _Slices(idx.robot)
         self._jac_buf = np.zeros((6, self.model.nv))
         self._handle_in_grasp0 = self._handle_in_grasp()
         s = cfg.sensors
@@ -219,22 +236,21 @@ class DoorEnv(gym.Env):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (10,):
             raise ValueError(f"action must have shape (10,), got {action.shape}")
-        if not np.all(np.isfinite(action)):
+        if not np.isfinite(action).all():
             raise ValueError(f"action must be finite (no NaN or inf), got {action}")
-        action = np.clip(action, -1.0, 1.0)
+        action = np.minimum(np.maximum(action, -1.0), 1.0)
         m, d, idx = self.model, self.data, self._idx
-        r = idx.robot
+        sl = self._sl
         cmd = action * self._action_scale
         qdot_cmd = cmd[:7]
-        d.ctrl[r.arm_p_act] = qdot_cmd
-        d.ctrl[r.arm_d_act] = qdot_cmd
-        yaw = d.qpos[r.base_qpos[2]]
-        c, s = np.cos(yaw), np.sin(yaw)
-        d.ctrl[r.base_act[0]] = c * cmd[7] - s * cmd[8]
-        d.ctrl[r.base_act[1]] = s * cmd[7] + c * cmd[8]
-        d.ctrl[r.base_act[2]] = cmd[9]
+        d.ctrl[sl.arm_p_act] = qdot_cmd
+        d.ctrl[sl.arm_d_act] = qdot_cmd
+        yaw = d.qpos[sl.base_qpos][2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy = cmd[7], cmd[8]
+        d.ctrl[sl.base_act] = (c * vx - s * vy, s * vx + c * vy, cmd[9])
         # Coriolis/centrifugal compensation, held over the control period (gravity: gravcomp).
-        d.qfrc_applied[r.arm_dof] = d.qfrc_bias[r.arm_dof] - d.qfrc_gravcomp[r.arm_dof]
+        d.qfrc_applied[sl.arm_dof] = d.qfrc_bias[sl.arm_dof] - d.qfrc_gravcomp[sl.arm_dof]
         mujoco.mj_step(m, d, nstep=self.config.sim.n_substeps)
         self._steps += 1
 
@@ -336,17 +352,20 @@ class DoorEnv(gym.Env):
         d, r = self.data, self._idx.robot
         cfg = self.config.sensors
         flat = np.empty(_OBS_SIZE)  # filled in OBS_KEYS order, converted to float32 once
-        flat[0:7] = d.qpos[r.arm_qpos]
-        flat[7:14] = d.qvel[r.arm_dof]
+        sl = self._sl
+        flat[0:7] = d.qpos[sl.arm_qpos]
+        flat[7:14] = d.qvel[sl.arm_dof]
         if cfg.joint_noise_std > 0:
             flat[0:7] += self.np_random.normal(0.0, cfg.joint_noise_std, 7)
             flat[7:14] += self.np_random.normal(0.0, cfg.joint_noise_std / self.config.sim.control_dt / 10.0, 7)
-        flat[14:21] = d.qfrc_actuator[r.arm_dof] + d.qfrc_gravcomp[r.arm_dof] + d.qfrc_applied[r.arm_dof]
-        bx, by, byaw = d.qpos[r.base_qpos]
+        flat[14:21] = d.qfrc_actuator[sl.arm_dof]
+        flat[14:21] += d.qfrc_gravcomp[sl.arm_dof]
+        flat[14:21] += d.qfrc_applied[sl.arm_dof]
+        bx, by, byaw = d.qpos[sl.base_qpos]
         x0, y0, yaw0, c0, s0 = self._odom_origin
         dx, dy = bx - x0, by - y0
-        cb, sb = np.cos(byaw), np.sin(byaw)
-        vx, vy, wz = d.qvel[r.base_dof]
+        cb, sb = math.cos(byaw), math.sin(byaw)
+        vx, vy, wz = d.qvel[sl.base_dof]
         pg = d.site_xpos[r.grasp_site]
         ex, ey = pg[0] - bx, pg[1] - by
         flat[21:30] = (c0 * dx + s0 * dy, -s0 * dx + c0 * dy, (byaw - yaw0 + np.pi) % (2 * np.pi) - np.pi,
