@@ -380,7 +380,21 @@ def resolve_config(cfg: dict[str, Any]) -> dict[str, Any]:
     return cfg
 
 
+def _tensorboard_dir(tb_dir: str | None) -> str | None:
+    """TensorBoard logging needs the ``tensorboard`` package (the ``rl`` extra); without it, warn
+    and train without TensorBoard logs instead of failing."""
+    if tb_dir is None:
+        return None
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        print("tensorboard is not installed (pip install -e '.[rl]'): training without TensorBoard logs")
+        return None
+    return tb_dir
+
+
 def build_model(cfg: dict[str, Any], env, tb_dir: str | None):
+    tb_dir = _tensorboard_dir(tb_dir)
     algo = cfg["algo"]
     cls = ALGOS[algo]
     common = dict(learning_rate=cfg["learning_rate"], gamma=cfg["gamma"], seed=cfg["seed"], device=cfg["device"],
@@ -421,7 +435,7 @@ def train(cfg: dict[str, Any], out: str | Path, resume: str | bool | None = None
         if not ckpt.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
     if ckpt is not None:
-        model = ALGOS[cfg["algo"]].load(ckpt, env=env, device=cfg["device"], tensorboard_log=tb_dir)
+        model = ALGOS[cfg["algo"]].load(ckpt, env=env, device=cfg["device"], tensorboard_log=_tensorboard_dir(tb_dir))
         rb = ckpt.parent / "last_replay_buffer.pkl"
         if hasattr(model, "load_replay_buffer") and rb.exists():
             model.load_replay_buffer(rb)
