@@ -15,16 +15,6 @@ from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import PANDA_QDOT_MAX, RobotConfig
 
 
-def quat_to_mat(quat: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) unit quaternion -> (3, 3) rotation matrix."""
-    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 class OraclePolicy:
     """Privileged policy: ``act(obs, info) -> action`` in the env's normalized action space."""
 

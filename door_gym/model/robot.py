@@ -28,7 +28,6 @@ each other, except the links adjacent to the mount.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import mujoco
@@ -376,7 +375,3 @@ class RobotIndices:
                                  (model.body("base").id, model.body("link0").id)]),
             hand_subtree_mass=float(model.body_subtreemass[hand]),
         )
-
-
-def with_overrides(config: RobotConfig, **kwargs) -> RobotConfig:
-    return dataclasses.replace(config, **kwargs)
