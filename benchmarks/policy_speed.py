@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: The thesis's per-iteration solve times (Bajic 2021, i7-10750H), for comparison.
+#: The thesis's per-iteration solve times (Maljkovic 2021, i7-10750H), for comparison.
 THESIS_MS = {"c2": 2.43, "c3": 7.90}
 MODULES = ("estimation", "profile", "angular", "splitter", "joint_qp", "total")
 CONFIGS = (("c1", False), ("c2", False), ("c3", False), ("c4", False), ("c2", True), ("c3", True), ("c4", True))

@@ -1,4 +1,4 @@
-"""Classical whole-body door-opening pipeline (Bajic, ETH 2021): pure-numpy math modules."""
+"""Classical whole-body door-opening pipeline (Maljkovic, ETH 2021): pure-numpy math modules."""
 
 from .angular import misalignment_angle, plan_angular_velocity
 from .config import (

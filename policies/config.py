@@ -1,4 +1,4 @@
-"""Configuration of the classical whole-body door-opening pipeline (Bajic, ETH 2021).
+"""Configuration of the classical whole-body door-opening pipeline (Maljkovic, ETH 2021).
 
 One frozen dataclass per concern, with the thesis's nominal values (sec. 7.1 for the
 simulation study, ch. 8 for the real robot) as defaults. Bad values raise ``ValueError``

@@ -1,5 +1,5 @@
 """Evaluation runner: a policy on chosen controllers x mechanism families x seeds, with the thesis's
-metrics (Bajic, ETH 2021, sec. 7.1: eqs. 7.1-7.7, Tables 7.1-7.5).
+metrics (Maljkovic, ETH 2021, sec. 7.1: eqs. 7.1-7.7, Tables 7.1-7.5).
 
 Usage (see ``docs/evaluation.md``)::
 

@@ -1,4 +1,4 @@
-"""Evaluation metrics of the thesis's simulation study (Bajic, ETH 2021, ch. 7, eqs. 7.1-7.7).
+"""Evaluation metrics of the thesis's simulation study (Maljkovic, ETH 2021, ch. 7, eqs. 7.1-7.7).
 
 Pure functions on numpy arrays, no simulator. Two levels:
 

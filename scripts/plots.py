@@ -1,4 +1,4 @@
-"""Plots of the evaluation series, in the style of the thesis's Figs. 7.3-7.10 (Bajic, ETH 2021).
+"""Plots of the evaluation series, in the style of the thesis's Figs. 7.3-7.10 (Maljkovic, ETH 2021).
 
 * :func:`performance_figure`: per family (columns) the mean and +-2 sigma over runs, against the
   online iteration, of the angle between the true and the estimated direction, the manipulability
