@@ -21,3 +21,17 @@ def make(cls: type[T], **fields: Any) -> T:
     obj = _new(cls)
     obj.__dict__.update(fields)
     return obj
+
+
+_PIQP = None
+
+
+def lazy_piqp():
+    """piqp, imported on first use (the reference pipeline never needs it); shared by the splitter
+    and the joint QP."""
+    global _PIQP
+    if _PIQP is None:
+        import piqp
+
+        _PIQP = piqp
+    return _PIQP

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
+from ._records import lazy_piqp as _piqp
 from ._records import make
 from .config import JointQPConfig, RobotLimits
 
@@ -258,17 +259,6 @@ class JointVelocityQP:
         return self._solver.result.x.copy(), "solved"  # (x is a read-only view into the solver)
 
 
-_PIQP = None
-
-
-def _piqp():
-    """piqp, imported on first use (the reference pipeline never needs it)."""
-    global _PIQP
-    if _PIQP is None:
-        import piqp
-
-        _PIQP = piqp
-    return _PIQP
 
 
 class JointVelocitySLSQP(JointVelocityQP):

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.optimize
 import scipy.sparse
 
+from ._records import lazy_piqp as _piqp
 from ._records import make
 from .config import ClassicalPolicyConfig, RobotLimits, SplitterConfig
 
@@ -244,17 +245,6 @@ class LCQPSplitter(VelocitySplitter):
         return self._solver.result.x.copy(), "solved"  # (x is a read-only view into the solver)
 
 
-_PIQP = None
-
-
-def _piqp():
-    """piqp, imported on first use (the reference pipeline never needs it)."""
-    global _PIQP
-    if _PIQP is None:
-        import piqp
-
-        _PIQP = piqp
-    return _PIQP
 
 
 class QCCOSplitter(VelocitySplitter):
