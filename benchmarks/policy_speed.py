@@ -42,7 +42,7 @@ def record(families: list[str], seeds: list[int], max_steps: int | None = None) 
 
     episodes = []
     for family in families:
-        env = gym.make(f"door_gym/{FAMILY_IDS[family]}-v0")
+        env = gym.make(f"door_gym/{FAMILY_IDS[family]}-v1")
         for seed in seeds:
             policy = ClassicalPolicy(controller="c2")
             obs, _ = env.reset(seed=seed)

@@ -5,13 +5,13 @@ and its sections, see ``door_gym/config.py``):
 
 | id | family | max_episode_steps (x 0.05 s) |
 |---|---|---|
-| ``door_gym/Drawer-v0`` | drawer in a cabinet | 300 |
-| ``door_gym/SlidingDoor-v0`` | sliding door | 300 |
-| ``door_gym/SlidingLid-v0`` | sliding container lid | 200 |
-| ``door_gym/RoomDoor-v0`` | hinged room door (vertical axis) | 400 |
-| ``door_gym/Dishwasher-v0`` | dishwasher door (horizontal axis, opens down) | 300 |
-| ``door_gym/CabinetDoor-v0`` | cabinet door (small vertical hinge) | 300 |
-| ``door_gym/AnyMechanism-v0`` | a family drawn per episode | 400 |
+| ``door_gym/Drawer-v1`` | drawer in a cabinet | 300 |
+| ``door_gym/SlidingDoor-v1`` | sliding door | 300 |
+| ``door_gym/SlidingLid-v1`` | sliding container lid | 200 |
+| ``door_gym/RoomDoor-v1`` | hinged room door (vertical axis) | 400 |
+| ``door_gym/Dishwasher-v1`` | dishwasher door (horizontal axis, opens down) | 300 |
+| ``door_gym/CabinetDoor-v1`` | cabinet door (small vertical hinge) | 300 |
+| ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
 """
 
 import os
@@ -34,11 +34,11 @@ ENV_IDS: dict[str, tuple[str, int]] = {
     "CabinetDoor": ("cabinet_door", 300),
     "AnyMechanism": ("any", 400),
 }
-FAMILY_TO_ID = {fam: f"door_gym/{stem}-v0" for stem, (fam, _) in ENV_IDS.items()}
+FAMILY_TO_ID = {fam: f"door_gym/{stem}-v1" for stem, (fam, _) in ENV_IDS.items()}
 
 for _stem, (_family, _steps) in ENV_IDS.items():
     register(
-        id=f"door_gym/{_stem}-v0",
+        id=f"door_gym/{_stem}-v1",
         entry_point="door_gym.env:DoorEnv",
         max_episode_steps=_steps,
         kwargs={"family": _family},

@@ -1,6 +1,6 @@
 """Configuration of a door_gym environment: one frozen dataclass per concern, SI units.
 
-``gym.make("door_gym/Drawer-v0", **overrides)`` accepts any field of these dataclasses by name (for
+``gym.make("door_gym/Drawer-v1", **overrides)`` accepts any field of these dataclasses by name (for
 example ``control_dt=0.1`` or ``grasp_force=50.0``) or a whole dataclass (``robot=RobotConfig(...)``);
 unknown names raise ``ValueError``.
 """
@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from door_gym.model.robot import RobotConfig
+from door_gym.validation import check_real, check_reals
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,7 @@ class SimConfig:
     """Frictional-to-normal impedance ratio of the elliptic cones (stiffer friction, less creep)."""
 
     def __post_init__(self) -> None:
+        check_reals(self)
         if not 0 < self.timestep <= 0.002:
             raise ValueError(f"timestep must be in (0, 0.002] s, got {self.timestep}")
         if not self.control_dt >= self.timestep:
@@ -60,7 +62,13 @@ class ResetConfig:
     yaw: tuple[float, float] = (-np.deg2rad(15), np.deg2rad(15))
     """Base yaw offset from facing the handle [rad] (thesis: -15 to 15 deg)."""
     misalignment: tuple[float, float] = (-np.deg2rad(45), np.deg2rad(45))
-    """Grasp misalignment range [rad] (thesis: 45 deg)."""
+    """Grasp misalignment range [rad] (thesis: 45 deg), signed by the mechanism: positive turns the
+    pull axis -z_EE toward the opening side of a slider (toward the hinge for a room door's bar;
+    mirror-symmetric elsewhere), see ``door_gym.reset.misalignment_side``."""
+    misalignment_side: str = "both"
+    """``"both"``: phi drawn from ``misalignment`` as it is (two-sided, default); ``"open"``: |phi|
+    (the pull axis starts with a component along the opening direction, the thesis's simulation
+    setting); ``"closed"``: -|phi| (toward the closed side: a slider's first pull goes into its stop)."""
     mechanism_yaw: tuple[float, float] = (-np.pi, np.pi)
     """World yaw of the mechanism [rad], so that a policy cannot memorize world axes."""
     mechanism_offset: float = 2.0
@@ -75,6 +83,9 @@ class ResetConfig:
     """Time to close the fingers and let the contact settle [s]."""
 
     def __post_init__(self) -> None:
+        check_reals(self)
+        if self.misalignment_side not in ("both", "open", "closed"):
+            raise ValueError(f"misalignment_side must be 'both', 'open' or 'closed', got {self.misalignment_side!r}")
         for name in ("distance", "lateral", "yaw", "misalignment", "mechanism_yaw"):
             lo, hi = getattr(self, name)
             if not lo <= hi:
@@ -85,6 +96,15 @@ class ResetConfig:
             raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
         if self.settle_time < 0 or self.joint_margin < 0 or self.min_manipulability < 0 or self.mechanism_offset < 0:
             raise ValueError("settle_time, joint_margin, min_manipulability and mechanism_offset must be >= 0")
+
+    def draw_misalignment(self, rng: np.random.Generator) -> float:
+        """One grasp misalignment [rad] from ``misalignment`` folded by ``misalignment_side``."""
+        phi = float(rng.uniform(*self.misalignment))
+        if self.misalignment_side == "open":
+            return abs(phi)
+        if self.misalignment_side == "closed":
+            return -abs(phi)
+        return phi
 
 
 @dataclass(frozen=True)
@@ -101,6 +121,7 @@ class SensorConfig:
     """White noise on measured joint positions [rad] (velocities get noise_std / control_dt / 10)."""
 
     def __post_init__(self) -> None:
+        check_reals(self)
         if min(self.wrench_noise_std) < 0 or min(self.wrench_bias_std) < 0 or self.joint_noise_std < 0:
             raise ValueError("noise and bias standard deviations must be >= 0")
         if self.wrench_delay_steps < 0:
@@ -125,6 +146,7 @@ class RewardConfig:
     failure_penalty: float = 5.0
 
     def __post_init__(self) -> None:
+        check_reals(self)
         for f in dataclasses.fields(self):
             if getattr(self, f.name) < 0:
                 raise ValueError(f"{f.name} must be >= 0, got {getattr(self, f.name)}")
@@ -142,8 +164,40 @@ class TerminationConfig:
     """Any |qvel| above this [rad/s or m/s] is a physics instability."""
 
     def __post_init__(self) -> None:
+        check_reals(self)
         if self.max_slip <= 0 or self.max_contact_loss_steps < 1 or self.max_qvel <= 0:
             raise ValueError("max_slip, max_contact_loss_steps and max_qvel must be positive")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """What counts as a controlled opening (v1). Exceeding a limit ends the episode as a failure.
+
+    The force limit is the wrist force magnitude |F| (true, noise-free) of the interaction. Its
+    default, 100 N, is the upper Cartesian collision threshold that libfranka's contact-rich examples
+    and Franka-based door/drawer-opening setups configure (the Panda's reflex defaults, 20-25 N,
+    would stop any door opening); it is also below the friction limit of the Franka Hand's grasp at
+    its continuous force (2 pads x 70 N x mu 1 = 140 N), so a policy that respects it is not
+    relying on the grasp failing gracefully.
+
+    The speed limit bounds the handle's linear speed (the joint speed times the handle's distance
+    from a hinge axis). 0.5 m/s is five times the thesis's regular pull speed (sec. 7.1: v2 = 0.1
+    m/s) and well below a slam (full commands open a drawer at > 0.7 m/s on average).
+    """
+
+    max_force: float = 100.0
+    """Interaction force limit [N]; above it: failure ``excessive_force``. ``inf`` disables it."""
+    max_handle_speed: float = 0.5
+    """Handle speed limit [m/s]; above it: failure ``excessive_speed``. ``inf`` disables it."""
+    success_requires_grasp: bool = True
+    """Success only while both finger pads touch the handle (the hand still holds it)."""
+
+    def __post_init__(self) -> None:
+        check_reals(self)
+        if not self.max_force > 0 or not self.max_handle_speed > 0:
+            raise ValueError(f"max_force and max_handle_speed must be > 0, got {self.max_force}, {self.max_handle_speed}")
+        if not isinstance(self.success_requires_grasp, bool):
+            raise ValueError(f"success_requires_grasp must be a bool, got {self.success_requires_grasp!r}")
 
 
 @dataclass(frozen=True)
@@ -166,6 +220,7 @@ class EnvConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
     mechanism_overrides: tuple[tuple[str, Any], ...] = ()
     """Fields of ``MechanismParams`` forced after sampling, e.g. (("spring_stiffness", 5.0),)."""
 
@@ -178,12 +233,15 @@ class EnvConfig:
             bad = [f for f in self.families if f not in FAMILIES]
             if bad or not self.families:
                 raise ValueError(f"families must be a non-empty subset of {FAMILIES}, got {self.families}")
+        check_real("EnvConfig", "randomization", self.randomization)
+        if not isinstance(self.flat_obs, bool):
+            raise ValueError(f"flat_obs must be a bool (True or False), got {self.flat_obs!r}")
         if not 0.0 <= self.randomization <= 1.0:
             raise ValueError(f"randomization must be in [0, 1], got {self.randomization}")
         if self.grasp not in ("friction", "weld"):
             raise ValueError(f"grasp must be 'friction' or 'weld', got {self.grasp!r}")
 
-    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination")
+    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety")
 
     def with_overrides(self, **overrides: Any) -> "EnvConfig":
         """Return a copy with fields replaced by name, searching this class and its sections."""
@@ -197,6 +255,9 @@ class EnvConfig:
             owners = [s for s in self._SECTIONS if key in {f.name for f in dataclasses.fields(getattr(self, s))}]
             if not owners:
                 raise ValueError(f"unknown configuration field {key!r}")
+            if len(owners) > 1:
+                raise ValueError(f"configuration field {key!r} exists in several sections {owners}; "
+                                 f"pass the section instead, e.g. {owners[0]}=dataclasses.replace(...)")
             per_section[owners[0]][key] = value
         replaced = {s: dataclasses.replace(top.get(s, getattr(self, s)), **kv) for s, kv in per_section.items() if kv}
         if "mechanism_overrides" in top and isinstance(top["mechanism_overrides"], dict):

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -11,7 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from door_gym.config import EnvConfig
-from door_gym.model.mechanisms import FAMILIES, MechanismDescription, opening_fraction, sample_params, true_direction_world
+from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, MechanismParams, nominal_params, opening_fraction,
+                                       sample_params, true_direction_world)
 from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_QDOT_MAX
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.reset import PlacementError, place_robot
@@ -23,7 +26,16 @@ OBS_KEYS: tuple[tuple[str, int], ...] = (
 )
 _OBS_SIZE = sum(n for _, n in OBS_KEYS)
 _OBS_SLICES = tuple((k, sum(n for _, n in OBS_KEYS[:i]), sum(n for _, n in OBS_KEYS[:i + 1])) for i, (k, _) in enumerate(OBS_KEYS))
-FAILURE_REASONS = ("grasp_lost", "base_collision", "physics_unstable")
+FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
+#: Keys ``reset(options=...)`` accepts.
+RESET_OPTIONS = ("family", "mechanism", "misalignment")
+REWARD_TERMS = ("progress", "force", "action", "success", "failure")
+
+
+def display_available() -> bool:
+    """Whether an interactive window can open (``render_mode="human"``): macOS/Windows, or a
+    DISPLAY / WAYLAND_DISPLAY on Linux."""
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def _as_slice(index: np.ndarray):
@@ -87,7 +99,7 @@ class DoorEnv(gym.Env):
     | ee_pos_base | 3 | grasp frame (TCP) position in the base frame | m |
     | ee_quat_base | 4 | grasp frame orientation in the base frame (w, x, y, z) | - |
     | wrench_ee | 6 | external wrench exerted by the environment on the hand, from the wrist F/T sensor, compensated for the hand's weight, in the grasp frame, torque about the TCP | N, N m |
-    | gripper_opening | 1 | distance between the finger pads | m |
+    | gripper_opening | 1 | distance between the finger pads (>= 0) | m |
 
     The grasp frame's z axis is the approach axis (into the handle), y the fingers' closing axis.
     Noise, bias and delay on the wrench and joint readings are set by ``SensorConfig`` (off by default).
@@ -99,19 +111,47 @@ class DoorEnv(gym.Env):
     they sum to the reward exactly.
 
     ## Episode end
-    Terminated on success (the mechanism opened past ``success_position``, per family: see
-    ``door_gym.model.mechanisms``) or failure: ``grasp_lost`` (slip beyond ``max_slip`` or no pad
-    contact for ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism) or
-    ``physics_unstable``. Truncated by the registration's ``max_episode_steps``.
+    Terminated on success or failure; truncated by the registration's ``max_episode_steps``.
+    Success is a *controlled* opening: the mechanism opened past ``success_position`` (per family:
+    see ``door_gym.model.mechanisms``) while both finger pads still touch the handle
+    (``SafetyConfig.success_requires_grasp``) and no limit was exceeded. Failures, checked in this
+    order: ``grasp_lost`` (slip beyond ``max_slip`` or no pad contact for
+    ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism),
+    ``excessive_force`` (wrist force |F| above ``SafetyConfig.max_force``, 100 N),
+    ``excessive_speed`` (handle speed above ``SafetyConfig.max_handle_speed``, 0.5 m/s) and
+    ``physics_unstable``. Slamming a mechanism open therefore fails.
+
+    ## Grasp misalignment (reset)
+    The approach axis z_EE is turned from the face normal by phi about the fingers' closing axis,
+    i.e. toward one end of the bar. The sign has a meaning fixed to the mechanism (not to the random
+    finger orientation): phi > 0 turns the pull axis -z_EE toward the opening direction of a
+    slider (sliding door, lid) and toward the hinge for a room door (where the handle's path
+    turns); drawer, dishwasher and cabinet door are mirror-symmetric (see
+    ``door_gym.reset.misalignment_side``). ``ResetConfig.misalignment`` (+-45 deg) and
+    ``misalignment_side`` ("both", "open", "closed") set the draw; ``options["misalignment"]`` fixes it.
 
     ## Info (privileged ground truth, for evaluation and RL only)
     ``true_direction_world``/``true_direction_ee`` (unit vectors: slide axis, or door normal for
     hinges), ``mechanism_qpos``, ``opening_fraction``, ``slip`` [m], ``grasp_contacts`` (pads
     touching the handle, 0-2), ``manipulability`` sqrt(det(J J^T)), ``is_success``,
-    ``failure_reason`` (None or one of ``FAILURE_REASONS``), ``reward_terms``, ``family``,
-    ``mechanism`` (the sampled parameters, at reset).
+    ``failure_reason`` (None or one of ``FAILURE_REASONS``), ``peak_force`` [N], ``peak_lateral_force``
+    [N] (the force component across the true opening direction) and ``peak_handle_speed`` [m/s]
+    (maxima so far in the episode), ``reward_terms``, ``family``; at reset
+    also ``mechanism`` (the sampled parameters), ``misalignment`` [rad, signed as above],
+    ``misalignment_side`` ("opening", "hinge" or "symmetric") and ``reset_tries``.
+
+    ``env.unwrapped.dt`` is the control period; ``model`` and ``data`` are the current MuJoCo
+    model and data (a nominal scene from construction on, rebuilt by every reset).
 
     ## Version history
+    * v1: success needs a controlled opening (grasp held, ``SafetyConfig`` force and speed limits,
+      new failures ``excessive_force`` and ``excessive_speed``; ``peak_force``/``peak_handle_speed``
+      in info); the misalignment sign is fixed to the mechanism (``misalignment_side`` in config and
+      info); stiff end stops on every joint limit (``door_gym.model.end_stops``: the lid's closed stop
+      yielded 67 mm at 100 N, now 0.4 mm); ``gripper_opening`` never below 0; ``render_mode="human"``
+      without a display is a ``ValueError`` and is left out of ``metadata["render_modes"]``;
+      ``reset(options=...)`` validates its keys; ``dt``, ``model``, ``data`` as in ``MujocoEnv``.
+      The v0 ids are no longer registered (their behaviour is not kept).
     * v0: first release.
     """
 
@@ -119,13 +159,22 @@ class DoorEnv(gym.Env):
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
                  width: int = 640, height: int = 480, **overrides: Any) -> None:
+        if config is not None and not isinstance(config, EnvConfig):
+            raise ValueError(f"config must be an EnvConfig or None, got {type(config).__name__}")
         config = (config or EnvConfig()).with_overrides(**overrides) if overrides else (config or EnvConfig())
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        # Without a display "human" cannot work: it is left out of this instance's render modes (so
+        # Gymnasium's check_env tests only what can run here) and asking for it is a clear error.
+        modes = [m for m in self.metadata["render_modes"] if m != "human" or display_available()]
+        if render_mode is not None and render_mode not in modes:
+            why = " (no display: DISPLAY/WAYLAND_DISPLAY unset; use 'rgb_array' headless)" if render_mode == "human" else ""
+            raise ValueError(f"render_mode must be one of {modes} or None, got {render_mode!r}{why}")
+        for name, value in (("width", width), ("height", height)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+                raise ValueError(f"{name} must be a positive integer (pixels), got {value!r}")
         self.config = config
         self.render_mode = render_mode
         self._width, self._height = int(width), int(height)
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / config.sim.control_dt))}
+        self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / config.sim.control_dt))}
         self._families = (config.families or FAMILIES) if config.family == "any" else (config.family,)
         rc = config.robot
         self._action_scale = np.concatenate(
@@ -151,23 +200,30 @@ class DoorEnv(gym.Env):
             self.observation_space = spaces.Box(lo, hi, dtype=np.float32)
         else:
             self.observation_space = dict_space
-        self.model: mujoco.MjModel | None = None
-        self.data: mujoco.MjData | None = None
+        # Like Gymnasium's MujocoEnv, ``model``/``data`` exist from construction (a nominal scene of the
+        # first family); every reset builds a new scene with the sampled mechanism and replaces them.
         self.mechanism: MechanismDescription | None = None
+        self.model, self.mechanism = build_scene(config.robot, nominal_params(self._families[0]), np.zeros(3), 0.0,
+                                                 config.sim.timestep, config.sim.impratio)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
         self._renderer = None
         self._viewer = None
         self._needs_reset = True
 
+    @property
+    def dt(self) -> float:
+        """Control period [s] (``SimConfig.control_dt``): one ``step`` advances the simulation by it."""
+        return self.config.sim.control_dt
+
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = options or {}
+        options = self._check_options(options)
         rng = self.np_random
         cfg = self.config
         family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
-        if family not in FAMILIES:
-            raise ValueError(f"options['family'] must be one of {FAMILIES}, got {family!r}")
         params = options.get("mechanism") or sample_params(family, rng, cfg.randomization)
         if cfg.mechanism_overrides:
             import dataclasses
@@ -199,6 +255,10 @@ class DoorEnv(gym.Env):
             rng.normal(0.0, s.wrench_bias_std[0], 3), rng.normal(0.0, s.wrench_bias_std[1], 3)])
         self._wrench_history = [self._wrench_ee_true()] * (s.wrench_delay_steps + 1)
         self._prev_fraction = self._opening_fraction()
+        self._lever = self._handle_lever_arm()
+        self._peak_force = 0.0
+        self._peak_lateral_force = 0.0
+        self._peak_speed = 0.0
         self._contact_loss_steps = 0
         self._steps = 0
         self._needs_reset = False
@@ -206,8 +266,42 @@ class DoorEnv(gym.Env):
         info = self._info(terms=None, success=False, failure=None)
         info["mechanism"] = params
         info["misalignment"] = self._placement.misalignment
+        info["misalignment_side"] = self._placement.misalignment_side
         info["reset_tries"] = self._placement.tries
         return obs, info
+
+    @staticmethod
+    def _check_options(options: Any) -> dict[str, Any]:
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; accepted: {list(RESET_OPTIONS)}")
+        family = options.get("family")
+        if family is not None and family not in FAMILIES:
+            raise ValueError(f"options['family'] must be one of {FAMILIES}, got {family!r}")
+        mech = options.get("mechanism")
+        if mech is not None:
+            if not isinstance(mech, MechanismParams):
+                raise ValueError(f"options['mechanism'] must be a MechanismParams, got {type(mech).__name__}")
+            if family is not None and mech.family != family:
+                raise ValueError(f"options['mechanism'] is a {mech.family}, but options['family'] is {family!r}")
+        mis = options.get("misalignment")
+        if mis is not None and (isinstance(mis, bool) or not isinstance(mis, (int, float, np.floating, np.integer))
+                                or not abs(float(mis)) <= np.pi / 2):
+            raise ValueError(f"options['misalignment'] must be an angle in [-pi/2, pi/2] rad, got {mis!r}")
+        return options
+
+    def _handle_lever_arm(self) -> float:
+        """Handle speed per unit joint speed: 1 for a slide, the handle's distance from the hinge axis."""
+        if self.mechanism.joint_type == "slide":
+            return 1.0
+        d, jid = self.data, self._idx.mech_joint
+        axis = d.xanchor[jid] - d.site_xpos[self._idx.handle_site]
+        axis = axis - (axis @ d.xaxis[jid]) * d.xaxis[jid]
+        return float(np.linalg.norm(axis))
 
     def _activate_weld(self) -> None:
         m, d, idx = self.model, self.data, self._idx
@@ -257,28 +351,30 @@ class DoorEnv(gym.Env):
         success = (not unstable) and d.qpos[idx.mech_qpos] >= self.mechanism.success_position
         failure = None
         contacts, base_hit = self._contacts() if not unstable else (0, False)
+        wrench = self._wrench_ee_true() if not unstable else np.zeros(6)
+        force = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
         if unstable:
             failure = "physics_unstable"
         else:
+            tc, sc = self.config.termination, self.config.safety
+            speed = abs(float(d.qvel[idx.mech_dof])) * self._lever
+            self._peak_force = max(self._peak_force, force)
+            self._peak_speed = max(self._peak_speed, speed)
             self._contact_loss_steps = self._contact_loss_steps + 1 if contacts == 0 else 0
             slip = self._slip()
-            if slip > self.config.termination.max_slip or \
-                    self._contact_loss_steps >= self.config.termination.max_contact_loss_steps:
+            if slip > tc.max_slip or self._contact_loss_steps >= tc.max_contact_loss_steps:
                 failure = "grasp_lost"
             elif base_hit:
                 failure = "base_collision"
+            elif force > sc.max_force:
+                failure = "excessive_force"
+            elif speed > sc.max_handle_speed:
+                failure = "excessive_speed"
+            elif success and sc.success_requires_grasp and contacts < 2:
+                success = False  # reached the opening without holding the handle: not yet a success
         if failure is not None:
             success = False
-        rc = self.config.reward
-        wrench = self._wrench_ee_true() if not unstable else np.zeros(6)
-        terms = {
-            "progress": rc.progress_weight * (fraction - self._prev_fraction),
-            "force": -rc.force_weight * max(0.0, math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2) - rc.force_free) / 100.0,
-            "action": -rc.action_weight * float(action @ action) / 10.0,
-            "success": rc.success_bonus if success else 0.0,
-            "failure": -rc.failure_penalty if failure is not None else 0.0,
-        }
-        reward = float(sum(terms.values()))
+        reward, terms = self._reward(fraction, force, action, success, failure)
         self._prev_fraction = fraction
         terminated = bool(success or failure is not None)
         if unstable:
@@ -288,12 +384,25 @@ class DoorEnv(gym.Env):
             self._wrench_history.append(wrench)
             self._wrench_history.pop(0)
             obs = self._observation()
-            info = self._info(terms, success, failure, contacts=contacts, slip=slip, fraction=fraction)
+            info = self._info(terms, success, failure, contacts=contacts, slip=slip, fraction=fraction, force_ee=wrench[:3])
         if terminated:
             self._needs_reset = True
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info
+
+    def _reward(self, fraction: float, force: float, action: np.ndarray, success: bool,
+                failure: str | None) -> tuple[float, dict[str, float]]:
+        """The reward and its terms (``RewardConfig``); the terms sum to the reward exactly."""
+        rc = self.config.reward
+        terms = {
+            "progress": rc.progress_weight * (fraction - self._prev_fraction),
+            "force": -rc.force_weight * max(0.0, force - rc.force_free) / 100.0,
+            "action": -rc.action_weight * float(action @ action) / 10.0,
+            "success": rc.success_bonus if success else 0.0,
+            "failure": -rc.failure_penalty if failure is not None else 0.0,
+        }
+        return float(sum(terms.values())), terms
 
     # ------------------------------------------------------------ measurements
     def _opening_fraction(self) -> float:
@@ -375,7 +484,9 @@ class DoorEnv(gym.Env):
         if cfg.wrench_noise_std[0] > 0 or cfg.wrench_noise_std[1] > 0:
             flat[34:37] += self.np_random.normal(0.0, cfg.wrench_noise_std[0], 3)
             flat[37:40] += self.np_random.normal(0.0, cfg.wrench_noise_std[1], 3)
-        flat[40] = d.qpos[r.finger_qpos[0]] + d.qpos[r.finger_qpos[1]]
+        # The width a gripper reports is never below its mechanical zero; the fingers' stiff stops
+        # still let the 70 N grip press them ~0.05 mm past it.
+        flat[40] = max(0.0, d.qpos[r.finger_qpos[0]] + d.qpos[r.finger_qpos[1]])
         obs = flat.astype(np.float32)
         if self.config.flat_obs:
             return obs
@@ -394,24 +505,31 @@ class DoorEnv(gym.Env):
         j = jac[:, r.arm_dof]
         return math.sqrt(max(np.linalg.det(j @ j.T), 0.0))
 
-    def _info(self, terms, success, failure, contacts=None, slip=None, fraction=None) -> dict[str, Any]:
+    def _info(self, terms, success, failure, contacts=None, slip=None, fraction=None, force_ee=None) -> dict[str, Any]:
         d, idx = self.data, self._idx
         direction = true_direction_world(self.model, d, self.mechanism)
         rg = d.site_xmat[idx.robot.grasp_site].reshape(3, 3)
+        direction_ee = rg.T @ direction
         if contacts is None:
             contacts, _ = self._contacts()
+        if force_ee is not None:  # the force across the opening direction (what makes a grasp slip)
+            lateral = force_ee - (force_ee @ direction_ee) * direction_ee
+            self._peak_lateral_force = max(self._peak_lateral_force, math.sqrt(lateral @ lateral))
         return {
             "family": self.mechanism.family,
             "true_direction_world": direction,
-            "true_direction_ee": rg.T @ direction,
+            "true_direction_ee": direction_ee,
             "mechanism_qpos": float(d.qpos[idx.mech_qpos]),
             "opening_fraction": self._opening_fraction() if fraction is None else fraction,
             "slip": self._slip() if slip is None else slip,
             "grasp_contacts": int(contacts),
             "manipulability": self.manipulability(),
+            "peak_force": self._peak_force,
+            "peak_lateral_force": self._peak_lateral_force,
+            "peak_handle_speed": self._peak_speed,
             "is_success": bool(success),
             "failure_reason": failure,
-            "reward_terms": terms if terms is not None else {k: 0.0 for k in ("progress", "force", "action", "success", "failure")},
+            "reward_terms": terms if terms is not None else {k: 0.0 for k in REWARD_TERMS},
         }
 
     # -------------------------------------------------------------- rendering

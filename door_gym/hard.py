@@ -5,8 +5,8 @@ Registered ids (``gym.make(id, **overrides)`` with the same overrides as the sta
 
 | id | family | max_episode_steps (x 0.05 s) |
 |---|---|---|
-| ``door_gym/HardAnyMechanism-v0`` | a family drawn per episode | 400 |
-| ``door_gym/Hard<Stem>-v0`` for every standard stem (``HardDrawer-v0``, ``HardRoomDoor-v0``, ...) | one family | as the standard id |
+| ``door_gym/HardAnyMechanism-v1`` | a family drawn per episode | 400 |
+| ``door_gym/Hard<Stem>-v1`` for every standard stem (``HardDrawer-v1``, ``HardRoomDoor-v1``, ...) | one family | as the standard id |
 
 What makes them hard (all drawn per episode from ``env.np_random``, so seeded resets are
 reproducible):
@@ -118,14 +118,14 @@ def _register() -> None:
     from gymnasium.envs.registration import registry
 
     for stem, (family, steps) in ENV_IDS.items():
-        env_id = f"door_gym/Hard{stem}-v0"
+        env_id = f"door_gym/Hard{stem}-v1"
         if env_id not in registry:
             register(id=env_id, entry_point="door_gym.hard:HardDoorEnv", max_episode_steps=steps,
                      kwargs={"family": family})
 
 
-#: Hard id per family ("any" -> ``door_gym/HardAnyMechanism-v0``).
-HARD_IDS = {fam: f"door_gym/Hard{stem}-v0" for stem, (fam, _) in ENV_IDS.items()}
+#: Hard id per family ("any" -> ``door_gym/HardAnyMechanism-v1``).
+HARD_IDS = {fam: f"door_gym/Hard{stem}-v1" for stem, (fam, _) in ENV_IDS.items()}
 
 _register()
 
@@ -133,7 +133,7 @@ __all__ = ["HardDoorEnv", "hard_config", "hard_ranges", "HARD_SENSORS", "HARD_RE
            "HARD_IDS"]
 
 
-def measure_base_policy(env_ids=("door_gym/AnyMechanism-v0", "door_gym/HardAnyMechanism-v0"), episodes: int = 50,
+def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1"), episodes: int = 50,
                         seed: int = 10_000, controller: str = "c2") -> dict[str, dict[str, Any]]:
     """Success of ``ClassicalPolicy(controller)`` on seeded episodes (seeds ``seed`` ...) per env id:
     {"success_rate", "per_family": {family: [successes, episodes]}, "outcomes": {reason: count}}."""

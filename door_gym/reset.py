@@ -42,7 +42,8 @@ class PlacementError(RuntimeError):
 class Placement:
     base_pose: np.ndarray  # (3,) world x, y, yaw
     arm_q: np.ndarray  # (7,)
-    misalignment: float  # [rad]
+    misalignment: float  # [rad], signed by the mechanism's convention (:func:`misalignment_side`)
+    misalignment_side: str  # "opening", "hinge" or "symmetric"
     tries: int
 
 
@@ -64,16 +65,57 @@ def grasp_reference(handle_rot: np.ndarray, normal: np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, np.cross(x, y)])
 
 
-def grasp_rotation(handle_rot: np.ndarray, misalignment: float, flip: bool) -> np.ndarray:
+def misalignment_side(model: mujoco.MjModel, data: mujoco.MjData, mech: MechanismDescription,
+                      r_ref: np.ndarray, p_handle: np.ndarray) -> tuple[np.ndarray, str]:
+    """The world direction a positive misalignment turns the pull axis -z_EE toward, and its name.
+
+    The misalignment turns the approach axis within the plane of the face normal (reference x) and
+    the bar axis (reference y), so its side is a direction along the bar axis:
+
+    * ``"opening"``: a slider whose slide axis lies along the bar (sliding door, sliding lid):
+      the opening direction. phi > 0: -z_EE already has a component along the opening direction
+      (the thesis's e0 = [0, 0, -1] then starts on the right side); phi < 0: toward the closed stop.
+    * ``"hinge"``: a hinged panel whose bar is across the hinge axis (room door): toward the hinge.
+      The handle's path turns that way as the door opens (its velocity rotates from the normal
+      toward the hinge), so phi > 0 is the analogue of the slider's opening side.
+    * ``"symmetric"``: the motion has no component along the bar (drawer, a bar parallel to the
+      hinge axis: dishwasher, cabinet door); then the side is the reference y axis (the mechanism's
+      bar axis as built, i.e. fixed in the mechanism's frame) and both signs are mirror images.
+    """
+    y_ref = r_ref[:, 1]
+    jid = model.joint(mech.joint_name).id
+    axis = np.asarray(data.xaxis[jid], dtype=float)
+    if mech.joint_type == "slide":
+        along = float(axis @ y_ref)
+        if abs(along) > 0.5:
+            return np.sign(along) * y_ref, "opening"
+        return y_ref.copy(), "symmetric"
+    to_hinge = np.asarray(data.xanchor[jid], dtype=float) - p_handle
+    to_hinge -= (to_hinge @ axis) * axis
+    along = float(to_hinge @ y_ref)
+    if abs(along) > 0.5 * np.linalg.norm(to_hinge):
+        return np.sign(along) * y_ref, "hinge"
+    return y_ref.copy(), "symmetric"
+
+
+def grasp_rotation(handle_rot: np.ndarray, misalignment: float, flip: bool,
+                   side: np.ndarray | None = None) -> np.ndarray:
     """Target grasp-frame rotation (world) from a grasp reference frame (:func:`grasp_reference`):
     z = -reference x (approach), y = +-reference z (fingers close across the bar), then turned by
     ``misalignment`` about the fingers' closing axis: for a horizontal bar a turn in the horizontal
-    plane, between the approach axis and the door normal (the thesis's definition)."""
+    plane, between the approach axis and the door normal (the thesis's definition).
+
+    With ``side`` (a world direction, :func:`misalignment_side`) the sign is the world convention:
+    a positive misalignment turns -z_EE toward ``side``, whichever way the fingers are flipped
+    (the rotation about y_EE flips its sense with the fingers)."""
     x_h, z_h = handle_rot[:, 0], handle_rot[:, 2]
     z = -x_h
     y = -z_h if flip else z_h
     x = np.cross(y, z)
-    return np.column_stack([x, y, z]) @ _rot_y(misalignment)
+    rot = np.column_stack([x, y, z]) @ _rot_y(misalignment)
+    if side is not None and misalignment != 0.0 and (-rot[:, 2] @ side) * misalignment < 0.0:
+        rot = np.column_stack([x, y, z]) @ _rot_y(-misalignment)
+    return rot
 
 
 def arm_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices) -> float:
@@ -160,11 +202,12 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
     normal /= np.linalg.norm(normal)
     side = np.cross([0.0, 0.0, 1.0], normal)
     r_ref = grasp_reference(r_h, normal)
+    side_dir, side_name = misalignment_side(model, data, mech, r_ref, p_h)
     margin = rc.joint_margin
     lo, hi = PANDA_Q_MIN + margin, PANDA_Q_MAX - margin
     last_reason = "no try"
     for attempt in range(1, rc.max_tries + 1):
-        phi = float(rng.uniform(*rc.misalignment)) if misalignment is None else float(misalignment)
+        phi = rc.draw_misalignment(rng) if misalignment is None else float(misalignment)
         dist = rng.uniform(*rc.distance)
         lateral = rng.uniform(*rc.lateral)
         yaw_off = rng.uniform(*rc.yaw)
@@ -177,7 +220,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         seeds = _IK_SEEDS + tuple(rng.uniform(lo, hi) for _ in range(2))
         found = None
         for flip in (flip_first, not flip_first):
-            target_rot = grasp_rotation(r_ref, phi, flip)
+            target_rot = grasp_rotation(r_ref, phi, flip, side_dir)
             for seed in seeds:
                 data.qpos[:] = model.qpos0
                 data.qpos[r.base_qpos] = [base_xy[0], base_xy[1], base_yaw]
@@ -204,7 +247,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
             continue
         data.time = 0.0
         mujoco.mj_forward(model, data)
-        return Placement(np.array([base_xy[0], base_xy[1], base_yaw]), found, phi, attempt)
+        return Placement(np.array([base_xy[0], base_xy[1], base_yaw]), found, phi, side_name, attempt)
     raise PlacementError(f"no feasible placement in {rc.max_tries} tries (last: {last_reason})")
 
 

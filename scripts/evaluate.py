@@ -6,6 +6,11 @@ Usage (see ``docs/evaluation.md``)::
     python -m scripts.evaluate                      # all six families, c1-c4, 2 episodes each
     door-gym-eval --families drawer room_door --controllers c1 c3 oracle --episodes 10
     door-gym-eval --policy my_pkg.agents:make_agent --policy-kwargs '{"path": "model.zip"}'
+    door-gym-eval --families drawer --controllers c2 --video videos   # + videos/c2_drawer.mp4
+
+``--video DIR`` (needs the "video" extra, ``pip install -e ".[video]"``) records the first episode
+of every (policy, family) cell as ``DIR/<label>_<family>.mp4``, rendered offscreen in the worker
+that runs it (rendering only reads the simulation: the records are the same as without video).
 
 Python API::
 
@@ -27,8 +32,13 @@ import importlib
 import json
 import math
 import multiprocessing as mp
+import os
+import re
+import shutil
 import sys
 import time
+import uuid
+import warnings
 import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -39,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from scripts import metrics as M
+from door_gym.env import FAILURE_REASONS as ENV_FAILURE_REASONS
 
 # --------------------------------------------------------------------------------------------------
 # Names and orders
@@ -70,7 +81,8 @@ METRIC_FORMAT = {"rmse_init": "{:.4f}", "dot_avr": "{:.4f}", "mu_avr": "{:.4f}",
 #: Record fields that hold wall-clock measurements (differ between otherwise identical runs).
 TIMING_FIELDS: tuple[str, ...] = ("t_total", "dt_avr", "wall_s", "reset_wall_s")
 TIMING_SERIES: tuple[str, ...] = ("dt_plan", "dt_wall")
-FAILURE_REASONS = ("grasp_lost", "infeasible_qp", "base_collision", "physics_unstable", "not_opened", "policy_error")
+#: The env's failure reasons plus the evaluation's own (a policy-side QP failure, the step limit, a crash).
+FAILURE_REASONS = ENV_FAILURE_REASONS + ("infeasible_qp", "not_opened", "policy_error")
 
 
 def episode_seed(base_seed: int, family: str, episode: int) -> int:
@@ -195,13 +207,18 @@ class EpisodeTask:
     """Grasp misalignment [rad] passed to ``reset(options=...)``; a (lo, hi) range is drawn from a
     generator seeded by the episode seed (same draw for every policy); None: the env's own draw."""
     save_series: bool = True
+    video: str | None = None
+    """Path of an mp4 to record this episode into (None: no rendering)."""
+    video_size: tuple[int, int] = (480, 360)
+    """(width, height) of the video frames."""
 
     @property
     def run_id(self) -> str:
         return f"{self.policy.label}/{self.family}/{self.episode:03d}"
 
     def key(self) -> tuple:
-        return (self.policy.key(), self.family, self.seed, self.env_kwargs, self.max_steps, self.misalignment)
+        key = (self.policy.key(), self.family, self.seed, self.env_kwargs, self.max_steps, self.misalignment)
+        return key if self.video is None else (*key, self.video, tuple(self.video_size))
 
     def misalignment_value(self, seed: int | None = None) -> float | None:
         if self.misalignment is None:
@@ -224,6 +241,78 @@ def reset_seed(seed: int, attempt: int) -> int:
     if attempt == 0:
         return int(seed)
     return int(np.random.SeedSequence([int(seed), 0x726573, int(attempt)]).generate_state(1, dtype=np.uint32)[0])
+
+
+# --------------------------------------------------------------------------------------------------
+# Video
+# --------------------------------------------------------------------------------------------------
+VIDEO_INSTALL_HINT = 'pip install -e ".[video]"'
+
+
+def require_moviepy() -> None:
+    """Raise ImportError with the install hint unless moviepy (for gymnasium's RecordVideo) imports."""
+    try:
+        import moviepy  # noqa: F401
+    except ImportError as err:
+        raise ImportError(f"--video needs moviepy (the 'video' extra): {VIDEO_INSTALL_HINT}") from err
+
+
+def video_name(label: str, family: str) -> str:
+    """File name of the video of a (policy label, family) cell: ``<label>_<family>.mp4``."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", f"{label}_{family}") + ".mp4"
+
+
+def parse_video_size(text: str) -> tuple[int, int]:
+    """``"WxH"`` -> (W, H); both even (H.264 in yuv420p, which every player reads, needs even sizes)."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", str(text))
+    if not m:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 480x360, got {text!r}")
+    w, h = int(m.group(1)), int(m.group(2))
+    if w < 16 or h < 16 or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(f"video width and height must be even and >= 16, got {w}x{h}")
+    return w, h
+
+
+def _record_video(env, path: str | Path):
+    """``env`` (render_mode="rgb_array") wrapped in gymnasium's ``RecordVideo``, recording its first
+    episode to ``path``. The clip is written into a fresh folder beside ``path`` and moved onto it
+    when the episode's recording stops (at ``close()``). A rendering or encoding failure warns and
+    drops the video; it never changes or ends the episode."""
+    from gymnasium.wrappers import RecordVideo
+
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    folder = target.parent / f".{target.stem}-{uuid.uuid4().hex[:8]}.tmp"  # absent: RecordVideo creates it
+
+    class _OneVideo(RecordVideo):
+        def _drop(self, err: BaseException) -> None:
+            warnings.warn(f"video {target} not recorded: {type(err).__name__}: {err}", RuntimeWarning, stacklevel=3)
+            self.recorded_frames = []
+            self.recording = False
+
+        def _capture_frame(self):
+            try:
+                super()._capture_frame()
+            except Exception as err:  # noqa: BLE001 - a video problem is not an episode failure
+                self._drop(err)
+
+        def stop_recording(self):
+            try:
+                super().stop_recording()
+                clips = sorted(folder.glob("*.mp4"))
+                if clips:
+                    os.replace(clips[0], target)
+            except Exception as err:  # noqa: BLE001
+                self._drop(err)
+
+        def close(self):
+            try:
+                super().close()
+            finally:
+                shutil.rmtree(folder, ignore_errors=True)
+
+    return _OneVideo(env, str(folder), episode_trigger=lambda ep: ep == 0, name_prefix="episode",
+                     disable_logger=True)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -316,10 +405,14 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     kwargs = dict(json.loads(task.env_kwargs))
     if task.max_steps is not None:
         kwargs["max_episode_steps"] = int(task.max_steps)
+    if task.video:
+        kwargs.update(render_mode="rgb_array", width=int(task.video_size[0]), height=int(task.video_size[1]))
     policy, mode, n_startup = _make_policy(spec)
 
     def make_env():
         e = gym.make(FAMILY_TO_ID[task.family], **kwargs)
+        if task.video:  # innermost: frames of every env step, whatever the policy's wrappers do
+            e = _record_video(e, task.video)
         if spec.wrapper:
             return _load_callable(spec.wrapper)(e)
         return policy.wrap_env(e) if hasattr(policy, "wrap_env") else e
@@ -471,6 +564,9 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
         rmse_init=M.run_rmse_init(dots, n_startup) if dots.size else float("nan"),
         dot_avr=M.run_mean(dots), mu_avr=M.run_mean(manip), mu_end=M.run_end_mean(manip, M.N_LAST) if manip.size else float("nan"),
         t_total=M.run_sum(dt), dt_avr=M.run_mean(dt), wall_s=episode_wall,
+        peak_force=float(last_info.get("peak_force", np.nan)),
+        peak_lateral_force=float(last_info.get("peak_lateral_force", np.nan)),
+        peak_handle_speed=float(last_info.get("peak_handle_speed", np.nan)),
     )
     return record, (series if task.save_series else {})
 
@@ -750,6 +846,11 @@ class EvalConfig:
     save_series: bool = True
     progress: bool = True
     plots: bool = False
+    video: str | None = None
+    """Folder for one mp4 per (policy, family) cell, of its first episode (``<label>_<family>.mp4``);
+    None: no video. Needs moviepy (``pip install -e ".[video]"``)."""
+    video_size: tuple[int, int] = (480, 360)
+    """(width, height) of the video frames."""
 
     def policy_specs(self) -> list[PolicySpec]:
         over = dict(mixing=self.mixing, cutoff_scale=self.cutoff_scale, beta=self.beta, c1c2_ratio=self.c1c2_ratio)
@@ -777,13 +878,16 @@ class EvalConfig:
             mis_rad: Any = (math.radians(mis[0]), math.radians(mis[1]))
         else:
             mis_rad = None if mis is None else math.radians(mis)
+        video_dir = Path(self.video).resolve() if self.video else None  # absolute: workers may start elsewhere
         out = []
         for spec in self.policy_specs():
             for fam in self.families:
                 n = self.episodes[fam] if isinstance(self.episodes, Mapping) else int(self.episodes)
                 for ep in range(n):
+                    video = str(video_dir / video_name(spec.label, fam)) if video_dir is not None and ep == 0 else None
                     out.append(EpisodeTask(spec, fam, ep, episode_seed(self.seed, fam, ep), env_kwargs,
-                                           self.max_steps, mis_rad, self.save_series))
+                                           self.max_steps, mis_rad, self.save_series, video,
+                                           tuple(int(v) for v in self.video_size)))
         return out
 
 
@@ -795,6 +899,8 @@ class EvalResults:
     summary: str
     wall_s: float
     out: Path | None = None
+    videos: list[Path] = field(default_factory=list)
+    """The mp4 files written (``config.video``)."""
 
 
 def run_evaluation(config: EvalConfig) -> EvalResults:
@@ -804,9 +910,17 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
         raise ValueError(f"unknown families {bad}; expected some of {FAMILY_ORDER}")
     if config.workers < 1:
         raise ValueError(f"workers must be >= 1, got {config.workers}")
+    if config.video:
+        require_moviepy()  # before any episode runs
+        parse_video_size(f"{config.video_size[0]}x{config.video_size[1]}")
     t0 = time.perf_counter()
     tasks = config.tasks()
     results = run_tasks(tasks, config.workers, config.progress)
+    videos = [Path(t.video) for t in tasks if t.video]
+    missing = [str(v) for v in videos if not v.exists()]
+    if missing:  # e.g. a failed reset (no episode), or a rendering problem (warned in the worker)
+        warnings.warn(f"{len(missing)} video(s) not written: {', '.join(missing)}", RuntimeWarning, stacklevel=2)
+    videos = [v for v in videos if v.exists()]
     records = [r for r, _ in results]
     series = {r["run_id"]: s for r, s in results if s}
     labels = [s.label for s in config.policy_specs()]
@@ -824,7 +938,7 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
             from scripts import plots
 
             plots.plot_results(records, series, Path(config.out) / "img")
-    return EvalResults(records, series, agg, summary, wall, out)
+    return EvalResults(records, series, agg, summary, wall, out, videos)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -890,6 +1004,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", action="store_true", help="write PNG plots into OUT/img")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--all-tables", action="store_true", help="print every table of summary.md, not only Table 7.5's")
+    p.add_argument("--video", default=None, metavar="DIR",
+                   help=f"record the first episode of every (controller, family) as DIR/<controller>_<family>.mp4 "
+                        f"(needs moviepy: {VIDEO_INSTALL_HINT})")
+    p.add_argument("--video-size", type=parse_video_size, default=(480, 360), metavar="WxH",
+                   help="video frame size (even numbers)")
     return p
 
 
@@ -906,13 +1025,18 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
         policy_kwargs=json.loads(args.policy_kwargs),
         policy_label=args.policy_label, wrapper=args.wrapper, env_kwargs=json.loads(args.env_kwargs),
         max_steps=args.max_steps, out=args.out or None, save_series=not args.no_series, progress=not args.no_progress,
-        plots=args.plots,
+        plots=args.plots, video=args.video or None, video_size=tuple(args.video_size),
     )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     config = config_from_args(args)
+    if config.video:
+        try:
+            require_moviepy()
+        except ImportError as err:
+            raise SystemExit(f"error: {err}") from None
     res = run_evaluation(config)
     if args.all_tables:
         print(res.summary)
@@ -930,6 +1054,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error in {r['run_id']}: {str(r['error']).splitlines()[0]}", file=sys.stderr)
     where = f"; files in {res.out}" if res.out else ""
     print(f"{len(res.records)} episodes in {res.wall_s:.1f} s with {config.workers} worker(s){where}")
+    if config.video:
+        print(f"{len(res.videos)} video(s) in {Path(config.video).resolve()}")
     return 0
 
 

@@ -192,7 +192,7 @@ def write_doc(doc: Path, block: str) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.residual_experiment", description=__doc__.split("\n\n")[0])
-    p.add_argument("--env", default="door_gym/HardAnyMechanism-v0")
+    p.add_argument("--env", default="door_gym/HardAnyMechanism-v1")
     p.add_argument("--steps", type=int, default=100_000, help="env steps per agent (may be lowered to fit --fit-minutes)")
     p.add_argument("--fit-minutes", type=float, default=48.0, help="wall-clock budget of the whole experiment")
     p.add_argument("--test-episodes", type=int, default=50)

@@ -3,7 +3,7 @@
 Usage (``python -m scripts.train_residual --help`` lists every option)::
 
     # residual SAC on top of the classical pipeline (c2), hard task distribution
-    python -m scripts.train_residual --env door_gym/HardAnyMechanism-v0 --steps 100000 --out results/residual/sac
+    python -m scripts.train_residual --env door_gym/HardAnyMechanism-v1 --steps 100000 --out results/residual/sac
     # the same budget from scratch (plain flat observation, the agent's action goes to the env)
     python -m scripts.train_residual --residual off --out results/residual/sac_scratch
     # TD3 / PPO, 2 envs in subprocesses, resume from the last checkpoint
@@ -352,7 +352,7 @@ class TqdmProgress(BaseCallback):
 # Training
 # --------------------------------------------------------------------------------------------------
 DEFAULTS: dict[str, Any] = dict(
-    env_id="door_gym/HardAnyMechanism-v0", env_kwargs={}, algo="sac", residual=True, scale=0.05,
+    env_id="door_gym/HardAnyMechanism-v1", env_kwargs={}, algo="sac", residual=True, scale=0.05,
     include_base_action=True, include_direction=True, obs_scale="default", base_controller="c2",
     steps=100_000, n_envs=1, seed=0, net_arch=[256, 256], learning_rate=3e-4, gamma=0.99,
     batch_size=256, buffer_size=300_000, learning_starts=None, train_freq=1, gradient_steps=1,

@@ -46,7 +46,7 @@ def assert_same(a, b):
 def test_gymnasium_check_env():
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("door_gym/Drawer-v0")
+    env = gym.make("door_gym/Drawer-v1")
     check_env(env.unwrapped, skip_render_check=True)
     check_env(DoorEnv(family="room_door", flat_obs=True), skip_render_check=True)
 
@@ -58,7 +58,7 @@ def test_sb3_check_env():
     check_env(DoorEnv(family="cabinet_door"), warn=True)
 
 
-@pytest.mark.parametrize("env_id", sorted(f"door_gym/{k}-v0" for k in door_gym.ENV_IDS))
+@pytest.mark.parametrize("env_id", sorted(f"door_gym/{k}-v1" for k in door_gym.ENV_IDS))
 def test_registered_ids_make_and_reset(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=3)
@@ -69,7 +69,7 @@ def test_registered_ids_make_and_reset(env_id):
 
 
 def test_same_seed_same_trajectory_other_seed_differs():
-    env = gym.make("door_gym/AnyMechanism-v0")
+    env = gym.make("door_gym/AnyMechanism-v1")
     a = rollout(env, seed=7)
     b = rollout(env, seed=7)
     assert_same([(o, r) for o, r, _ in a], [(o, r) for o, r, _ in b])
@@ -229,7 +229,7 @@ def test_overrides_reach_the_model():
 
 
 def test_async_vector_env_runs():
-    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("door_gym/Drawer-v0") for _ in range(2)])
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("door_gym/Drawer-v1") for _ in range(2)])
     try:
         obs, info = envs.reset(seed=[0, 1])
         assert obs["arm_qpos"].shape == (2, 7)

@@ -250,3 +250,62 @@ def test_study_quick_end_to_end(tmp_path, request):
     assert sum(1 for line in text.splitlines() if line.startswith("- **")) >= 10  # one verdict per finding
     assert (out / "img" / "fig_7_3_7_4_performance.png").exists() and (out / "img" / "fig_7_5_velocity.png").exists()
     assert json.loads((out / "study.json").read_text())["estimate"]["full_study_episodes"] > 800
+
+
+# ------------------------------------------------------------------------------------------ video
+def test_video_records_first_episode_without_changing_the_records(tmp_path):
+    pytest.importorskip("moviepy")
+    base = dict(families=("drawer",), controllers=("c1",), episodes=1, workers=1, max_steps=5, out=None,
+                progress=False)
+    plain = E.run_evaluation(E.EvalConfig(**base))
+    filmed = E.run_evaluation(E.EvalConfig(video=str(tmp_path / "vid"), video_size=(160, 120), **base))
+    video = tmp_path / "vid" / "c1_drawer.mp4"
+    assert filmed.videos == [video.resolve()]
+    assert video.exists() and video.stat().st_size > 1000
+    assert sorted(p.name for p in (tmp_path / "vid").iterdir()) == ["c1_drawer.mp4"]  # no temporary folder left
+    (a,), (b,) = plain.records, filmed.records
+    sa, sb = _strip(a), _strip(b)
+    assert sa.keys() == sb.keys() and all(_same(sa[k], sb[k]) for k in sa), (sa, sb)
+    for name, arr in plain.series[a["run_id"]].items():
+        if name not in E.TIMING_SERIES:
+            np.testing.assert_array_equal(arr, filmed.series[b["run_id"]][name], err_msg=name)
+
+
+def test_video_failure_warns_and_keeps_the_episode(tmp_path, monkeypatch):
+    pytest.importorskip("moviepy")
+    from door_gym.env import DoorEnv
+
+    def broken_render(self):
+        raise RuntimeError("no OpenGL")
+
+    monkeypatch.setattr(DoorEnv, "render", broken_render)
+    base = dict(families=("drawer",), controllers=("c1",), episodes=1, workers=1, max_steps=3, out=None,
+                progress=False)
+    with pytest.warns(RuntimeWarning) as caught:
+        res = E.run_evaluation(E.EvalConfig(video=str(tmp_path / "vid"), **base))
+    messages = [str(w.message) for w in caught]
+    assert any("no OpenGL" in m for m in messages) and any("1 video(s) not written" in m for m in messages), messages
+    r = res.records[0]
+    assert res.videos == [] and r["steps"] == 3 and r["failure_reason"] != "policy_error" and not r.get("error")
+    assert list((tmp_path / "vid").iterdir()) == []  # no clip, no temporary folder
+
+
+def test_video_cli_options_and_missing_moviepy(tmp_path, monkeypatch):
+    cfg = E.config_from_args(E.build_parser().parse_args(["--video", str(tmp_path), "--video-size", "320x240"]))
+    assert cfg.video == str(tmp_path) and cfg.video_size == (320, 240)
+    assert E.config_from_args(E.build_parser().parse_args([])).video is None
+    with pytest.raises(SystemExit):
+        E.build_parser().parse_args(["--video-size", "321x240"])  # odd sizes: not playable yuv420p H.264
+    tasks = E.EvalConfig(families=("drawer", "room_door"), controllers=("c1", "c2"), episodes=2, out=None,
+                         video=str(tmp_path)).tasks()
+    assert sorted(t.video.rpartition("/")[2] for t in tasks if t.video) == [
+        "c1_drawer.mp4", "c1_room_door.mp4", "c2_drawer.mp4", "c2_room_door.mp4"]
+    assert all((t.video is not None) == (t.episode == 0) for t in tasks)
+    monkeypatch.setitem(sys.modules, "moviepy", None)  # import moviepy -> ImportError
+    with pytest.raises(ImportError, match=r'pip install -e "\.\[video\]"'):
+        E.run_evaluation(E.EvalConfig(families=("drawer",), controllers=("c1",), episodes=1, out=None,
+                                      video=str(tmp_path / "v")))
+    with pytest.raises(SystemExit, match="moviepy"):
+        E.main(["--families", "drawer", "--controllers", "c1", "--episodes", "1", "--out", "", "--video",
+                str(tmp_path / "v")])
+    assert not (tmp_path / "v").exists()

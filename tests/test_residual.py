@@ -13,7 +13,7 @@ from door_gym.hard import HardDoorEnv
 from door_gym.wrappers import FlatObservation, ResidualAgent, ResidualWrapper
 from policies.classical import ClassicalPolicy
 
-ENV_ID = "door_gym/HardAnyMechanism-v0"
+ENV_ID = "door_gym/HardAnyMechanism-v1"
 TINY = dict(net_arch=[16, 16], batch_size=16, learning_starts=40, buffer_size=2000, eval_episodes=1, eval_freq=0,
             checkpoint_freq=0, progress=False, threads=1)
 
@@ -104,7 +104,7 @@ def test_hard_env_is_seeded_and_harder():
     assert isinstance(e1.unwrapped, HardDoorEnv)
     cfg = e1.unwrapped.config
     assert cfg.sensors.wrench_delay_steps > 0 and cfg.reset.misalignment[1] > np.deg2rad(59)
-    e3 = gym.make("door_gym/HardDrawer-v0", wrench_delay_steps=0)
+    e3 = gym.make("door_gym/HardDrawer-v1", wrench_delay_steps=0)
     _, i3 = e3.reset(seed=1)
     assert i3["family"] == "drawer" and e3.unwrapped.config.sensors.wrench_delay_steps == 0
 

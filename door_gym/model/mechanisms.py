@@ -39,6 +39,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
+
 FAMILIES: tuple[str, ...] = (
     "drawer", "sliding_door", "sliding_lid", "room_door", "dishwasher", "cabinet_door",
 )
@@ -707,7 +709,7 @@ def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
     body.add_joint(name=joint_name, type=jt, axis=list(L.joint_axis), pos=[0.0, 0.0, 0.0],
                    range=jrange, limited=True, damping=params.damping,
                    frictionloss=params.frictionloss, stiffness=params.spring_stiffness,
-                   springref=0.0, ref=0.0)
+                   springref=0.0, ref=0.0, solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP))
 
     # handle: bar + two posts, frame (n, a, z)
     n = np.array(L.normal)

@@ -33,6 +33,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
+from door_gym.validation import check_reals
+
 ARM_JOINTS: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 8))
 BASE_JOINTS: tuple[str, ...] = ("base_x", "base_y", "base_yaw")
 FINGER_JOINTS: tuple[str, ...] = ("finger_joint1", "finger_joint2")
@@ -128,6 +131,7 @@ class RobotConfig:
     """Reflected rotor inertia per arm joint [kg m^2]."""
 
     def __post_init__(self) -> None:
+        check_reals(self)
         if not self.grasp_force > 0:
             raise ValueError(f"grasp_force must be > 0 N, got {self.grasp_force}")
         if self.grasp_force > 140.0:
@@ -222,6 +226,7 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
             name=f"joint{i}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
             range=[PANDA_Q_MIN[i - 1], PANDA_Q_MAX[i - 1]], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
             armature=config.armature, damping=0.0,
+            solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP),
             actfrclimited=mujoco.mjtLimited.mjLIMITED_TRUE, actfrcrange=[-tau_max[i - 1], tau_max[i - 1]],
         )
         body.add_geom(
@@ -255,7 +260,7 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
             limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=100.0,
             # Reflected inertia of the hand's geared drive: large enough that MuJoCo's mass-scaled soft
             # contacts hold the 70 N grip with ~1 mm of penetration.
-            armature=1.0, solref_limit=[0.004, 1.0],
+            armature=1.0, solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP),
         )
         # Finger shell (no collision with the handle: only the pads grip).
         finger.add_geom(
