@@ -184,6 +184,10 @@ class ClassicalPolicy:
             "timings": dict(out.timings),
             # d_init of Algorithm 1 once probing has finished (None before, or with probing off).
             "initial_direction_ee": self._planners[i].initial_direction_ee,
+            "mechanism_type": out.mechanism_type,
+            "speed_factor": out.speed_factor,
+            "recoveries": out.recoveries,
+            "status": "ok",
         }
         return action
 

@@ -4,18 +4,29 @@ One frozen dataclass per concern, with the thesis's nominal values (sec. 7.1 for
 simulation study, ch. 8 for the real robot) as defaults. Bad values raise ``ValueError``
 naming the offending field.
 
+Presets
+-------
+* ``ClassicalPolicyConfig()`` (the default, v2): every time constant in physical units (seconds,
+  Hz, rad/s), so the behaviour does not depend on the control period, plus the v2 modules the
+  thesis does not have: a force-proportional haptic step, mechanism-type awareness (the angular
+  planner only on revolute mechanisms), blocked-pull recovery by probing, force regulation and
+  sensor-fault safe stops. docs/policy.md gives the measurement behind each deviation.
+* ``ClassicalPolicyConfig.thesis(control_dt)``: the values printed in sec. 7.1, with their
+  per-iteration meaning (the study runs it at the thesis's 1/240 s); none of the v2 modules.
+* ``ClassicalPolicyConfig.real_robot()``: ch. 8.
+* ``ClassicalPolicyConfig.tuned()``: the v0 tuned preset (thesis values, f_c = 1/(20 dt)).
+
 Time base
 ---------
-The thesis's simulation study ran at ``1/240`` s per control iteration; the real robot (and
-this project) at ``control_dt = 0.05`` s. Parameters that are *iteration counts* (``n_total``,
-``probe_steps``) and *per-iteration rates* (``alpha_init``, ``alpha_regular`` of eq. 5.2, the
-haptic step ``alpha`` of eq. 4.3, ``gamma`` of eq. 5.13) keep the thesis's per-iteration
-meaning. To reproduce a 240 Hz thesis run over the same *physical* time, convert counts with::
-
-    N_ours = round(N_thesis * (1/240) / control_dt)      # e.g. 1100 -> 92 at 0.05 s
-
-The filter cut-off ``f_c = f0 = 1 / (50 * control_dt)`` (sec. 7.1) is relative to the sampling
-rate (f_c / f_s = 1/50 at any period), so it scales with ``control_dt`` automatically.
+The sub-configurations' own defaults are the thesis's printed values with their per-iteration
+meaning: iteration counts (``n_total``, ``probe_steps``) and per-iteration rates (``alpha_init``,
+``alpha_regular`` of eq. 5.2, the haptic step ``alpha`` of eq. 4.3, ``gamma`` of eq. 5.13), and the
+cut-off ``f0 = 1 / (50 control_dt)`` relative to the sampling rate. The thesis tuned them for
+its 240 Hz loop; at 20 Hz the same numbers mean a ~12x slower estimator in physical time.
+Each has a physical-unit twin (``duration``, ``startup_time``, ``buffer_time``,
+``probe_time``, ``rate_init``/``rate_regular``, ``haptic_rate``, ``mid_range_rate``, ``cutoff_hz``);
+when the twin is set (not None) it wins, and the per-iteration value is derived from it and the
+control period in :meth:`ClassicalPolicyConfig.per_iteration` (one place).
 """
 
 from __future__ import annotations
@@ -66,6 +77,11 @@ class InitialEstimationConfig:
     """V [m/s], speed of each probing movement (ch. 8: 0.005)."""
     probe_steps: int = 3
     """N_m [iterations], length of each forth and each back movement (ch. 8: 3 at 0.05 s)."""
+    probe_time: float | None = None
+    """[s] length of each forth and back movement; None: ``probe_steps`` iterations (thesis)."""
+    settle_time: float = 0.0
+    """[s] wait (zero command) before each probe's |F_start| is read, so the previous probe's
+    back-movement transient has decayed (thesis: none; v2 default 0.25 s)."""
     force_reference: str = "max_end"
     """Reference of the weights (eq. 3.3): "start" = |F_start| as printed in the thesis; "max_end" =
     the largest |F_end| over all probes (our default: a compensated wrench reads ~0 N at rest, which
@@ -77,6 +93,10 @@ class InitialEstimationConfig:
             if not isinstance(value, int) or value < 3 or value % 2 == 0:
                 raise ValueError(f"InitialEstimationConfig.{name} must be an odd int >= 3, got {value!r}")
         _positive(self, "probe_speed")
+        if self.probe_time is not None:
+            _positive(self, "probe_time")
+        if not (isinstance(self.settle_time, (int, float)) and self.settle_time >= 0):
+            raise ValueError(f"InitialEstimationConfig.settle_time must be >= 0, got {self.settle_time!r}")
         if self.force_reference not in ("start", "max_end"):
             raise ValueError(f"InitialEstimationConfig.force_reference must be 'start' or 'max_end', got {self.force_reference!r}")
         if not isinstance(self.probe_steps, int) or self.probe_steps < 1:
@@ -89,6 +109,11 @@ class OnlineEstimationConfig:
 
     alpha: float = 0.1
     """alpha [-], haptic update step per iteration (eq. 4.3; sec. 7.1: 0.1)."""
+    haptic_rate: float | None = None
+    """[rad/s] haptic step per second (alpha = haptic_rate * dt); None: ``alpha`` per iteration."""
+    haptic_force_ref: float = 0.0
+    """F_ref [N]: with > 0 the haptic step is proportional to the lateral force,
+    alpha_k = alpha * min(1, |P F| / F_ref), instead of eq. 4.3's unit step (0: thesis)."""
     mixing: float = 0.5
     """m [-], weight of the haptic estimate against the PCA one (eq. 4.19; sec. 7.1: 0.5)."""
     cutoff_hz: float | None = None
@@ -99,6 +124,10 @@ class OnlineEstimationConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "alpha")
+        if self.haptic_rate is not None:
+            _positive(self, "haptic_rate")
+        if not (isinstance(self.haptic_force_ref, (int, float)) and self.haptic_force_ref >= 0):
+            raise ValueError(f"OnlineEstimationConfig.haptic_force_ref must be >= 0, got {self.haptic_force_ref!r}")
         _in_closed_unit(self, "mixing")
         if self.cutoff_hz is not None:
             _positive(self, "cutoff_hz")
@@ -124,9 +153,16 @@ class VelocityProfileConfig:
     """alpha_regular [1/iteration], shape of the regular arctan segment."""
     t0: int | None = None
     """t0 [iterations], switch point; None means floor(T_init / 3) with T_init = N_start-up."""
+    rate_init: float | None = None
+    """[1/s] alpha_init per second (alpha_init = rate_init * dt); None: ``alpha_init`` per iteration."""
+    rate_regular: float | None = None
+    """[1/s] alpha_regular per second; None: ``alpha_regular`` per iteration."""
 
     def __post_init__(self) -> None:
         _positive(self, "v1", "v2", "alpha_init", "alpha_regular")
+        for name in ("rate_init", "rate_regular"):
+            if getattr(self, name) is not None:
+                _positive(self, name)
         if self.t0 is not None and (not isinstance(self.t0, int) or self.t0 < 0):
             raise ValueError(f"VelocityProfileConfig.t0 must be None or an int >= 0, got {self.t0!r}")
 
@@ -172,7 +208,12 @@ class SplitterConfig:
     |v| <= 0.1 m/s, so Delta always sits on the beta |v| bound. 0.01 is a 5 s time constant
     (dt / gamma): 0.2 rad/s per rad of offset, of the order of the task speed."""
 
+    mid_range_rate: float | None = None
+    """[1/s] gamma per second (gamma = mid_range_rate * dt, eq. 5.13); None: ``gamma`` per iteration."""
+
     def __post_init__(self) -> None:
+        if self.mid_range_rate is not None:
+            _positive(self, "mid_range_rate")
         if self.controller not in CONTROLLERS:
             raise ValueError(f"SplitterConfig.controller must be one of {CONTROLLERS}, got {self.controller!r}")
         _positive(self, "c1", "c2", "beta", "lambda_rate")
@@ -242,35 +283,243 @@ class RobotLimits:
 
 
 @dataclass(frozen=True)
+class MechanismTypeConfig:
+    """Online prismatic/revolute decision from the measured EE path (v2; not in the thesis).
+
+    The grasp point moves on a line for a prismatic joint and on a circle about the hinge for a
+    revolute one. A circle is fitted (least squares) to the recent path in its best-fit plane; a
+    radius below ``revolute_max_radius`` means revolute, above ``prismatic_min_radius`` (or a
+    straight-line residual below ``line_tolerance``) prismatic. The angular planner (eq. 5.6)
+    aligns z_EE with the estimate: right for hinges (the handle turns with the panel), wrong on
+    a slider bar (it twists the hand on the bar), so it runs only once the type is revolute."""
+
+    enabled: bool = False
+    """Decide the type online; False: the angular planner always runs after start-up (thesis)."""
+    point_spacing: float = 0.004
+    """[m] minimum EE displacement between two path points."""
+    window_points: int = 40
+    """Path points kept for the fit (the most recent)."""
+    min_path: float = 0.05
+    """[m] path length (over the kept points) before any decision."""
+    revolute_min_radius: float = 0.15
+    """[m] a tighter fitted arc is no hinge of a door (a path bent by the handle settling in the grip)."""
+    revolute_max_radius: float = 2.0
+    """[m] fitted radius below which the path is a hinge's arc (our hinges: 0.3-1.0 m)."""
+    prismatic_min_radius: float = 5.0
+    """[m] fitted radius above which the path is a line."""
+    line_tolerance: float = 2e-4
+    """[m] RMS distance from the best line below which the path is a line, whatever the circle fit."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance")
+        if not isinstance(self.window_points, int) or self.window_points < 5:
+            raise ValueError(f"MechanismTypeConfig.window_points must be an int >= 5, got {self.window_points!r}")
+        if self.prismatic_min_radius <= self.revolute_max_radius:
+            raise ValueError("MechanismTypeConfig.prismatic_min_radius must exceed revolute_max_radius")
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """Blocked-pull detection and direction recovery by force-limited probing (v2).
+
+    Blocked: over the last ``window`` seconds the EE advanced along the estimate by less than
+    ``min_progress`` of the commanded distance while the environment pushes back along the pull
+    with more than ``block_force``. Then: back off along -e until |F| < ``release_force``, settle,
+    and probe the axis across the estimate in the plane across the fingers, both signs: each probe moves the hand ``probe_distance`` at
+    ``probe_speed`` and stops early when the force has risen by ``probe_force``; the measured displacement says how free the axis is and, for a
+    free one, which way the mechanism actually moved (the new estimate). A free probe ends the
+    search at once; otherwise the freest wins (or the old estimate, if none moved)."""
+
+    enabled: bool = False
+    window: float = 0.6
+    """[s] window over which progress is measured."""
+    min_progress: float = 0.3
+    """Measured / commanded advance along the estimate below which the pull counts as blocked."""
+    max_progress: float = 0.0015
+    """[m] and advanced less than this (a heavy mechanism that moves slowly is not blocked)."""
+    block_force: float = 25.0
+    """[N] force of the environment against the pull needed to call the pull blocked."""
+    release_force: float = 5.0
+    """[N] the back-off ends once |F| is below this (or after ``release_time``)."""
+    release_time: float = 0.6
+    """[s] longest back-off."""
+    settle_time: float = 0.15
+    """[s] zero command after the back-off and after each probe's return."""
+    probe_distance: float = 0.015
+    """[m] length of each probe."""
+    probe_speed: float = 0.025
+    """[m/s] speed of each probe."""
+    probe_force: float = 35.0
+    """[N] rise of the force (vector change since the probe started) that ends a probe early."""
+    free_ratio: float = 0.6
+    """A probe whose hand moved this fraction of ``probe_distance`` found a free axis."""
+    min_displacement: float = 0.002
+    """[m] a probe that moved at least this far and 3x as far as any other is the free axis too."""
+    max_recoveries: int = 4
+    """Recoveries per episode; afterwards a blocked pull is left to the estimator."""
+    grace_time: float = 1.0
+    """[s] after a recovery no new block is detected (the profile restarts from v1)."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "window", "min_progress", "max_progress", "block_force", "release_force", "release_time", "probe_distance",
+                  "probe_speed", "probe_force", "free_ratio", "min_displacement")
+        if not (self.settle_time >= 0 and self.grace_time >= 0):
+            raise ValueError("RecoveryConfig.settle_time and grace_time must be >= 0")
+        if not isinstance(self.max_recoveries, int) or self.max_recoveries < 0:
+            raise ValueError(f"RecoveryConfig.max_recoveries must be an int >= 0, got {self.max_recoveries!r}")
+
+
+@dataclass(frozen=True)
+class ForceRegulationConfig:
+    """Pull speed scaled down as the interaction force approaches the env's limit (v2).
+
+    factor = clip((stop - |F|) / (stop - slow), 0, 1) on |v|(k), with slow/stop the fractions of
+    ``force_limit`` (door_gym's ``SafetyConfig.max_force``, 100 N; ``ClassicalPolicy(env=...)``
+    reads it from the env). The haptic update keeps turning the estimate meanwhile, which is what
+    removes a lateral force."""
+
+    enabled: bool = False
+    force_limit: float = 100.0
+    """[N] the interaction force limit the policy must respect."""
+    slow_fraction: float = 0.35
+    """Fraction of ``force_limit`` at which the pull starts to slow down."""
+    stop_fraction: float = 0.7
+    """Fraction of ``force_limit`` at which the pull speed reaches ``min_factor``."""
+    min_factor: float = 0.0
+    """Smallest speed factor."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "force_limit", "slow_fraction", "stop_fraction")
+        if not self.slow_fraction < self.stop_fraction <= 1.0:
+            raise ValueError("ForceRegulationConfig needs slow_fraction < stop_fraction <= 1")
+        _in_closed_unit(self, "min_factor")
+
+    def factor(self, force_norm: float) -> float:
+        slow, stop = self.slow_fraction * self.force_limit, self.stop_fraction * self.force_limit
+        f = (stop - force_norm) / (stop - slow)
+        return max(self.min_factor, min(1.0, f))
+
+
+@dataclass(frozen=True)
+class SensorFaultConfig:
+    """Safe stop on implausible measurements: non-finite, saturated or frozen readings."""
+
+    enabled: bool = True
+    max_force: float = 1000.0
+    """[N] |F| component at or above which the F/T reading is saturated."""
+    max_torque: float = 100.0
+    """[N m] |torque| component at or above which the F/T reading is saturated."""
+    joint_margin: float = 0.3
+    """[rad] a joint reading this far outside its limits is a fault."""
+    frozen_steps: int = 10
+    """Consecutive identical wrench or joint readings, while the arm is commanded to move, that
+    count as a frozen sensor."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "max_force", "max_torque", "joint_margin")
+        if not isinstance(self.frozen_steps, int) or self.frozen_steps < 2:
+            raise ValueError(f"SensorFaultConfig.frozen_steps must be an int >= 2, got {self.frozen_steps!r}")
+
+
+#: v2 defaults of the sub-configurations (physical units; see the module docstring and docs/policy.md).
+V2_INITIAL = InitialEstimationConfig(probe_time=0.15, settle_time=0.25)
+V2_ONLINE = OnlineEstimationConfig(haptic_rate=2.0, haptic_force_ref=10.0, cutoff_hz=1.0)
+V2_PROFILE = VelocityProfileConfig(rate_init=10.0, rate_regular=10.0)
+V2_SPLITTER = SplitterConfig(mid_range_rate=0.2)
+
+
+@dataclass(frozen=True)
 class ClassicalPolicyConfig:
-    """Top-level configuration of the classical pipeline."""
+    """Top-level configuration of the classical pipeline (defaults: the v2 pipeline)."""
 
     control_dt: float = 0.05
-    """Delta T [s], control period (ch. 8 real robot; the PyBullet study used 1/240)."""
+    """Delta T [s], control period (ch. 8 real robot; the PyBullet study used 1/240). Must match
+    the env's ``dt``: ``ClassicalPolicy(env=...)`` checks it (and reads it when built with
+    ``ClassicalPolicy.for_env``)."""
     n_total: int = 400
-    """N_total [iterations] of the online loop (after probing)."""
-    initial: InitialEstimationConfig = field(default_factory=InitialEstimationConfig)
-    online: OnlineEstimationConfig = field(default_factory=OnlineEstimationConfig)
-    profile: VelocityProfileConfig = field(default_factory=VelocityProfileConfig)
+    """N_total [iterations] of the online loop (after probing); used when ``duration`` is None."""
+    duration: float | None = 30.0
+    """[s] length of the online loop (N_total = duration / dt); None: ``n_total`` iterations."""
+    startup_time: float | None = 1.0
+    """[s] start-up period (eq. 2.1's N_start-up = startup_time / dt); None: floor(N_total / 10)."""
+    buffer_time: float | None = 1.0
+    """[s] EE position buffer of the PCA estimate (L_buff); None: N_start-up iterations (sec. 7.1)."""
+    initial: InitialEstimationConfig = field(default_factory=lambda: V2_INITIAL)
+    online: OnlineEstimationConfig = field(default_factory=lambda: V2_ONLINE)
+    profile: VelocityProfileConfig = field(default_factory=lambda: V2_PROFILE)
     angular: AngularPlannerConfig = field(default_factory=AngularPlannerConfig)
-    splitter: SplitterConfig = field(default_factory=SplitterConfig)
+    splitter: SplitterConfig = field(default_factory=lambda: V2_SPLITTER)
     joint_qp: JointQPConfig = field(default_factory=JointQPConfig)
     limits: RobotLimits = field(default_factory=RobotLimits)
+    mechanism_type: MechanismTypeConfig = field(default_factory=lambda: MechanismTypeConfig(enabled=True))
+    recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True))
+    force: ForceRegulationConfig = field(default_factory=lambda: ForceRegulationConfig(enabled=True))
+    sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
 
     def __post_init__(self) -> None:
         _positive(self, "control_dt")
         if not isinstance(self.n_total, int) or self.n_total < 10:
             raise ValueError(f"ClassicalPolicyConfig.n_total must be an int >= 10, got {self.n_total!r}")
+        for name in ("duration", "startup_time", "buffer_time"):
+            if getattr(self, name) is not None:
+                _positive(self, name)
         cutoff = self.online.cutoff(self.control_dt)
         if cutoff >= 0.5 / self.control_dt:
             raise ValueError(
                 f"OnlineEstimationConfig.cutoff_hz must be below Nyquist 1/(2 control_dt), got {cutoff!r}"
             )
 
+    def _iterations(self, seconds: float) -> int:
+        return max(1, int(round(seconds / self.control_dt)))
+
+    @property
+    def total_iterations(self) -> int:
+        """N_total [iterations]: duration / dt, or ``n_total``."""
+        return self._iterations(self.duration) if self.duration is not None else self.n_total
+
     @property
     def n_startup(self) -> int:
-        """N_start-up [iterations] = floor(N_total / 10) (eq. 2.1); also L_buff (sec. 7.1)."""
-        return self.n_total // 10
+        """N_start-up [iterations]: startup_time / dt, or floor(N_total / 10) (eq. 2.1)."""
+        if self.startup_time is not None:
+            return self._iterations(self.startup_time)
+        return self.total_iterations // 10
+
+    @property
+    def buffer_length(self) -> int:
+        """L_buff [points]: buffer_time / dt, or N_start-up (sec. 7.1)."""
+        return self._iterations(self.buffer_time) if self.buffer_time is not None else self.n_startup
+
+    def per_iteration(self) -> "ClassicalPolicyConfig":
+        """The same configuration with every physical-unit twin turned into its per-iteration value
+        at ``control_dt`` (and the twin cleared): what the thesis's per-iteration equations use."""
+        dt = self.control_dt
+        ini, onl, pro, spl = self.initial, self.online, self.profile, self.splitter
+        if ini.probe_time is not None:
+            ini = replace(ini, probe_steps=self._iterations(ini.probe_time), probe_time=None)
+        if onl.haptic_rate is not None:
+            onl = replace(onl, alpha=onl.haptic_rate * dt, haptic_rate=None)
+        if pro.rate_init is not None:
+            pro = replace(pro, alpha_init=pro.rate_init * dt, rate_init=None)
+        if pro.rate_regular is not None:
+            pro = replace(pro, alpha_regular=pro.rate_regular * dt, rate_regular=None)
+        if spl.mid_range_rate is not None:
+            spl = replace(spl, gamma=min(1.0, spl.mid_range_rate * dt), mid_range_rate=None)
+        return replace(self, initial=ini, online=onl, profile=pro, splitter=spl)
+
+    @classmethod
+    def thesis(cls, control_dt: float = 1.0 / 240.0, n_total: int = 1100) -> "ClassicalPolicyConfig":
+        """The values printed in sec. 7.1, per iteration, at the thesis's 1/240 s by default:
+        N_total 1100 (600 for lid and dishwasher), N_start-up = N_total / 10 = L_buff, alpha 0.1,
+        m 0.5, f_c = f0 = 1/(50 dt), v1 0.025, v2 0.1 m/s, alpha_init = alpha_regular = 0.5,
+        t0 = floor(T_init / 3), k 0.2, c1 = c2 = 1, beta 0.5, lambda rate 0.1, R_lim 0.1, N_p 32,
+        e0 = [0, 0, -1] (initial estimation off), none of the v2 modules. gamma (eq. 5.13) is not
+        printed for the simulation: 0.01 per iteration (see ``SplitterConfig.gamma``)."""
+        return cls(
+            control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
+            initial=InitialEstimationConfig(), online=OnlineEstimationConfig(), profile=VelocityProfileConfig(),
+            splitter=SplitterConfig(), mechanism_type=MechanismTypeConfig(enabled=False),
+            recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False),
+        )
 
     @classmethod
     def tuned(cls) -> "ClassicalPolicyConfig":
@@ -282,14 +531,14 @@ class ClassicalPolicyConfig:
         while the pulling speed (v1, v2 in m/s) is unchanged, so the interaction force builds up
         before the estimate follows and the friction grasp slips. A faster filter restores the
         balance (measured in docs/policy.md); alpha stays 0.1."""
-        base = cls()
+        base = cls.thesis(control_dt=0.05, n_total=400)
         return replace(base, online=replace(base.online, cutoff_hz=1.0 / (20.0 * base.control_dt)))
 
     @classmethod
     def real_robot(cls) -> "ClassicalPolicyConfig":
         """Preset of the real-robot experiments (ch. 8): dt 0.05 s, N_total 500, v1 0.005,
         v2 0.01 m/s, gamma 0.5, initial estimation on with N_m = 3, V = 0.005 m/s."""
-        base = cls()
+        base = cls.thesis(control_dt=0.05, n_total=400)
         return replace(
             base,
             control_dt=0.05,

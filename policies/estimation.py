@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import lapack as _lapack
@@ -136,8 +136,12 @@ class InitialDirectionProber:
     2 N_m i + N_m records |F_end| and starts -V d_i for N_m steps. The call after the last back
     movement returns ``done`` and d_init (eqs. 3.3-3.8). Total motion: 2 N_m N_d steps."""
 
-    def __init__(self, config: InitialEstimationConfig) -> None:
+    def __init__(self, config: InitialEstimationConfig, control_dt: float = 0.05) -> None:
+        if config.probe_time is not None:  # physical twin of probe_steps
+            config = replace(config, probe_steps=max(1, int(round(config.probe_time / control_dt))), probe_time=None)
         self.config = config
+        #: zero-command steps before each probe (``settle_time``; thesis: 0)
+        self.settle_steps = int(round(config.settle_time / control_dt))
         self.candidates = candidate_directions(config.n_x, config.n_y)
         self.reset()
 
@@ -150,7 +154,7 @@ class InitialDirectionProber:
 
     @property
     def total_motion_steps(self) -> int:
-        return 2 * self.config.probe_steps * len(self.candidates)
+        return (2 * self.config.probe_steps + self.settle_steps) * len(self.candidates)
 
     @property
     def done(self) -> bool:
@@ -160,8 +164,12 @@ class InitialDirectionProber:
         """force_norm [N] = |force_ee| now; gravity_dir_ee (3,) gravity axis in the EE frame."""
         if self._result is not None:
             return ProberOutput(np.zeros(3), True, self._result.copy())
-        n_m = self.config.probe_steps
-        index, within = divmod(self._calls, 2 * n_m)
+        n_m, n_s = self.config.probe_steps, self.settle_steps
+        index, within = divmod(self._calls, 2 * n_m + n_s)
+        if within < n_s and index < len(self.candidates):  # settle: the last back-movement's transient decays
+            self._calls += 1
+            return ProberOutput(np.zeros(3), False)
+        within -= n_s
         if index >= len(self.candidates):
             self._result = initial_direction_from_probes(
                 self.candidates, self.force_start, self.force_end, gravity_dir_ee, self.config.force_reference
@@ -278,11 +286,16 @@ class OnlineDirectionEstimator:
     State: the filter history and a cyclic buffer of L_buff = N_start-up world-frame EE
     positions. The estimate e_EE (3,) is a unit vector in the EE frame."""
 
-    def __init__(self, config: OnlineEstimationConfig, control_dt: float, n_startup: int) -> None:
+    def __init__(self, config: OnlineEstimationConfig, control_dt: float, n_startup: int,
+                 buffer_length: int | None = None) -> None:
         self.config = config
         self.n_startup = int(n_startup)
         self.filter = ButterworthFilter(config.cutoff(control_dt), control_dt)
-        self.buffer: deque[np.ndarray] = deque(maxlen=max(2, self.n_startup))
+        # alpha per iteration: the config's, or its physical twin haptic_rate * dt
+        self._alpha = config.haptic_rate * control_dt if config.haptic_rate is not None else config.alpha
+        self._force_ref = float(config.haptic_force_ref)
+        length = self.n_startup if buffer_length is None else int(buffer_length)
+        self.buffer: deque[np.ndarray] = deque(maxlen=max(2, length))
         # The same points as a ring buffer array (the scatter of eq. 4.7-4.8 does not depend on
         # their order), as (x, y, z) tuples, and their running sum (for the mean: an error d in
         # the mean changes the scatter only by L d d^T, far below rounding).
@@ -300,6 +313,7 @@ class OnlineDirectionEstimator:
         self._sum = [0.0, 0.0, 0.0]
         self.last_haptic = self.estimate.copy()
         self.last_pca_ee = None
+        self.last_lateral_force = 0.0
 
     # last_haptic / last_pca_ee (diagnostics) are kept as lists on the hot path and become arrays
     # when read.
@@ -395,8 +409,11 @@ class OnlineDirectionEstimator:
             dot = nx * fx + ny * fy + nz * fz
             fx, fy, fz = fx - nx * dot, fy - ny * dot, fz - nz * dot
         norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        self.last_lateral_force = norm
         if norm > _TINY:  # eq. 4.3
-            alpha = self.config.alpha
+            alpha = self._alpha
+            if self._force_ref > 0.0:  # v2: a step proportional to the lateral force, saturating at F_ref
+                alpha *= min(1.0, norm / self._force_ref)
             hx, hy, hz = ex - alpha * fx / norm, ey - alpha * fy / norm, ez - alpha * fz / norm
         else:
             hx, hy, hz = ex, ey, ez

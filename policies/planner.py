@@ -3,6 +3,10 @@
 Phases: "probing" (Algorithm 1, base fixed, only if enabled) -> "startup" (online iterations
 k <= N_start-up: haptic estimate only, no angular velocity, slow profile) -> "regular" (PCA
 mixing and angular planner on) -> "done" (after N_total online iterations: zero commands).
+v2 adds "recovery" (:mod:`policies.recovery`: a blocked pull is backed off and the free axis
+probed, base fixed; afterwards the online loop restarts its start-up from the new estimate), the
+mechanism-type gate of the angular planner (:mod:`policies.mechanism_type`) and the force
+regulation of the pull speed (:class:`policies.config.ForceRegulationConfig`).
 
 Per online iteration k: e_EE = estimator (Algorithm 2); |v|(k) (eq. 5.2);
 v_des = |v| R_base_ee e_EE; omega_EE (eq. 5.6, after start-up); split v_des (sec. 5.3);
@@ -25,6 +29,8 @@ from .angular import plan_angular_velocity
 from .config import ClassicalPolicyConfig
 from .estimation import E0_EE, InitialDirectionProber, OnlineDirectionEstimator
 from .joint_qp import JointQPResult, JointVelocityQP, JointVelocitySLSQP
+from .mechanism_type import MechanismTypeClassifier
+from .recovery import BlockedPullRecovery
 from .splitting import SplitResult, make_splitter
 from .velocity_profile import VelocityProfile
 
@@ -88,6 +94,12 @@ class PlannerOutput:
     """Seconds per module: probing, estimation, profile, angular, splitter, joint_qp, total."""
     iteration: int = 0
     """Online iteration k (0 during probing)."""
+    mechanism_type: str = "unknown"
+    """The online decision "unknown", "prismatic" or "revolute" (always "unknown" when typing is off)."""
+    speed_factor: float = 1.0
+    """Force regulation's factor on |v|(k) (1: none)."""
+    recoveries: int = 0
+    """Blocked-pull recoveries so far in the episode."""
 
 
 class WholeBodyPlanner:
@@ -97,20 +109,29 @@ class WholeBodyPlanner:
     def __init__(self, config: ClassicalPolicyConfig | None = None, reference: bool = False) -> None:
         self.config = config if config is not None else ClassicalPolicyConfig()
         self.reference = reference
-        cfg = self.config
-        self.prober = InitialDirectionProber(cfg.initial)
-        self.estimator = OnlineDirectionEstimator(cfg.online, cfg.control_dt, cfg.n_startup)
+        cfg = self.config.per_iteration()  # physical-unit parameters -> per-iteration, once
+        self.prober = InitialDirectionProber(cfg.initial, cfg.control_dt)
+        self.estimator = OnlineDirectionEstimator(cfg.online, cfg.control_dt, cfg.n_startup, cfg.buffer_length)
         self.profile = VelocityProfile(cfg.profile, cfg.n_startup)
         self.splitter = make_splitter(cfg, reference=reference)
         qp_class = JointVelocitySLSQP if reference else JointVelocityQP
         self.joint_qp = qp_class(cfg.joint_qp, cfg.limits, cfg.control_dt)
+        self.classifier = MechanismTypeClassifier(cfg.mechanism_type)
+        self.recovery = BlockedPullRecovery(cfg.recovery, cfg.control_dt)
+        self._typing = cfg.mechanism_type.enabled
+        self._force = cfg.force if cfg.force.enabled else None
+        self._n_total = cfg.total_iterations
+        self._n_startup = cfg.n_startup
         self.reset()
 
     def reset(self) -> None:
         self.prober.reset()
         self.probing = self.config.initial.enabled
         self.k = 0
+        self._k0 = 0  # iteration at which the online loop (re)started (after a recovery)
         self.estimator.reset(E0_EE)
+        self.classifier.reset()
+        self.recovery.reset()
 
     @property
     def initial_direction_ee(self) -> np.ndarray | None:
@@ -146,25 +167,61 @@ class WholeBodyPlanner:
             self.probing = False
             self.estimator.reset(probe.direction_ee)
 
-        if self.k >= self.config.n_total:
+        if self.k >= self._n_total:
             e = self.estimator.estimate
             qp = JointQPResult(np.zeros(7), "done", 0.0)
             return self._output(qp, _ZERO3, "done", e, R_base_ee, _ZERO3, _ZERO3, _ZERO3, _ZERO3, 0.0, "done", timings, t_start)
 
-        k = self.k
-        phase = "startup" if k <= self.config.n_startup else "regular"
+        recovery = self.recovery
+        if recovery.active:
+            t = clock()
+            R_world_ee = np.asarray(m.R_world_ee, dtype=float)
+            cmd = recovery.step(m.p_world_ee, R_world_ee @ np.asarray(m.force_ee, dtype=float))
+            timings["recovery"] = clock() - t
+            self.k += 1
+            if not cmd.done:  # base fixed, the arm moves the hand
+                v_probe = R_base_ee @ (R_world_ee.T @ cmd.velocity_world)
+                qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
+                return self._output(qp, _ZERO3, "recovery", self.estimator.estimate, R_base_ee, v_probe, v_probe, _ZERO3,
+                                    _ZERO3, 0.0, "recovery_" + cmd.stage, timings, t_start)
+            self.estimator.reset(R_world_ee.T @ cmd.direction_world)
+            self.classifier.reset()
+            self._k0 = self.k
+
+        k = self.k - self._k0
+        phase = "startup" if k <= self._n_startup else "regular"
         t = clock()
         e = self.estimator.update(k, m.force_ee, m.p_world_ee, m.R_world_ee, gravity_dir_ee)
         timings["estimation"] = clock() - t
 
         t = clock()
         speed = self.profile(k)
+        factor = 1.0
+        if self._force is not None:
+            fx, fy, fz = np.asarray(m.force_ee, dtype=float).tolist()
+            factor = self._force.factor(math.sqrt(fx * fx + fy * fy + fz * fz))
+            speed *= factor
         e_base = R_base_ee @ e
         v_des = speed * e_base
         timings["profile"] = clock() - t
 
         t = clock()
-        omega_ee = plan_angular_velocity(e, self.config.angular) if phase == "regular" else np.zeros(3)
+        # the path is logged once the pull is steady (regular phase): during start-up the handle
+        # may still settle in the grip, which bends the path of a slider
+        if not self._typing:
+            kind = "unknown"
+        elif phase == "regular":
+            kind = self.classifier.update(m.p_world_ee)
+        else:
+            kind = self.classifier.kind
+        if phase == "regular" and (not self._typing or kind == "revolute"):
+            omega_ee = plan_angular_velocity(e, self.config.angular)
+        else:
+            omega_ee = np.zeros(3)
+        if recovery.config.enabled:
+            R_world_ee = np.asarray(m.R_world_ee, dtype=float)
+            recovery.observe(m.p_world_ee, R_world_ee @ e, speed, R_world_ee @ np.asarray(m.force_ee, dtype=float),
+                             R_world_ee[:, 1])
         timings["angular"] = clock() - t
 
         split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed)
@@ -175,7 +232,7 @@ class WholeBodyPlanner:
         self.k += 1
         return self._output(
             qp, split.v_base_base, phase, e, R_base_ee, v_des, split.v_arm_base, split.v_base_base, omega_ee,
-            split.lam, split.status, timings, t_start, e_base=e_base,
+            split.lam, split.status, timings, t_start, e_base=e_base, kind=kind, factor=factor,
         )
 
     def _joint_qp(self, J: np.ndarray, v_total: np.ndarray, m: PlannerInput, timings: dict[str, float]) -> JointQPResult:
@@ -184,7 +241,7 @@ class WholeBodyPlanner:
         return qp
 
     def _output(self, qp, v_base, phase, e, R_base_ee, v_des, v_arm, v_base_share, omega_ee, lam, split_status, timings,
-                t_start, e_base=None) -> PlannerOutput:
+                t_start, e_base=None, kind=None, factor=1.0) -> PlannerOutput:
         """The step's output. With e_base given (the regular path) every array argument is a fresh
         array of this step that nothing else holds, so it is handed on without a copy."""
         if qp.ok:
@@ -214,4 +271,7 @@ class WholeBodyPlanner:
             qp_status=qp.status,
             timings=timings,
             iteration=self.k,
+            mechanism_type=kind if kind is not None else self.classifier.kind,
+            speed_factor=factor,
+            recoveries=self.recovery.count,
         )

@@ -19,6 +19,8 @@ class VelocityProfile:
     def __init__(self, config: VelocityProfileConfig, t_init: int) -> None:
         if not isinstance(t_init, int) or t_init < 0:
             raise ValueError(f"t_init must be an int >= 0, got {t_init!r}")
+        if config.rate_init is not None or config.rate_regular is not None:
+            raise ValueError("VelocityProfile takes per-iteration rates: pass ClassicalPolicyConfig.per_iteration().profile")
         self.config = config
         self.t_init = t_init
         self.t0 = config.t0 if config.t0 is not None else t_init // 3

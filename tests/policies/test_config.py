@@ -13,10 +13,15 @@ from policies.config import (
 )
 
 
-def test_defaults_match_thesis_nominal_values():
-    cfg = ClassicalPolicyConfig()
+def test_thesis_preset_matches_the_printed_nominal_values():
+    cfg = ClassicalPolicyConfig.thesis()
+    assert cfg.control_dt == pytest.approx(1 / 240) and cfg.n_total == 1100 and cfg.total_iterations == 1100
+    assert cfg.n_startup == 110 and cfg.buffer_length == 110  # eq. 2.1: floor(N_total / 10); L_buff = N_start-up
+    assert not (cfg.mechanism_type.enabled or cfg.recovery.enabled or cfg.force.enabled)
+    assert cfg.per_iteration() == cfg  # nothing physical to convert
+    cfg = ClassicalPolicyConfig.thesis(control_dt=0.05, n_total=400)
     assert cfg.control_dt == 0.05 and cfg.n_total == 400
-    assert cfg.n_startup == 40  # eq. 2.1: floor(N_total / 10)
+    assert cfg.n_startup == 40
     assert (cfg.online.alpha, cfg.online.mixing) == (0.1, 0.5)
     assert cfg.online.cutoff(cfg.control_dt) == pytest.approx(1 / (50 * 0.05))  # f0, sec. 7.1
     assert (cfg.profile.v1, cfg.profile.v2) == (0.025, 0.1)
@@ -27,8 +32,22 @@ def test_defaults_match_thesis_nominal_values():
 
 
 def test_n_startup_floors():
-    assert ClassicalPolicyConfig(n_total=1100).n_startup == 110
-    assert ClassicalPolicyConfig(n_total=99).n_startup == 9
+    assert ClassicalPolicyConfig.thesis(n_total=1100).n_startup == 110
+    assert ClassicalPolicyConfig.thesis(n_total=99).n_startup == 9
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.02, 0.01, 1 / 240])
+def test_default_preset_is_in_physical_units(dt):
+    cfg = dataclasses.replace(ClassicalPolicyConfig(), control_dt=dt)
+    assert cfg.total_iterations * dt == pytest.approx(cfg.duration, abs=dt)
+    assert cfg.n_startup * dt == pytest.approx(cfg.startup_time, abs=dt)
+    assert cfg.online.cutoff(dt) == cfg.online.cutoff_hz  # Hz, not a fraction of the sampling rate
+    it = cfg.per_iteration()
+    assert it.online.alpha == pytest.approx(cfg.online.haptic_rate * dt) and it.online.haptic_rate is None
+    assert it.profile.alpha_init == pytest.approx(cfg.profile.rate_init * dt)
+    assert it.splitter.gamma == pytest.approx(cfg.splitter.mid_range_rate * dt)
+    assert it.initial.probe_steps == max(1, round(cfg.initial.probe_time / dt))
+    assert cfg.mechanism_type.enabled and cfg.recovery.enabled and cfg.force.enabled and cfg.sensors.enabled
 
 
 def test_real_robot_preset():
@@ -60,6 +79,12 @@ def test_q_mid():
         (lambda: RobotLimits(qdot_max=(-1.0,) * 7), "qdot_max"),
         (lambda: ClassicalPolicyConfig(control_dt=0), "control_dt"),
         (lambda: ClassicalPolicyConfig(online=OnlineEstimationConfig(cutoff_hz=100.0)), "cutoff_hz"),
+        (lambda: ClassicalPolicyConfig(duration=-1.0), "duration"),
+        (lambda: OnlineEstimationConfig(haptic_force_ref=-1.0), "haptic_force_ref"),
+        (lambda: OnlineEstimationConfig(haptic_rate=0.0), "haptic_rate"),
+        (lambda: VelocityProfileConfig(rate_init=0.0), "rate_init"),
+        (lambda: SplitterConfig(mid_range_rate=-1.0), "mid_range_rate"),
+        (lambda: InitialEstimationConfig(settle_time=-1.0), "settle_time"),
     ],
 )
 def test_bad_values_name_the_field(factory, field):

@@ -6,6 +6,13 @@ from policies.config import ClassicalPolicyConfig, InitialEstimationConfig, Spli
 from policies.planner import PlannerInput, WholeBodyPlanner
 
 
+def _thesis(n_total: int = 400, **changes):
+    """The thesis's per-iteration pipeline at 0.05 s (these are module tests of its equations)."""
+    import dataclasses
+
+    return dataclasses.replace(ClassicalPolicyConfig.thesis(control_dt=0.05, n_total=n_total), **changes)
+
+
 def yaw_grasp(yaw_deg):
     """EE->world rotation: z_EE horizontal into the handle (+x world turned by yaw), y_EE down."""
     c, s = np.cos(np.deg2rad(yaw_deg)), np.sin(np.deg2rad(yaw_deg))
@@ -66,7 +73,7 @@ def run(planner, plant, steps):
 
 @pytest.mark.parametrize("controller", ["c1", "c2"])
 def test_estimate_converges_on_prismatic_plant(controller):
-    cfg = ClassicalPolicyConfig(n_total=160, splitter=SplitterConfig(controller=controller))
+    cfg = _thesis(n_total=160, splitter=SplitterConfig(controller=controller))
     planner, plant = WholeBodyPlanner(cfg), PrismaticPlant(yaw_deg=30.0)
     outputs = run(planner, plant, 165)
     phases = [o.phase for o in outputs]
@@ -95,7 +102,7 @@ def test_estimate_converges_on_prismatic_plant(controller):
 
 
 def test_probing_phase_then_online():
-    cfg = ClassicalPolicyConfig(n_total=40, initial=InitialEstimationConfig(enabled=True))
+    cfg = _thesis(n_total=40, initial=InitialEstimationConfig(enabled=True))
     planner, plant = WholeBodyPlanner(cfg), PrismaticPlant(yaw_deg=0.0)
     outputs = run(planner, plant, 2 * 3 * 13 + 2)
     probing = [o for o in outputs if o.phase == "probing"]
@@ -111,7 +118,7 @@ def test_probing_phase_then_online():
 
 
 def test_reset_and_reference_pipeline_agree():
-    cfg = ClassicalPolicyConfig(n_total=30)
+    cfg = _thesis(n_total=30)
     fast, ref = WholeBodyPlanner(cfg), WholeBodyPlanner(cfg, reference=True)
     out_fast = run(fast, PrismaticPlant(), 20)
     out_ref = run(ref, PrismaticPlant(), 20)

@@ -1,0 +1,81 @@
+"""Online decision prismatic vs revolute from the measured EE path (v2; not in the thesis).
+
+With the handle in the hand, the grasp point moves on a straight line when the joint is prismatic
+and on a circle about the hinge axis when it is revolute. The classifier keeps the recent EE
+positions (world/odometry frame, one point per ``point_spacing`` of motion), fits a circle in their
+best-fit plane (algebraic least squares, Kasa) and decides by the fitted radius (see
+:class:`policies.config.MechanismTypeConfig`). Undecided until ``min_path`` of chord.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import MechanismTypeConfig
+
+KINDS = ("unknown", "prismatic", "revolute")
+
+
+def fit_circle(points: np.ndarray) -> tuple[float, float, float]:
+    """(radius [m], rms distance from the best line [m], rms distance from the circle [m]) of (N, 3)
+    points, fitted in their best-fit plane. A radius of inf means collinear points."""
+    pts = np.asarray(points, dtype=float)
+    centered = pts - pts.mean(axis=0)
+    _, sigma, vt = np.linalg.svd(centered, full_matrices=False)
+    n = len(pts)
+    line_rms = math.sqrt(float(sigma[1] ** 2 + sigma[2] ** 2) / n)
+    a, b = centered @ vt[0], centered @ vt[1]
+    design = np.column_stack([2.0 * a, 2.0 * b, np.ones(n)])
+    rhs = a * a + b * b
+    sol, *_ = np.linalg.lstsq(design, rhs, rcond=None)
+    xc, yc, c = sol
+    r2 = c + xc * xc + yc * yc
+    if not (r2 > 0 and math.isfinite(r2)):
+        return math.inf, line_rms, line_rms
+    radius = math.sqrt(r2)
+    circle_rms = math.sqrt(float(np.mean((np.hypot(a - xc, b - yc) - radius) ** 2)) + float(sigma[2] ** 2) / n)
+    return radius, line_rms, circle_rms
+
+
+class MechanismTypeClassifier:
+    """Keeps the path and the current decision (``kind``: "unknown", "prismatic" or "revolute")."""
+
+    def __init__(self, config: MechanismTypeConfig) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self._points: list[tuple[float, float, float]] = []
+        self._since_fit = 0
+        self.kind = "unknown"
+        self.radius = math.nan
+        self.line_rms = math.nan
+
+    def update(self, p_world: np.ndarray) -> str:
+        """Log the EE position (3,) [m] if it moved ``point_spacing`` since the last point; refit
+        every third new point. Returns the current decision."""
+        c = self.config
+        x, y, z = (float(v) for v in p_world)
+        pts = self._points
+        if pts:
+            lx, ly, lz = pts[-1]
+            if (x - lx) ** 2 + (y - ly) ** 2 + (z - lz) ** 2 < c.point_spacing ** 2:
+                return self.kind
+        pts.append((x, y, z))
+        if len(pts) > c.window_points:
+            pts.pop(0)
+        self._since_fit += 1
+        if self._since_fit < 3 or len(pts) < 5:
+            return self.kind
+        self._since_fit = 0
+        fx, fy, fz = pts[0]
+        if math.sqrt((x - fx) ** 2 + (y - fy) ** 2 + (z - fz) ** 2) < c.min_path:
+            return self.kind
+        self.radius, self.line_rms, _ = fit_circle(np.array(pts))
+        if self.line_rms < c.line_tolerance or self.radius > c.prismatic_min_radius:
+            self.kind = "prismatic"
+        elif c.revolute_min_radius < self.radius < c.revolute_max_radius:
+            self.kind = "revolute"
+        return self.kind
