@@ -51,19 +51,32 @@ class ClassicalPolicy:
     """Deterministic classical policy with an SB3-style ``predict``.
 
     Args:
-        config: the pipeline's configuration (thesis defaults, sec. 7.1).
+        config: the pipeline's configuration (default: the v2 pipeline; ``ClassicalPolicyConfig.thesis()``
+            for the printed sec. 7.1 values).
         controller: shortcut to set ``config.splitter.controller`` ("c1" fixed base, "c2" LCQP,
             "c3" QCCO, "c4" SOCP).
         robot: the robot description (must match the env's; action scaling uses its base limits).
         reference: solve both optimizations with scipy SLSQP (benchmark reference).
+        env: the door_gym env it will control (optional, recommended). Its control period
+            (``env.unwrapped.dt``) must equal ``config.control_dt`` (a mismatch is a ``ValueError``;
+            :meth:`for_env` adopts the env's instead), and the force regulation takes the env's
+            interaction force limit (``SafetyConfig.max_force``).
+
+    ``predict`` never raises on bad *values*: a non-finite, saturated or frozen wrench or joint
+    reading, or an exception inside the pipeline, gives a zero action (safe stop, held until
+    ``reset``) and ``diagnostics["status"]`` saying why ("sensor_fault:<kind>" or
+    "policy_error:<type>"; "ok" otherwise). A wrongly *shaped* observation is a programming error
+    and raises ``ValueError``.
     """
 
     def __init__(self, config: ClassicalPolicyConfig | None = None, controller: str | None = None,
                  robot: RobotConfig = RobotConfig(), reference: bool = False,
-                 initial_estimation: bool | None = None) -> None:
+                 initial_estimation: bool | None = None, env: Any = None) -> None:
         import dataclasses
 
         config = config if config is not None else ClassicalPolicyConfig()
+        if env is not None:
+            config = _bind_to_env(config, env, adopt_dt=False)
         if controller is not None:
             config = dataclasses.replace(config, splitter=dataclasses.replace(config.splitter, controller=controller))
         if initial_estimation is not None:
@@ -77,7 +90,14 @@ class ClassicalPolicy:
         self._kinematics: list[RobotKinematics] = []
         self._planners: list[WholeBodyPlanner] = []
         self._diagnostics: list[dict[str, Any] | None] = []
+        self._monitors: list[SensorMonitor] = []
         self._ensure(1)
+
+    @classmethod
+    def for_env(cls, env: Any, config: ClassicalPolicyConfig | None = None, **kwargs: Any) -> "ClassicalPolicy":
+        """A policy for ``env``: ``config`` (default: v2) with the env's control period and force limit."""
+        config = _bind_to_env(config if config is not None else ClassicalPolicyConfig(), env, adopt_dt=True)
+        return cls(config, env=env, **kwargs)
 
     @property
     def controller(self) -> str:
@@ -88,11 +108,14 @@ class ClassicalPolicy:
             self._planners.append(WholeBodyPlanner(self.config, reference=self.reference))
             self._kinematics.append(RobotKinematics(self.robot))
             self._diagnostics.append(None)
+            self._monitors.append(SensorMonitor(self.config.sensors, self.config.limits))
 
     def reset(self) -> None:
-        """Reset every internal state (phase, filters, buffers): call at episode start."""
+        """Reset every internal state (phase, filters, buffers, a latched safe stop): call at episode start."""
         for p in self._planners:
             p.reset()
+        for m in self._monitors:
+            m.reset()
         self._diagnostics = [None] * len(self._planners)
 
     @property
@@ -112,7 +135,8 @@ class ClassicalPolicy:
         if not batched:
             if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
                 self._planners[0].reset()
-            return self._act(0, {k: np.asarray(v, dtype=float) for k, v in obs.items()}), state
+                self._monitors[0].reset()
+            return self._safe_act(0, {k: np.asarray(v, dtype=float) for k, v in obs.items()}), state
         n = q.shape[0]
         self._ensure(n)
         starts = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
@@ -120,8 +144,33 @@ class ClassicalPolicy:
         for i in range(n):
             if starts[i]:
                 self._planners[i].reset()
-            actions[i] = self._act(i, {k: np.asarray(v[i], dtype=float) for k, v in obs.items()})
+                self._monitors[i].reset()
+            actions[i] = self._safe_act(i, {k: np.asarray(v[i], dtype=float) for k, v in obs.items()})
         return actions, state
+
+    def _safe_act(self, i: int, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """``_act`` behind the sensor checks and a catch-all: never raises on values, never
+        returns a non-finite action."""
+        for key, n in OBS_KEYS:
+            if key not in obs or obs[key].shape != (n,):
+                raise ValueError(f"observation[{key!r}] must have shape ({n},), got "
+                                 f"{None if key not in obs else obs[key].shape}")
+        monitor = self._monitors[i]
+        fault = monitor.check(obs)
+        if fault is None:
+            try:
+                action = self._act(i, obs)
+            except Exception as err:  # noqa: BLE001 - a control loop gets a safe stop, not an exception
+                fault = monitor.latch(f"policy_error:{type(err).__name__}")
+            else:
+                if all(math.isfinite(a) for a in action.tolist()):
+                    monitor.commanded(action)
+                    return action
+                fault = monitor.latch("policy_error:non_finite_action")
+        self._diagnostics[i] = {"phase": "safe_stop", "status": fault, "direction_ee": np.full(3, np.nan),
+                                "mechanism_type": "unknown", "recoveries": 0, "speed_factor": 0.0,
+                                "timings": {}, "qp_status": "safe_stop", "splitter_status": "safe_stop"}
+        return np.zeros(10, dtype=np.float32)
 
     def planner_input(self, obs: dict[str, np.ndarray], env_index: int = 0) -> PlannerInput:
         """Measurements -> planner input, with the robot's own model (no simulator state)."""
@@ -192,4 +241,73 @@ class ClassicalPolicy:
         return action
 
 
-__all__ = ["ClassicalPolicy", "unflatten_observation", "SplitterConfig"]
+def _bind_to_env(config: ClassicalPolicyConfig, env: Any, adopt_dt: bool) -> ClassicalPolicyConfig:
+    """Check (or adopt) the env's control period; take its force limit for the force regulation."""
+    import dataclasses
+
+    base = getattr(env, "unwrapped", env)
+    dt = getattr(base, "dt", None)
+    if dt is None:
+        raise ValueError(f"env has no control period 'dt' (got {type(base).__name__})")
+    if adopt_dt:
+        config = dataclasses.replace(config, control_dt=float(dt))
+    elif abs(float(dt) - config.control_dt) > 1e-9:
+        raise ValueError(f"the policy's control_dt ({config.control_dt} s) does not match the env's dt ({dt} s); "
+                         f"use ClassicalPolicy.for_env(env, config) or set control_dt={dt}")
+    safety = getattr(getattr(base, "config", None), "safety", None)
+    if safety is not None and math.isfinite(safety.max_force):
+        config = dataclasses.replace(config, force=dataclasses.replace(config.force, force_limit=float(safety.max_force)))
+    return config
+
+
+class SensorMonitor:
+    """Plausibility of the measurements (``SensorFaultConfig``): non-finite, saturated, out-of-range
+    or frozen readings latch a safe stop until ``reset``."""
+
+    def __init__(self, config, limits) -> None:
+        self.config = config
+        self._q_lo = np.asarray(limits.q_min) - config.joint_margin
+        self._q_hi = np.asarray(limits.q_max) + config.joint_margin
+        self.reset()
+
+    def reset(self) -> None:
+        self.fault: str | None = None
+        self._last_wrench: list[float] | None = None
+        self._last_q: list[float] | None = None
+        self._same_wrench = self._same_q = 0
+        self._moving = False
+
+    def latch(self, fault: str) -> str:
+        self.fault = self.fault or fault
+        return self.fault
+
+    def commanded(self, action: np.ndarray) -> None:
+        self._moving = bool(np.abs(action[:7]).max() > 1e-4)
+
+    def check(self, obs: dict[str, np.ndarray]) -> str | None:
+        if self.fault is not None:
+            return self.fault
+        c = self.config
+        if not c.enabled:
+            return None
+        for key, value in obs.items():
+            if not np.isfinite(value).all():
+                return self.latch(f"sensor_fault:non_finite_{key}")
+        wrench = obs["wrench_ee"]
+        if np.abs(wrench[:3]).max() >= c.max_force or np.abs(wrench[3:]).max() >= c.max_torque:
+            return self.latch("sensor_fault:saturated_wrench_ee")
+        q = obs["arm_qpos"]
+        if (q < self._q_lo).any() or (q > self._q_hi).any():
+            return self.latch("sensor_fault:arm_qpos_out_of_range")
+        w, ql = wrench.tolist(), q.tolist()
+        self._same_wrench = self._same_wrench + 1 if (self._moving and w == self._last_wrench) else 0
+        self._same_q = self._same_q + 1 if (self._moving and ql == self._last_q) else 0
+        self._last_wrench, self._last_q = w, ql
+        if self._same_wrench >= c.frozen_steps:
+            return self.latch("sensor_fault:frozen_wrench_ee")
+        if self._same_q >= c.frozen_steps:
+            return self.latch("sensor_fault:frozen_arm_qpos")
+        return None
+
+
+__all__ = ["ClassicalPolicy", "SensorMonitor", "unflatten_observation", "SplitterConfig"]

@@ -131,12 +131,17 @@ class OnlineEstimationConfig:
         _in_closed_unit(self, "mixing")
         if self.cutoff_hz is not None:
             _positive(self, "cutoff_hz")
+        _positive(self, "cutoff_scale")
         if not (self.buffer_epsilon >= 0):
             raise ValueError(f"OnlineEstimationConfig.buffer_epsilon must be >= 0, got {self.buffer_epsilon!r}")
 
+    cutoff_scale: float = 1.0
+    """f_c = cutoff_scale * (``cutoff_hz`` or f0); the thesis's sweep of sec. 7.1.4 uses 0.5, 1, 1.5."""
+
     def cutoff(self, control_dt: float) -> float:
-        """f_c [Hz]: ``cutoff_hz`` or the nominal f0 = 1 / (50 control_dt) (sec. 7.1)."""
-        return self.cutoff_hz if self.cutoff_hz is not None else 1.0 / (50.0 * control_dt)
+        """f_c [Hz]: ``cutoff_scale`` x (``cutoff_hz`` or the nominal f0 = 1 / (50 control_dt), sec. 7.1)."""
+        base = self.cutoff_hz if self.cutoff_hz is not None else 1.0 / (50.0 * control_dt)
+        return self.cutoff_scale * base
 
 
 @dataclass(frozen=True)
@@ -307,11 +312,14 @@ class MechanismTypeConfig:
     """[m] fitted radius below which the path is a hinge's arc (our hinges: 0.3-1.0 m)."""
     prismatic_min_radius: float = 5.0
     """[m] fitted radius above which the path is a line."""
+    radius_consistency: float = 0.25
+    """Two consecutive fits (3 points apart) must agree on the radius within this fraction."""
     line_tolerance: float = 2e-4
     """[m] RMS distance from the best line below which the path is a line, whatever the circle fit."""
 
     def __post_init__(self) -> None:
-        _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance")
+        _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance",
+                  "radius_consistency")
         if not isinstance(self.window_points, int) or self.window_points < 5:
             raise ValueError(f"MechanismTypeConfig.window_points must be an int >= 5, got {self.window_points!r}")
         if self.prismatic_min_radius <= self.revolute_max_radius:

@@ -73,9 +73,13 @@ class MechanismTypeClassifier:
         fx, fy, fz = pts[0]
         if math.sqrt((x - fx) ** 2 + (y - fy) ** 2 + (z - fz) ** 2) < c.min_path:
             return self.kind
+        previous = self.radius
         self.radius, self.line_rms, _ = fit_circle(np.array(pts))
         if self.line_rms < c.line_tolerance or self.radius > c.prismatic_min_radius:
             self.kind = "prismatic"
-        elif c.revolute_min_radius < self.radius < c.revolute_max_radius:
+        elif (c.revolute_min_radius < self.radius < c.revolute_max_radius
+              and abs(self.radius - previous) < c.radius_consistency * self.radius):
+            # a hinge's arc gives the same radius fit after fit; a slider's path bent once (the
+            # handle settling in the grip) gives a radius that grows as the straight part lengthens
             self.kind = "revolute"
         return self.kind

@@ -186,12 +186,19 @@ class BlockedPullRecovery:
             results = [r for r in results if float(r[1] @ self._opened) >= 0.0]
         ranked = sorted(results, key=lambda r: r[0], reverse=True)
         best_moved, best_disp = ranked[0] if ranked else (0.0, None)
-        second = ranked[1][0] if len(ranked) > 1 else 0.0
+        second, second_disp = ranked[1] if len(ranked) > 1 else (0.0, None)
         # Free (moved the full ratio), or clearly the freest: it moved a measurable distance and
         # several times as far as any other axis (a heavy mechanism that a force-limited probe only
-        # starts to move). Its measured displacement is the mechanism's own direction.
+        # starts to move), or the two freest moved the same way (two probes on either side of the
+        # free axis both move the mechanism along it). Its measured displacement is the
+        # mechanism's own direction.
+        agree = False
+        if second_disp is not None and second >= c.min_displacement:
+            u, v = _unit(best_disp), _unit(second_disp)
+            agree = u is not None and v is not None and float(u @ v) > 0.9
         accept = best_disp is not None and (best_moved >= c.free_ratio * c.probe_distance
-                                            or (best_moved >= c.min_displacement and best_moved >= 3.0 * max(second, 0.0)))
+                                            or (best_moved >= c.min_displacement
+                                                and (best_moved >= 3.0 * max(second, 0.0) or agree)))
         direction = _unit(best_disp) if accept else None
         if direction is None:
             direction = self._e  # nothing moved: keep pulling as before (the estimator decides)

@@ -127,7 +127,7 @@ class PolicySpec:
     mixing: float | None = None
     """m of eq. 4.19 (``online.mixing``); None keeps the policy default."""
     cutoff_scale: float | None = None
-    """f_c / f0 with f0 = 1 / (50 control_dt) (``online.cutoff_hz``); None keeps the default."""
+    """f_c / f0 with f0 = 1 / (50 control_dt), or / the preset's ``cutoff_hz`` (``online.cutoff_scale``)."""
     beta: float | None = None
     """beta of eq. 5.15 (``splitter.beta``)."""
     c1c2_ratio: float | None = None
@@ -179,10 +179,8 @@ class PolicySpec:
         online = cfg.online
         if self.mixing is not None:
             online = rep(online, mixing=float(self.mixing))
-        if self.cutoff_scale is not None:
-            f_c = float(self.cutoff_scale) / (50.0 * cfg.control_dt)
-            if not math.isclose(f_c, online.cutoff(cfg.control_dt), rel_tol=1e-12):  # keep None for f0
-                online = rep(online, cutoff_hz=f_c)
+        if self.cutoff_scale is not None:  # f_c / f0, or / the preset's cutoff_hz (OnlineEstimationConfig.cutoff_scale)
+            online = rep(online, cutoff_scale=float(self.cutoff_scale))
         initial = rep(cfg.initial, enabled=bool(self.initial_estimation))
         return rep(cfg, splitter=splitter, online=online, initial=initial)
 
@@ -419,6 +417,11 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
 
     env = make_env()
     control_dt = float(env.unwrapped.config.sim.control_dt)
+    if spec.kind == "classical":  # the env's control period and force limit (ClassicalPolicy.for_env)
+        from policies.classical import ClassicalPolicy
+
+        policy = ClassicalPolicy.for_env(env, policy.config, controller=spec.controller)
+        n_startup = policy.config.n_startup
     record.update(n_startup=int(n_startup), control_dt=control_dt)
     t0 = time.perf_counter()
     for attempt in range(RESET_ATTEMPTS):

@@ -183,10 +183,13 @@ def test_cli_main_and_family_parsing(tmp_path, capsys):
 
 
 def test_policy_spec_overrides_and_dedupe_key():
-    nominal = E.PolicySpec(controller="c2", label="a")
-    explicit = E.PolicySpec(controller="c2", label="b", mixing=0.5, cutoff_scale=1.0, beta=0.5, c1c2_ratio=1.0)
-    assert nominal.key() == explicit.key()  # the thesis's nominal values are the defaults
-    cfg = E.PolicySpec(controller="c3", mixing=0.25, cutoff_scale=1.5, beta=0.75, c1c2_ratio=2.0).classical_config()
+    nominal = E.PolicySpec(controller="c2", label="a", preset="thesis")
+    explicit = E.PolicySpec(controller="c2", label="b", preset="thesis", mixing=0.5, cutoff_scale=1.0, beta=0.5,
+                            c1c2_ratio=1.0)
+    assert nominal.key() == explicit.key()  # the thesis's nominal values are the preset's
+    assert nominal.key() != E.PolicySpec(controller="c2", label="a").key()  # the v2 default differs
+    cfg = E.PolicySpec(controller="c3", preset="thesis", mixing=0.25, cutoff_scale=1.5, beta=0.75,
+                       c1c2_ratio=2.0).classical_config()
     assert cfg.splitter.controller == "c3" and cfg.online.mixing == 0.25 and cfg.splitter.beta == 0.75
     assert cfg.splitter.c1 == pytest.approx(2.0 * cfg.splitter.c2)
     assert cfg.online.cutoff(cfg.control_dt) == pytest.approx(1.5 / (50 * cfg.control_dt))

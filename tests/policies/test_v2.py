@@ -1,0 +1,203 @@
+"""Policy v2: rate independence, env binding, sensor-fault safe stops, the v2 modules in isolation."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import door_gym
+from policies import ClassicalPolicy
+from policies.config import ClassicalPolicyConfig, MechanismTypeConfig, RecoveryConfig
+from policies.mechanism_type import MechanismTypeClassifier, fit_circle
+from policies.recovery import BlockedPullRecovery
+
+
+def _episode(family, seed, control_dt, config=None, misalignment=None):
+    env = gym.make(door_gym.FAMILY_TO_ID[family], control_dt=control_dt,
+                   max_episode_steps=int(round(15.0 / control_dt)))
+    policy = ClassicalPolicy.for_env(env, config)
+    policy.reset()
+    obs, info = env.reset(seed=seed, options={"misalignment": misalignment} if misalignment is not None else None)
+    times, dots = [], []
+    for step in range(10**6):
+        action, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        times.append((step + 1) * control_dt)
+        dots.append(float(policy.diagnostics["direction_ee"] @ info["true_direction_ee"]))
+        if term or trunc:
+            break
+    return info, np.array(times), np.array(dots)
+
+
+@pytest.mark.parametrize("family, misalignment", [("drawer", 0.5), ("room_door", -0.5), ("sliding_lid", 0.6)])
+def test_same_physical_behaviour_at_any_control_rate(family, misalignment):
+    """Success and the estimate's trajectory in physical time agree at 0.05, 0.02 and 0.01 s."""
+    runs = {dt: _episode(family, 3, dt, misalignment=misalignment) for dt in (0.05, 0.02, 0.01)}
+    for dt, (info, _, _) in runs.items():
+        assert info["is_success"], (dt, info["failure_reason"])
+    t_ref, d_ref = runs[0.05][1], runs[0.05][2]
+    durations = [t[-1] for _, t, _ in runs.values()]
+    assert max(durations) - min(durations) < 0.25 * max(durations)  # same opening time within 25 %
+    grid = np.linspace(0.5, min(durations), 20)
+    for dt in (0.02, 0.01):
+        _, t, d = runs[dt]
+        # largest gap measured: 0.14 (lid, 0.01 vs 0.05 s, during the first second of the turn)
+        assert np.max(np.abs(np.interp(grid, t, d) - np.interp(grid, t_ref, d_ref))) < 0.15, dt
+
+
+def test_thesis_preset_is_rate_dependent_by_design():
+    """The thesis's per-iteration values mean different physical behaviour at another rate: at 0.01 s
+    its haptic step per second is 5x that at 0.05 s (why v2 uses physical units)."""
+    a = ClassicalPolicyConfig.thesis(control_dt=0.05).per_iteration().online.alpha / 0.05
+    b = ClassicalPolicyConfig.thesis(control_dt=0.01).per_iteration().online.alpha / 0.01
+    assert b == pytest.approx(5 * a)
+
+
+def test_control_period_mismatch_is_a_clear_error():
+    env = gym.make(door_gym.FAMILY_TO_ID["drawer"], control_dt=0.02)
+    with pytest.raises(ValueError, match="control_dt"):
+        ClassicalPolicy(env=env)
+    policy = ClassicalPolicy.for_env(env)
+    assert policy.config.control_dt == pytest.approx(0.02)
+    env = gym.make(door_gym.FAMILY_TO_ID["drawer"], max_force=60.0)
+    assert ClassicalPolicy(env=env).config.force.force_limit == 60.0
+
+
+def _observation():
+    env = gym.make(door_gym.FAMILY_TO_ID["drawer"])
+    obs, _ = env.reset(seed=0)
+    return env, obs
+
+
+@pytest.mark.parametrize("key, index, value, status", [
+    ("wrench_ee", 0, np.nan, "sensor_fault:non_finite_wrench_ee"),
+    ("wrench_ee", 4, np.inf, "sensor_fault:non_finite_wrench_ee"),
+    ("arm_qpos", 2, np.nan, "sensor_fault:non_finite_arm_qpos"),
+    ("arm_qvel", 6, -np.inf, "sensor_fault:non_finite_arm_qvel"),
+    ("wrench_ee", 1, 5000.0, "sensor_fault:saturated_wrench_ee"),
+    ("arm_qpos", 3, 3.0, "sensor_fault:arm_qpos_out_of_range"),
+])
+def test_bad_readings_give_a_safe_stop(key, index, value, status):
+    _, obs = _observation()
+    policy = ClassicalPolicy()
+    policy.reset()
+    obs[key] = obs[key].copy()
+    obs[key][index] = value
+    action, _ = policy.predict(obs)
+    assert np.all(action == 0) and action.dtype == np.float32
+    assert policy.diagnostics["status"] == status and policy.diagnostics["phase"] == "safe_stop"
+    # latched until reset, even if the reading recovers
+    _, clean = _observation()
+    assert np.all(policy.predict(clean)[0] == 0)
+    policy.reset()
+    assert policy.predict(clean)[0].any() or policy.diagnostics["status"] == "ok"
+
+
+@pytest.mark.parametrize("key", ["wrench_ee", "arm_qpos"])
+def test_frozen_reading_gives_a_safe_stop(key):
+    env, obs = _observation()
+    policy = ClassicalPolicy()
+    policy.reset()
+    frozen = obs[key].copy()
+    for _ in range(40):
+        action, _ = policy.predict(obs)
+        assert np.isfinite(action).all()
+        obs, *_ = env.step(action)
+        obs[key] = frozen
+        if policy.diagnostics["status"] != "ok":
+            break
+    assert policy.diagnostics["status"] == f"sensor_fault:frozen_{key}"
+
+
+def test_an_exception_inside_the_pipeline_is_a_safe_stop(monkeypatch):
+    _, obs = _observation()
+    policy = ClassicalPolicy()
+    policy.reset()
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("solver crashed")
+
+    monkeypatch.setattr(policy._planners[0], "step", boom)
+    action, _ = policy.predict(obs)
+    assert np.all(action == 0) and policy.diagnostics["status"] == "policy_error:RuntimeError"
+
+
+def test_wrong_shape_is_a_value_error():
+    _, obs = _observation()
+    obs["wrench_ee"] = obs["wrench_ee"][:3]
+    with pytest.raises(ValueError, match="wrench_ee"):
+        ClassicalPolicy().predict(obs)
+
+
+# ------------------------------------------------------------------ modules
+def test_circle_fit_recovers_radius_and_line():
+    theta = np.linspace(0.0, 0.2, 30)
+    arc = np.column_stack([0.8 * np.cos(theta), 0.8 * np.sin(theta), np.full(30, 0.9)])
+    radius, line_rms, circle_rms = fit_circle(arc)
+    assert radius == pytest.approx(0.8, rel=1e-6) and circle_rms < 1e-9 and line_rms > 1e-3
+    line = np.column_stack([np.linspace(0, 0.15, 30), 0.3 * np.linspace(0, 0.15, 30), np.zeros(30)])
+    radius, line_rms, _ = fit_circle(line + 1e-7 * np.random.default_rng(0).normal(size=line.shape))
+    assert radius > 100.0 and line_rms < 1e-6
+
+
+@pytest.mark.parametrize("radius, kind", [(0.4, "revolute"), (0.9, "revolute"), (None, "prismatic")])
+def test_classifier_decides_from_the_path(radius, kind):
+    clf = MechanismTypeClassifier(MechanismTypeConfig(enabled=True))
+    for s in np.linspace(0.0, 0.15, 200):
+        if radius is None:
+            p = np.array([0.5 + 0.8 * s, 0.2 - 0.6 * s, 0.7])
+        else:
+            p = np.array([radius * math.cos(s / radius), radius * math.sin(s / radius), 0.85])
+        clf.update(p)
+    assert clf.kind == kind
+    if radius is not None:
+        assert clf.radius == pytest.approx(radius, rel=0.01)
+
+
+class _SliderWorld:
+    """A point hand on a frictionless slider along ``axis`` with a stop at 0 (opening > 0), held by
+    a stiff spring across the axis: the force of the environment on the hand."""
+
+    def __init__(self, axis):
+        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.p = np.zeros(3)
+        self.target = np.zeros(3)
+
+    def step(self, v, dt):
+        self.target = self.target + np.asarray(v) * dt
+        along = max(0.0, float(self.target @ self.axis))
+        self.p = along * self.axis
+        return -1000.0 * (self.target - self.p)  # the constraint (and the arm's compliance) push back
+
+
+def test_recovery_finds_the_free_axis_of_a_slider_pulled_into_its_stop():
+    dt = 0.05
+    world = _SliderWorld([0.0, 1.0, 0.0])
+    rec = BlockedPullRecovery(RecoveryConfig(enabled=True), dt)
+    e = np.array([np.cos(np.radians(40)), -np.sin(np.radians(40)), 0.0])  # 40 deg into the stop
+    y_fingers = np.array([0.0, 0.0, 1.0])
+    force = np.zeros(3)
+    for _ in range(40):
+        if rec.observe(world.p, e, 0.05, force, y_fingers):
+            break
+        force = world.step(0.05 * e, dt)
+    assert rec.active, "the pull into the stop was not detected"
+    for _ in range(400):
+        cmd = rec.step(world.p, force)
+        if cmd.done:
+            break
+        force = world.step(cmd.velocity_world, dt)
+    assert cmd.done and cmd.direction_world @ world.axis > 0.95, cmd.direction_world
+    assert not rec.active and rec.count == 1
+
+
+def test_recovery_is_not_triggered_by_a_pull_that_moves():
+    dt = 0.05
+    world = _SliderWorld([1.0, 0.0, 0.0])
+    rec = BlockedPullRecovery(RecoveryConfig(enabled=True), dt)
+    e = np.array([1.0, 0.0, 0.0])
+    force = np.zeros(3)
+    for _ in range(100):
+        assert not rec.observe(world.p, e, 0.05, force, np.array([0.0, 0.0, 1.0]))
+        force = world.step(0.05 * e, dt)
