@@ -304,7 +304,7 @@ class MechanismTypeConfig:
     """[m] minimum EE displacement between two path points."""
     window_points: int = 40
     """Path points kept for the fit (the most recent)."""
-    min_path: float = 0.05
+    min_path: float = 0.03
     """[m] path length (over the kept points) before any decision."""
     revolute_min_radius: float = 0.15
     """[m] a tighter fitted arc is no hinge of a door (a path bent by the handle settling in the grip)."""
@@ -314,12 +314,14 @@ class MechanismTypeConfig:
     """[m] fitted radius above which the path is a line."""
     radius_consistency: float = 0.25
     """Two consecutive fits (3 points apart) must agree on the radius within this fraction."""
+    residual_ratio: float = 3.0
+    """Revolute needs the line fit's RMS residual to exceed the circle fit's by this factor."""
     line_tolerance: float = 2e-4
     """[m] RMS distance from the best line below which the path is a line, whatever the circle fit."""
 
     def __post_init__(self) -> None:
         _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance",
-                  "radius_consistency")
+                  "radius_consistency", "residual_ratio")
         if not isinstance(self.window_points, int) or self.window_points < 5:
             raise ValueError(f"MechanismTypeConfig.window_points must be an int >= 5, got {self.window_points!r}")
         if self.prismatic_min_radius <= self.revolute_max_radius:
@@ -357,7 +359,7 @@ class RecoveryConfig:
     """[m] length of each probe."""
     probe_speed: float = 0.025
     """[m/s] speed of each probe."""
-    probe_force: float = 35.0
+    probe_force: float = 50.0
     """[N] rise of the force (vector change since the probe started) that ends a probe early."""
     free_ratio: float = 0.6
     """A probe whose hand moved this fraction of ``probe_distance`` found a free axis."""

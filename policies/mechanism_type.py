@@ -74,11 +74,14 @@ class MechanismTypeClassifier:
         if math.sqrt((x - fx) ** 2 + (y - fy) ** 2 + (z - fz) ** 2) < c.min_path:
             return self.kind
         previous = self.radius
-        self.radius, self.line_rms, _ = fit_circle(np.array(pts))
+        self.radius, self.line_rms, circle_rms = fit_circle(np.array(pts))
         if self.line_rms < c.line_tolerance or self.radius > c.prismatic_min_radius:
             self.kind = "prismatic"
         elif (c.revolute_min_radius < self.radius < c.revolute_max_radius
-              and abs(self.radius - previous) < c.radius_consistency * self.radius):
+              and abs(self.radius - previous) < c.radius_consistency * self.radius
+              and self.line_rms > c.residual_ratio * circle_rms):
+            # ... and the circle explains the path much better than a line (with measurement
+            # noise both residuals are the noise on a straight path, whatever radius the fit finds)
             # a hinge's arc gives the same radius fit after fit; a slider's path bent once (the
             # handle settling in the grip) gives a radius that grows as the straight part lengthens
             self.kind = "revolute"
