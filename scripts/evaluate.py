@@ -60,11 +60,12 @@ THESIS_FAMILIES: tuple[str, ...] = FAMILY_ORDER[:5]
 FAMILY_SYMBOL = {fam: f"m{i + 1}" for i, fam in enumerate(FAMILY_ORDER)}
 CONTROLLERS: tuple[str, ...] = ("c1", "c2", "c3", "c4")
 CONTROLLER_NAMES = {"c1": "fixed base", "c2": "LCQP", "c3": "QCCO", "c4": "SOCP", "oracle": "privileged oracle"}
-PHASE_CODES = {"probing": 0, "startup": 1, "regular": 2, "done": 3}
+PHASE_CODES = {"probing": 0, "startup": 1, "regular": 2, "done": 3, "recovery": 4, "safe_stop": 5}
 """Per-iteration ``phase`` series codes; -1 = unknown (policies without diagnostics)."""
 ONLINE_PHASES = (1, 2, -1)
 """Iterations that enter the metrics: the online loop (startup + regular), or all of them for
-policies that report no phase. Probing (Algorithm 1) and "done" iterations are excluded."""
+policies that report no phase. Probing (Algorithm 1), v2 recovery probing, safe stops and "done"
+iterations are excluded."""
 
 #: Per-run metric keys (record fields) and their labels in the tables.
 METRICS: tuple[tuple[str, str], ...] = (
@@ -209,13 +210,15 @@ class EpisodeTask:
     """Path of an mp4 to record this episode into (None: no rendering)."""
     video_size: tuple[int, int] = (480, 360)
     """(width, height) of the video frames."""
+    variant: str = ""
+    """Prefix of the registered id: "" (the standard ``door_gym/<Stem>-v1``) or "Hard"."""
 
     @property
     def run_id(self) -> str:
         return f"{self.policy.label}/{self.family}/{self.episode:03d}"
 
     def key(self) -> tuple:
-        key = (self.policy.key(), self.family, self.seed, self.env_kwargs, self.max_steps, self.misalignment)
+        key = (self.policy.key(), self.family, self.seed, self.env_kwargs, self.max_steps, self.misalignment, self.variant)
         return key if self.video is None else (*key, self.video, tuple(self.video_size))
 
     def misalignment_value(self, seed: int | None = None) -> float | None:
@@ -408,7 +411,7 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     policy, mode, n_startup = _make_policy(spec)
 
     def make_env():
-        e = gym.make(FAMILY_TO_ID[task.family], **kwargs)
+        e = gym.make(FAMILY_TO_ID[task.family].replace("door_gym/", "door_gym/" + task.variant), **kwargs)
         if task.video:  # innermost: frames of every env step, whatever the policy's wrappers do
             e = _record_video(e, task.video)
         if spec.wrapper:
@@ -854,6 +857,8 @@ class EvalConfig:
     None: no video. Needs moviepy (``pip install -e ".[video]"``)."""
     video_size: tuple[int, int] = (480, 360)
     """(width, height) of the video frames."""
+    variant: str = ""
+    """"" (standard ids) or "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``)."""
 
     def policy_specs(self) -> list[PolicySpec]:
         over = dict(mixing=self.mixing, cutoff_scale=self.cutoff_scale, beta=self.beta, c1c2_ratio=self.c1c2_ratio)
@@ -890,7 +895,7 @@ class EvalConfig:
                     video = str(video_dir / video_name(spec.label, fam)) if video_dir is not None and ep == 0 else None
                     out.append(EpisodeTask(spec, fam, ep, episode_seed(self.seed, fam, ep), env_kwargs,
                                            self.max_steps, mis_rad, self.save_series, video,
-                                           tuple(int(v) for v in self.video_size)))
+                                           tuple(int(v) for v in self.video_size), self.variant))
         return out
 
 
@@ -990,7 +995,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--randomization", type=float, default=1.0, help="mechanism randomization scale in [0, 1]")
     p.add_argument("--initial-estimation", choices=("on", "off"), default="off", help="Algorithm 1 probing (sec. 7.1: off, e0 = [0,0,-1])")
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
-    p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default, tuned, real_robot")
+    p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default (v2), thesis, tuned, real_robot")
+    p.add_argument("--variant", default="", choices=("", "Hard"), help="task variant: standard ids or door_gym/Hard<Stem>-v1")
     p.add_argument("--mixing", type=float, default=None, help="m of eq. 4.19 (policy default 0.5)")
     p.add_argument("--cutoff-scale", type=float, default=None, help="f_c / f0 (policy default 1)")
     p.add_argument("--beta", type=float, default=None, help="beta of eq. 5.15 (policy default 0.5)")
@@ -1023,6 +1029,7 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
         families=parse_families(args.families), controllers=controllers, episodes=args.episodes, seed=args.seed,
         workers=args.workers, randomization=args.randomization, initial_estimation=args.initial_estimation == "on",
         preset=args.preset,
+        variant=args.variant,
         misalignment_deg=_misalignment(args.misalignment_deg), mixing=args.mixing, cutoff_scale=args.cutoff_scale,
         beta=args.beta, c1c2_ratio=args.c1c2_ratio, policy=args.policy, policy_args=tuple(args.policy_arg),
         policy_kwargs=json.loads(args.policy_kwargs),
