@@ -133,6 +133,8 @@ class PolicySpec:
     """beta of eq. 5.15 (``splitter.beta``)."""
     c1c2_ratio: float | None = None
     """c1 / c2 of eq. 5.16/5.30: sets ``splitter.c1 = ratio * splitter.c2``."""
+    n_total: int | None = None
+    """N_total [iterations] (clears the preset's ``duration``); None keeps the preset's."""
     factory: str | None = None
     factory_args: tuple[str, ...] = ()
     """Positional arguments for ``factory`` (``--policy-arg``, e.g. a model path)."""
@@ -183,7 +185,10 @@ class PolicySpec:
         if self.cutoff_scale is not None:  # f_c / f0, or / the preset's cutoff_hz (OnlineEstimationConfig.cutoff_scale)
             online = rep(online, cutoff_scale=float(self.cutoff_scale))
         initial = rep(cfg.initial, enabled=bool(self.initial_estimation))
-        return rep(cfg, splitter=splitter, online=online, initial=initial)
+        cfg = rep(cfg, splitter=splitter, online=online, initial=initial)
+        if self.n_total is not None:
+            cfg = rep(cfg, n_total=int(self.n_total), duration=None)
+        return cfg
 
 
 def classical_spec(controller: str, label: str | None = None, **overrides: Any) -> PolicySpec:

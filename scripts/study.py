@@ -23,6 +23,7 @@ controller and every variant the same initial configurations (``scripts.evaluate
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as _dt
 import json
 import math
@@ -139,6 +140,10 @@ THESIS_INCONSISTENT = {("7.2", "t_total")}
 THESIS_RUNS = {"dishwasher": 10, "drawer": 20, "room_door": 25, "sliding_door": 25, "sliding_lid": 25}
 THESIS_DT = 1.0 / 240.0
 """Control period of the thesis's PyBullet study [s]."""
+THESIS_TIMESTEP = 1.0 / 960.0
+"""Our physics timestep in the thesis's setting [s]: it divides 1/240 s (4 substeps) and is <= 2 ms."""
+#: N_total per mechanism (sec. 7.1): 1100 iterations, 600 for the sliding lid and the dishwasher.
+THESIS_N_TOTAL = {"dishwasher": 600, "drawer": 1100, "room_door": 1100, "sliding_door": 1100, "sliding_lid": 600}
 THESIS_MISALIGNMENT_DEG = 45.0
 #: Hyper-parameter sweeps (sec. 7.1.4): name -> (PolicySpec field, values, nominal, tables, symbol).
 HYPER: dict[str, tuple[str, tuple[float, ...], float, tuple[str, str], str]] = {
@@ -168,15 +173,29 @@ def _vlabel(value: float) -> str:
 # Plan
 # --------------------------------------------------------------------------------------------------
 def plan(parts: Sequence[str], runs: Mapping[str, int], init_error_runs: int, chosen: str, seed: int,
-         randomization: float, max_steps: int | None = None, preset: str = "default") -> list[EpisodeTask]:
-    """All episodes of the study (identical ones are run once by ``run_tasks``)."""
-    env_kwargs = json.dumps({"randomization": float(randomization)}, sort_keys=True)
+         randomization: float, max_steps: int | None = None, preset: str = "thesis",
+         control_dt: float | None = THESIS_DT, timestep: float = THESIS_TIMESTEP) -> list[EpisodeTask]:
+    """All episodes of the study (identical ones are run once by ``run_tasks``).
+
+    ``control_dt`` = 1/240 s (default) is the thesis's own setting: physics at ``timestep``, each
+    family's episode N_total iterations long (``THESIS_N_TOTAL``, also the policy's N_total) unless
+    ``max_steps`` is given. ``control_dt=None`` runs the env's own period and step limits."""
+    env = {"randomization": float(randomization)}
+    if control_dt is not None:
+        env.update(control_dt=float(control_dt), timestep=float(timestep))
+    env_kwargs = json.dumps(env, sort_keys=True)
     mis45 = math.radians(THESIS_MISALIGNMENT_DEG)
     tasks: list[EpisodeTask] = []
+    thesis_setting = control_dt is not None and abs(control_dt - THESIS_DT) < 1e-12
 
     def add(spec: PolicySpec, fam: str, n: int, mis) -> None:
+        steps = max_steps
+        if thesis_setting:
+            n_total = THESIS_N_TOTAL.get(fam, 1100)
+            steps = max_steps if max_steps is not None else n_total
+            spec = dataclasses.replace(spec, n_total=n_total) if preset == "thesis" else spec
         for ep in range(n):
-            tasks.append(EpisodeTask(spec, fam, ep, episode_seed(seed, fam, ep), env_kwargs, max_steps, mis))
+            tasks.append(EpisodeTask(spec, fam, ep, episode_seed(seed, fam, ep), env_kwargs, steps, mis))
 
     if "controllers" in parts:
         for c in ("c1", "c2", "c3", "c4"):
@@ -584,17 +603,23 @@ def report(agg: Mapping, records: Sequence[Mapping], series: Mapping, settings: 
           f"* Mechanisms: randomization {settings['randomization']} (0 = each family's nominal model, as the thesis's fixed "
           "models; the robot's placement is random: distance, lateral offset, yaw). Grasp misalignment fixed at "
           f"{THESIS_MISALIGNMENT_DEG:g} deg (sec. 7.1) except in Table 8.1.",
-          f"* Policy: `ClassicalPolicy`, configuration preset `{settings.get('preset', 'default')}` of `policies/config.py` "
-          "(`default` = the thesis's sec. 7.1 values); Tables 7.1-7.5 and 7.7-7.14 with "
+          f"* Policy: `ClassicalPolicy`, configuration preset `{settings.get('preset', 'thesis')}` of `policies/config.py` "
+          "(`thesis` = the printed sec. 7.1 values, per iteration, N_total 1100 / 600 as the thesis); Tables 7.1-7.5 and 7.7-7.14 with "
           "initial estimation off (e0 = [0, 0, -1]); Table 7.6 and 8.1 with Algorithm 1 on. "
           f"Chosen mobile controller for Tables 7.6-7.14: {chosen} ({CONTROLLER_NAMES.get(chosen, chosen)}); the thesis chose QCCO (c3), "
           "so its columns in those tables are QCCO numbers.",
-          f"* Time base: ours {settings['control_dt']:g} s per iteration, episodes end at success (the family's success "
-          "opening) or failure, or are truncated by the env's step limit; the thesis ran 1100 (600 for dishwasher and sliding lid) "
-          f"iterations at 240 Hz (4.6 s / 2.5 s). Iteration counts are therefore not comparable: T_total and convergence "
-          "are compared in seconds. Delta t is wall-clock planning time on this machine (thesis: i7-10750H).",
+          f"* Time base: ours {settings['control_dt']:g} s per iteration"
+          + (" (the thesis's 240 Hz loop; physics at 1/960 s, 4 substeps), episodes of N_total = 1100 (600 for dishwasher "
+             "and sliding lid) iterations as the thesis's, ending early at success (the family's success opening) or failure."
+             if abs(settings['control_dt'] - THESIS_DT) < 1e-9 else
+             ", episodes end at success (the family's success opening) or failure, or are truncated by the env's step limit; "
+             "the thesis ran 1100 (600 for dishwasher and sliding lid) iterations at 240 Hz (4.6 s / 2.5 s).")
+          + " T_total and convergence are compared in seconds. Delta t is wall-clock planning time on this machine "
+          "(thesis: i7-10750H). The +45 deg misalignment is toward the opening side in door_gym v1's convention (the "
+          "thesis's RMSE_init of 0.06-0.10 on the sliders with e0 = [0, 0, -1] implies it).",
           "* Metrics (eqs. 7.1-7.6) are averaged over the **successful** runs, as in the thesis; N_fail counts failed runs "
-          "(ours: grasp_lost = slip, infeasible_qp, base_collision, physics_unstable, not_opened = step limit without "
+          "(ours: grasp_lost = slip, infeasible_qp, base_collision, excessive_force (|F| > 100 N), excessive_speed, "
+          "physics_unstable, not_opened = step limit without "
           "success; the thesis counted slip and an empty feasible set). hat N_fail is eq. 7.7 with our run counts as weights. "
           "`-` = no successful run.", ""]
 
@@ -717,6 +742,33 @@ def make_plots(records, series, chosen: str, img_dir: Path, rel_to: Path, parts:
 # --------------------------------------------------------------------------------------------------
 # CLI
 # --------------------------------------------------------------------------------------------------
+def compare_presets(agg: Mapping, cagg: Mapping, preset: str, compare: str, control_dt: float, wall: float) -> str:
+    """Markdown: the study's controllers (``preset`` in the study's setting) beside ``compare`` at
+    the env's own 20 Hz, same seeds, same +45 deg misalignment (the thesis's, toward the open side)."""
+    fams = list(THESIS_RUNS)
+    L = ["", f"## The v2 pipeline beside it: preset `{compare}` at the env's 0.05 s", "",
+         f"The controllers part again (same seeds and +{THESIS_MISALIGNMENT_DEG:g} deg misalignment; the env's own step "
+         f"limits; {wall:.0f} s). Preset `{preset}` at {control_dt:g} s (above) vs `{compare}` at 0.05 s: success n/N, "
+         "then <n_true, n_est>^avr over the successful runs.", "",
+         "| controller | " + " | ".join(f"{f} {preset}" + f" / {compare}" for f in fams) + " |",
+         "|---" * (len(fams) + 1) + "|"]
+    for c in ("c1", "c2", "c3", "c4"):
+        cells = []
+        for f in fams:
+            a, b = _cell(agg, f"ctrl:{c}", f), _cell(cagg, f"v2:ctrl:{c}", f)
+            fmt = lambda x: "-" if x is None else f"{x['n_success']}/{x['n_runs']}"  # noqa: E731
+            cells.append(f"{fmt(a)} / {fmt(b)}")
+        L.append(f"| {c} | " + " | ".join(cells) + " |")
+    L.append("")
+    for c in ("c2", "c4"):
+        vals = []
+        for f in fams:
+            a, b = _metric(agg, f"ctrl:{c}", f, "dot_avr"), _metric(cagg, f"v2:ctrl:{c}", f, "dot_avr")
+            vals.append(f"{a:.3f} / {b:.3f}" if math.isfinite(a) or math.isfinite(b) else "- / -")
+        L.append(f"- <n_true, n_est>^avr, {c}: " + ", ".join(f"{f} {v}" for f, v in zip(fams, vals)))
+    return "\n".join(L) + "\n"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m scripts.study", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -724,7 +776,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=None, help="runs per cell for every family (default: the thesis's counts)")
     p.add_argument("--only", nargs="+", choices=PARTS, default=list(PARTS), help="parts of the study to run")
     p.add_argument("--chosen", default="c2", choices=("c2", "c3", "c4"), help="mobile controller of Tables 7.6-7.14")
-    p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset (default = thesis values; tuned, ...)")
+    p.add_argument("--preset", default="thesis", help="ClassicalPolicyConfig preset (thesis = the printed sec. 7.1 values)")
+    p.add_argument("--control-dt", type=float, default=THESIS_DT,
+                   help="control period [s] (default the thesis's 1/240; 0 = the env's own 0.05 s and step limits)")
+    p.add_argument("--timestep", type=float, default=THESIS_TIMESTEP, help="physics timestep [s] with --control-dt")
+    p.add_argument("--compare", default="default",
+                   help="preset run beside it on the controllers part at the env's 20 Hz (v2 column); '' = none")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--randomization", type=float, default=0.0,
@@ -753,7 +810,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         docs = Path(args.docs or root / "docs" / "results.md")
         img_dir = Path(args.img or root / "docs" / "img")
     parts = [p for p in PARTS if p in args.only]
-    tasks = plan(parts, runs, init_error_runs, args.chosen, args.seed, args.randomization, args.max_steps, args.preset)
+    control_dt = args.control_dt if args.control_dt > 0 else None
+    tasks = plan(parts, runs, init_error_runs, args.chosen, args.seed, args.randomization, args.max_steps, args.preset,
+                 control_dt, args.timestep)
     n_unique = len({t.key() for t in tasks})
     print(f"study: {len(tasks)} cells-episodes, {n_unique} distinct episodes, {args.workers} worker(s)", file=sys.stderr)
     t0 = time.perf_counter()
@@ -775,11 +834,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     docs.parent.mkdir(parents=True, exist_ok=True)
     img = make_plots(records, series, args.chosen, img_dir, docs.parent, parts)
     text = report(agg, records, series, settings, img, parts)
+    if args.compare and "controllers" in parts:
+        t1 = time.perf_counter()
+        ctasks = [dataclasses.replace(t, policy=dataclasses.replace(t.policy, label="v2:" + t.policy.label, n_total=None))
+                  for t in plan(["controllers"], runs, init_error_runs, args.chosen, args.seed, args.randomization,
+                                None, args.compare, None)]
+        cres = run_tasks(ctasks, args.workers, not args.no_progress, desc="v2 column")
+        crecords = [r for r, _ in cres]
+        clabels = list(dict.fromkeys(t.policy.label for t in ctasks))
+        text += compare_presets(agg, aggregate(crecords, clabels), args.preset, args.compare, settings["control_dt"],
+                                time.perf_counter() - t1)
+        records = records + crecords
     docs.write_text(text)
     save_results(out, records, series, agg, None, settings)
     ep_wall = [r["wall_s"] + r.get("reset_wall_s", 0.0) for r in records if r.get("wall_s")]
     full_eps = len({t.key() for t in plan(PARTS, THESIS_RUNS, INIT_ERROR_RUNS, args.chosen, args.seed, args.randomization,
-                                          args.max_steps, args.preset)})
+                                          args.max_steps, args.preset, control_dt, args.timestep)})
     est = {"mean_episode_s": float(np.mean(ep_wall)) if ep_wall else float("nan"), "full_study_episodes": full_eps,
            "estimated_full_wall_s": (float(np.mean(ep_wall)) * full_eps / max(1, args.workers)) if ep_wall else float("nan")}
     write_json(out / "study.json", {"settings": settings, "estimate": est,
