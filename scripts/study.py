@@ -764,7 +764,7 @@ def compare_presets(agg: Mapping, cagg: Mapping, preset: str, compare: str, cont
         vals = []
         for f in fams:
             a, b = _metric(agg, f"ctrl:{c}", f, "dot_avr"), _metric(cagg, f"v2:ctrl:{c}", f, "dot_avr")
-            vals.append(f"{a:.3f} / {b:.3f}" if math.isfinite(a) or math.isfinite(b) else "- / -")
+            vals.append(" / ".join(f"{x:.3f}" if math.isfinite(x) else "-" for x in (a, b)))
         L.append(f"- <n_true, n_est>^avr, {c}: " + ", ".join(f"{f} {v}" for f, v in zip(fams, vals)))
     return "\n".join(L) + "\n"
 
