@@ -318,6 +318,11 @@ class MechanismTypeConfig:
     """Revolute needs the line fit's RMS residual to exceed the circle fit's by this factor."""
     line_tolerance: float = 2e-4
     """[m] RMS distance from the best line below which the path is a line, whatever the circle fit."""
+    hinge_feedforward: bool = False
+    """Once revolute, add the panel's own rotation rate |v| / R about the fitted hinge axis to the
+    angular velocity of eq. 5.6 (feed-forward; eq. 5.6 stays the feedback). Off: measured on the
+    tuning seeds 0-49 of room door, cabinet door and dishwasher it opened 142/150 against 143/150
+    without it (it trades excessive_force failures for truncated ones)."""
 
     def __post_init__(self) -> None:
         _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance",

@@ -18,9 +18,11 @@ from .config import MechanismTypeConfig
 KINDS = ("unknown", "prismatic", "revolute")
 
 
-def fit_circle(points: np.ndarray) -> tuple[float, float, float]:
+def fit_circle(points: np.ndarray, with_axis: bool = False):
     """(radius [m], rms distance from the best line [m], rms distance from the circle [m]) of (N, 3)
-    points, fitted in their best-fit plane. A radius of inf means collinear points."""
+    points, fitted in their best-fit plane. A radius of inf means collinear points. With
+    ``with_axis`` also the unit normal of the plane, signed so that the path (first -> last point)
+    turns positively about it (the rotation axis of a hinge), or None for collinear points."""
     pts = np.asarray(points, dtype=float)
     centered = pts - pts.mean(axis=0)
     _, sigma, vt = np.linalg.svd(centered, full_matrices=False)
@@ -33,10 +35,15 @@ def fit_circle(points: np.ndarray) -> tuple[float, float, float]:
     xc, yc, c = sol
     r2 = c + xc * xc + yc * yc
     if not (r2 > 0 and math.isfinite(r2)):
-        return math.inf, line_rms, line_rms
+        return (math.inf, line_rms, line_rms, None) if with_axis else (math.inf, line_rms, line_rms)
     radius = math.sqrt(r2)
     circle_rms = math.sqrt(float(np.mean((np.hypot(a - xc, b - yc) - radius) ** 2)) + float(sigma[2] ** 2) / n)
-    return radius, line_rms, circle_rms
+    if not with_axis:
+        return radius, line_rms, circle_rms
+    # sense of rotation in the plane (u = vt[0], v = vt[1]): sign of (p0 - c) x (p_last - c)
+    turn = (a[0] - xc) * (b[-1] - yc) - (b[0] - yc) * (a[-1] - xc)
+    axis = np.cross(vt[0], vt[1]) * (1.0 if turn >= 0 else -1.0)
+    return radius, line_rms, circle_rms, axis
 
 
 class MechanismTypeClassifier:
@@ -52,6 +59,7 @@ class MechanismTypeClassifier:
         self.kind = "unknown"
         self.radius = math.nan
         self.line_rms = math.nan
+        self.axis_world: np.ndarray | None = None  # hinge axis (unit, world) once revolute
 
     def update(self, p_world: np.ndarray) -> str:
         """Log the EE position (3,) [m] if it moved ``point_spacing`` since the last point; refit
@@ -74,7 +82,7 @@ class MechanismTypeClassifier:
         if math.sqrt((x - fx) ** 2 + (y - fy) ** 2 + (z - fz) ** 2) < c.min_path:
             return self.kind
         previous = self.radius
-        self.radius, self.line_rms, circle_rms = fit_circle(np.array(pts))
+        self.radius, self.line_rms, circle_rms, axis = fit_circle(np.array(pts), with_axis=True)
         if self.line_rms < c.line_tolerance or self.radius > c.prismatic_min_radius:
             self.kind = "prismatic"
         elif (c.revolute_min_radius < self.radius < c.revolute_max_radius
@@ -85,4 +93,5 @@ class MechanismTypeClassifier:
             # a hinge's arc gives the same radius fit after fit; a slider's path bent once (the
             # handle settling in the grip) gives a radius that grows as the straight part lengthens
             self.kind = "revolute"
+            self.axis_world = axis
         return self.kind

@@ -119,6 +119,7 @@ class WholeBodyPlanner:
         self.classifier = MechanismTypeClassifier(cfg.mechanism_type)
         self.recovery = BlockedPullRecovery(cfg.recovery, cfg.control_dt)
         self._typing = cfg.mechanism_type.enabled
+        self._hinge_feedforward = cfg.mechanism_type.enabled and cfg.mechanism_type.hinge_feedforward
         self._force = cfg.force if cfg.force.enabled else None
         self._n_total = cfg.total_iterations
         self._n_startup = cfg.n_startup
@@ -216,6 +217,13 @@ class WholeBodyPlanner:
             kind = self.classifier.kind
         if phase == "regular" and (not self._typing or kind == "revolute"):
             omega_ee = plan_angular_velocity(e, self.config.angular)
+            clf = self.classifier
+            if self._hinge_feedforward and kind == "revolute" and clf.axis_world is not None:
+                # v2: the handle turns with the panel at |v| / R about the hinge axis; eq. 5.6's
+                # feedback alone (k = 0.2 1/s) lets the hand trail a door turning at ~0.12 rad/s
+                # by ~30 deg, which twists the bar in the grip until a pad lets go
+                w = (speed / clf.radius) * (np.asarray(m.R_world_ee, dtype=float).T @ clf.axis_world)
+                omega_ee = omega_ee + w
         else:
             omega_ee = np.zeros(3)
         if recovery.config.enabled:

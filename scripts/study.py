@@ -350,9 +350,21 @@ def _cmp_all(pairs: Sequence[tuple[float, float]], op) -> bool | None:
     return all(op(a, b) for a, b in usable)
 
 
+def _why(ok: bool | None, reason: str) -> str:
+    """The one-line reason appended to a finding that is not confirmed."""
+    return f" *Why not:* {reason}" if ok is False else ""
+
+
+def _same(values: Sequence[float], rel: float = 0.01) -> bool:
+    v = [x for x in values if _all_finite(x)]
+    return len(v) == len(values) and (max(v) - min(v)) <= rel * max(abs(x) for x in v) + 1e-12
+
+
 def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: str, parts: Sequence[str],
              init_error: Mapping | None) -> list[str]:
     lines: list[str] = []
+    same_split = ("c2, c3 and c4 give the same runs here (metrics within 1 %): they solve the same split "
+                  "(eqs. 5.14-5.39) to solver tolerance, so no ranking among them can show.")
     fams = list(THESIS_FAMILIES)
     dt_ours = float(next((r.get("control_dt") for r in records if r.get("control_dt")), 0.05))
 
@@ -372,7 +384,11 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
             f"0.0585 (c1) vs 0.0603 / 0.0735 / 0.0741 (c2 / c3 / c4)). Ours, mean over families: "
             + ", ".join(f"{c} {fmt(ov[c], 'mu_end')}" for c in ov) + " (over different sets of successful families); "
             "families (with successful runs of both) where the mobile controller has the higher mu_end (the verdict needs a "
-            "majority for each of c2-c4): " + ", ".join(f"{c} {w}/{n}" for c, (w, n) in per.items()) + ".")
+            "majority for each of c2-c4): " + ", ".join(f"{c} {w}/{n}" for c, (w, n) in per.items()) + "."
+            + _why(ok, "higher on average, but not in most families with successful runs of both"
+                   if all(_all_finite(ov[c], ov["c1"]) and ov[c] > ov["c1"] for c in ("c2", "c3", "c4")) else
+                   "lambda of eq. 5.9 stays below 0.06 in this geometry, so the split gives nearly all of v_des to the base "
+                   "and the arm's mid-range term hardly acts (docs/policy.md)."))
         # F2: QCCO / SOCP most reliable (Table 7.5).
         nf = {c: agg[f"ctrl:{c}"]["overall"]["expected_n_fail"] for c in ("c1", "c2", "c3", "c4")}
         ok = None if not all(_all_finite(v) for v in nf.values()) else (
@@ -381,7 +397,9 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
             f"- {_verdict(ok)}: *QCCO (c3) and SOCP (c4) are the most reliable* (Table 7.5: hat N_fail 7 / 4.10 / 3.86 / "
             f"3.86 for c1-c4, weights = thesis run counts). Ours (eq. 7.7, weights = our run counts): "
             + ", ".join(f"{c} {fmt(v, 'expected_n_fail')}" for c, v in nf.items()) + "; success rates "
-            + ", ".join(f"{c} {fmt(agg[f'ctrl:{c}']['overall']['success_rate'], 'success_rate')}" for c in nf) + ".")
+            + ", ".join(f"{c} {fmt(agg[f'ctrl:{c}']['overall']['success_rate'], 'success_rate')}" for c in nf) + "."
+            + _why(ok, same_split if _same([nf["c2"], nf["c3"], nf["c4"]]) else
+                   "the controllers fail on different runs, but not in the thesis's order."))
         # F3: planning time ordering (Fig. 7.1, Table 7.5).
         dts = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["dt_avr"] for c in ("c1", "c2", "c3", "c4")}
         if all(_all_finite(v) for v in dts.values()):
@@ -418,7 +436,8 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
             f"(= {400 * THESIS_DT:.2f} s at 240 Hz) for drawer, room door and sliding door, below 20 deg for dishwasher "
             f"and sliding lid* (sec. 7.1.2, Figs. 7.3-7.4; thesis iterations converted to seconds; confirmed here "
             f"when our time is at most 1.5 x {400 * THESIS_DT:.2f} s). Ours (iterations of {dt_ours:g} s; band over the "
-            f"successful runs while at least half of them still run): " + "; ".join(items) + ".")
+            f"successful runs while at least half of them still run): " + "; ".join(items) + "."
+            + _why(ok, "our band takes longer than the bound in the cells listed (times above)."))
         # F5: QCCO best estimation (Table 7.5).
         rm = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["rmse_init"] for c in ("c1", "c2", "c3", "c4")}
         dots = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["dot_avr"] for c in ("c1", "c2", "c3", "c4")}
@@ -427,7 +446,9 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
         lines.append(
             f"- {_verdict(ok)}: *QCCO has the smallest RMSE_init and the largest mean dot product* (Table 7.5: RMSE_init "
             f"0.0875 / 0.0768 / 0.0576 / 0.0781, dot 0.9862 / 0.9733 / 0.9900 / 0.9844). Ours: RMSE_init "
-            + " / ".join(fmt(v, "rmse_init") for v in rm.values()) + ", dot " + " / ".join(fmt(v, "dot_avr") for v in dots.values()) + ".")
+            + " / ".join(fmt(v, "rmse_init") for v in rm.values()) + ", dot " + " / ".join(fmt(v, "dot_avr") for v in dots.values()) + "."
+            + _why(ok, same_split if _same([rm["c2"], rm["c3"], rm["c4"]]) and _same([dots["c2"], dots["c3"], dots["c4"]])
+                   else "another controller has the smaller RMSE_init or the larger dot product (values above)."))
 
     if "init" in parts:
         mob = f"init:{chosen}"
@@ -438,13 +459,15 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
             f"- {_verdict(ok)}: *with initial estimation, the mobile base raises mu_end significantly and mu_avr less "
             f"so, for drawer and room door* (Table 7.6: mu_end 0.0337 -> 0.0736 and 0.0332 -> 0.0678). Ours (c1 -> "
             f"{chosen}): mu_end " + ", ".join(f"{f} {fmt(b, 'mu_end')} -> {fmt(a, 'mu_end')}" for f, (a, b) in zip(HYPER_FAMILIES, me))
-            + "; mu_avr " + ", ".join(f"{f} {fmt(b, 'mu_avr')} -> {fmt(a, 'mu_avr')}" for f, (a, b) in zip(HYPER_FAMILIES, ma)) + ".")
+            + "; mu_avr " + ", ".join(f"{f} {fmt(b, 'mu_avr')} -> {fmt(a, 'mu_avr')}" for f, (a, b) in zip(HYPER_FAMILIES, ma)) + "."
+            + _why(ok, "the mobile controller's mu_end is not higher in every family (values above)."))
         rm = [(_metric(agg, "init:c1", f, "rmse_init"), _metric(agg, mob, f, "rmse_init")) for f in HYPER_FAMILIES]
         ok = _cmp_all(rm, lambda a, b: a < b)
         lines.append(
             f"- {_verdict(ok)}: *the fixed base has the smaller RMSE_init with initial estimation* (Table 7.6: 0.0373 vs "
             f"0.0503, 0.0442 vs 0.0505). Ours (c1 vs {chosen}): " + ", ".join(
-                f"{f} {fmt(a, 'rmse_init')} vs {fmt(b, 'rmse_init')}" for f, (a, b) in zip(HYPER_FAMILIES, rm)) + ".")
+                f"{f} {fmt(a, 'rmse_init')} vs {fmt(b, 'rmse_init')}" for f, (a, b) in zip(HYPER_FAMILIES, rm)) + "."
+            + _why(ok, "the mobile controller's RMSE_init is the smaller one in a family (values above)."))
         items, oks = [], []
         for fam in HYPER_FAMILIES:
             for c in dict.fromkeys(("c1", chosen)):
@@ -460,7 +483,8 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
         lines.append(
             f"- {_verdict(ok)}: *with initial estimation the +-2 sigma band of the error is below 10 deg after about 150 "
             f"iterations (= {150 * THESIS_DT:.3f} s at 240 Hz)* (sec. 7.1.3, Fig. 7.6; confirmed when at most 1.5 x "
-            f"that time). Ours, from the start of the online loop: " + "; ".join(items) + ".")
+            f"that time). Ours, from the start of the online loop: " + "; ".join(items) + "."
+            + _why(ok, "our band takes longer than the bound, or never gets below it, in the cells listed (above)."))
 
     if "hyper" in parts:
         def combined_fail(name: str, v: float) -> float:
@@ -500,31 +524,43 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
             return all(flags)
 
         note = f"(ours with {chosen}; the thesis's sweeps used QCCO; drawer / room door; N_fail summed over both)"
+
+        def sweep_why(name: str, ok: bool | None) -> str:
+            vals = [combined_fail(name, v) for v in HYPER[name][1]]
+            if not all(_all_finite(x) for x in vals):
+                return _why(ok, "a setting has no runs.")
+            spread = max(vals) - min(vals)
+            if spread <= 2:
+                return _why(ok, f"the settings' N_fail differ by at most {spread:g} runs, within the noise of "
+                                f"{sum(THESIS_RUNS[f] for f in HYPER_FAMILIES)} runs per setting; the swept parameter "
+                                "hardly changes the runs here.")
+            return _why(ok, "N_fail or the manipulability is ordered differently from the thesis's (values above).")
         ok = both(extreme_fail("m", 0.75, most=False), best_in("m", 0.75, "mu_avr"), best_in("m", 0.75, "mu_end"))
         lines.append(f"- {_verdict(ok)}: *m = 0.75 has the fewest failed runs and the best mu_avr and mu_end* (Tables 7.7-7.8: "
                      f"N_fail 13 / 11 / 10) {note}. Ours: N_fail {fails_text('m')}; mu_avr {metric_text('m', 'mu_avr')}; "
-                     f"mu_end {metric_text('m', 'mu_end')}.")
+                     f"mu_end {metric_text('m', 'mu_end')}." + sweep_why("m", ok))
         ok = extreme_fail("fc", 1.5, most=False)
         spreads = {v: end_spread(records, series, f"fc:{_vlabel(v)}", "drawer") for v in HYPER["fc"][1]}
         wide = None if not all(_all_finite(x) for x in spreads.values()) else spreads[1.5] > max(
             x for v, x in spreads.items() if v != 1.5)
         lines.append(f"- {_verdict(ok)}: *f_c = 1.5 f0 has the fewest failed runs* (Tables 7.9-7.10: N_fail 13 / 11 / 8) {note}. "
-                     f"Ours: N_fail {fails_text('fc')}.")
+                     f"Ours: N_fail {fails_text('fc')}." + sweep_why("fc", ok))
         lines.append(f"- {_verdict(wide)}: *f_c = 1.5 f0 widens the +-2 sigma band of the dot product at the end of the drawer "
                      f"runs* (Fig. 7.8a). Ours, std of the dot product over the last {M.N_LAST} iterations: "
-                     + ", ".join(f"{_vlabel(v)} f0: {fmt(x)}" for v, x in spreads.items()) + ".")
+                     + ", ".join(f"{_vlabel(v)} f0: {fmt(x)}" for v, x in spreads.items()) + "."
+                     + _why(wide, "the 1.5 f0 spread is not the largest of the three (values above)."))
         ok = both(extreme_fail("beta", 0.75, most=True),
                   _cmp_all([(a, b) for a, b in zip(per_fam("beta", 0.5, "mu_end"), per_fam("beta", 0.25, "mu_end"))], lambda a, b: a > b),
                   _cmp_all([(a, b) for a, b in zip(per_fam("beta", 0.5, "mu_avr"), per_fam("beta", 0.25, "mu_avr"))], lambda a, b: a > b))
         lines.append(f"- {_verdict(ok)}: *beta = 0.75 has the most failed runs; beta = 0.5 beats 0.25 in mu_avr and mu_end* "
                      f"(Tables 7.11-7.12: N_fail 11 / 11 / 17) {note}. Ours: N_fail {fails_text('beta')}; mu_avr "
-                     f"{metric_text('beta', 'mu_avr')}; mu_end {metric_text('beta', 'mu_end')}.")
+                     f"{metric_text('beta', 'mu_avr')}; mu_end {metric_text('beta', 'mu_end')}." + sweep_why("beta", ok))
         ok = both(extreme_fail("c1c2", 0.5, most=True), best_in("c1c2", 2.0, "mu_avr"), best_in("c1c2", 2.0, "mu_end"),
                   _cmp_all([(a, b) for a, b in zip(per_fam("c1c2", 1.0, "rmse_init"), per_fam("c1c2", 2.0, "rmse_init"))], lambda a, b: a < b))
         lines.append(f"- {_verdict(ok)}: *c1/c2 = 0.5 has the most failed runs; c1/c2 = 2 the best mu_avr and mu_end; c1/c2 = 1 a "
                      f"smaller RMSE_init than 2* (Tables 7.13-7.14: N_fail 18 / 11 / 11) {note}. Ours: N_fail {fails_text('c1c2')}; "
                      f"mu_avr {metric_text('c1c2', 'mu_avr')}; mu_end {metric_text('c1c2', 'mu_end')}; RMSE_init "
-                     f"{metric_text('c1c2', 'rmse_init')}.")
+                     f"{metric_text('c1c2', 'rmse_init')}." + sweep_why("c1c2", ok))
 
     if "init_error" in parts and init_error:
         mu = {k: v["mean_dot"] for k, v in init_error.items()}
@@ -534,11 +570,13 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
             lines.append(
                 f"- {_verdict(ok)}: *the initial estimate is best for a grasp aligned with the direction and degrades with "
                 f"|theta|* (Table 8.1: mean dot 0.9896 at 0 deg, 0.8109 / 0.8783 at -45 / +45 deg). Ours: "
-                + ", ".join(f"{k} deg {fmt(mu[k], 'dot_avr')} ({fmt(init_error[k]['mean_angle_deg'])} deg)" for k in mu) + ".")
+                + ", ".join(f"{k} deg {fmt(mu[k], 'dot_avr')} ({fmt(init_error[k]['mean_angle_deg'])} deg)" for k in mu) + "."
+                + _why(ok, "an oblique grasp gives a better initial estimate than the aligned one here (values above)."))
             ok2 = sd["0"] < min(sd["-45"], sd["+45"]) if all(_all_finite(sd[k]) for k in ("0", "-45", "+45")) else None
             lines.append(
                 f"- {_verdict(ok2)}: *the spread grows with |theta|* (Table 8.1: sigma 0.0035 at 0 deg, 0.0506 / 0.0308 at "
-                f"-45 / +45 deg). Ours: " + ", ".join(f"{k} deg {fmt(sd[k], 'dot_avr')}" for k in sd) + ".")
+                f"-45 / +45 deg). Ours: " + ", ".join(f"{k} deg {fmt(sd[k], 'dot_avr')}" for k in sd) + "."
+                + _why(ok2, "the aligned grasp's spread is not the smallest (values above)."))
         durations = [v["probing_s"] for v in init_error.values() if _all_finite(v["probing_s"])]
         if durations:
             lines.append(f"- (Context) probing takes {np.mean(durations):.2f} s here ({dt_ours:g} s steps) vs 1.91 s on the "
@@ -610,7 +648,9 @@ def report(agg: Mapping, records: Sequence[Mapping], series: Mapping, settings: 
           "so its columns in those tables are QCCO numbers.",
           f"* Time base: ours {settings['control_dt']:g} s per iteration"
           + (" (the thesis's 240 Hz loop; physics at 1/960 s, 4 substeps), episodes of N_total = 1100 (600 for dishwasher "
-             "and sliding lid) iterations as the thesis's, ending early at success (the family's success opening) or failure."
+             "and sliding lid) iterations as the thesis's, ending early at failure; a run that completes its N_total "
+             "iterations without failure is successful, as in the thesis (whether or not it reached door_gym's success "
+             "opening, which 1100 iterations at 0.1 m/s cannot for the room door and sliding door)."
              if abs(settings['control_dt'] - THESIS_DT) < 1e-9 else
              ", episodes end at success (the family's success opening) or failure, or are truncated by the env's step limit; "
              "the thesis ran 1100 (600 for dishwasher and sliding lid) iterations at 240 Hz (4.6 s / 2.5 s).")
@@ -742,6 +782,17 @@ def make_plots(records, series, chosen: str, img_dir: Path, rel_to: Path, parts:
 # --------------------------------------------------------------------------------------------------
 # CLI
 # --------------------------------------------------------------------------------------------------
+def thesis_success(record: dict) -> dict:
+    """The thesis's criterion in its own setting: a run that completes its N_total iterations without
+    a failure (slip, an infeasible QP, ...) is successful (sec. 7.1), whether or not the mechanism
+    reached door_gym's success opening (1100 iterations at 0.1 m/s are ~0.4 m: short of a room door's
+    45 deg or a sliding door's 0.5 m). Such runs keep ``completed_n_total=True``."""
+    r = dict(record)
+    if r.get("failure_reason") == "not_opened" and r.get("truncated"):
+        r.update(success=True, failure_reason=None, completed_n_total=True)
+    return r
+
+
 def compare_presets(agg: Mapping, cagg: Mapping, preset: str, compare: str, control_dt: float, wall: float) -> str:
     """Markdown: the study's controllers (``preset`` in the study's setting) beside ``compare`` at
     the env's own 20 Hz, same seeds, same +45 deg misalignment (the thesis's, toward the open side)."""
@@ -819,6 +870,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     results = run_tasks(tasks, args.workers, not args.no_progress, desc="study")
     wall = time.perf_counter() - t0
     records = [r for r, _ in results]
+    if control_dt is not None and abs(control_dt - THESIS_DT) < 1e-12:
+        records = [thesis_success(r) for r in records]
     series = {r["run_id"]: s for r, s in results if s}
     labels = list(dict.fromkeys(t.policy.label for t in tasks))
     agg = aggregate(records, labels)

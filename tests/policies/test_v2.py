@@ -201,3 +201,12 @@ def test_recovery_is_not_triggered_by_a_pull_that_moves():
     for _ in range(100):
         assert not rec.observe(world.p, e, 0.05, force, np.array([0.0, 0.0, 1.0]))
         force = world.step(0.05 * e, dt)
+
+
+def test_circle_fit_axis_follows_the_sense_of_rotation():
+    s = np.linspace(0.0, 0.2, 30)
+    ccw = np.column_stack([0.5 * np.cos(s / 0.5), 0.5 * np.sin(s / 0.5), np.zeros(30)])
+    *_, axis = fit_circle(ccw, with_axis=True)
+    np.testing.assert_allclose(axis, [0.0, 0.0, 1.0], atol=1e-9)
+    *_, axis = fit_circle(ccw[::-1], with_axis=True)
+    np.testing.assert_allclose(axis, [0.0, 0.0, -1.0], atol=1e-9)
