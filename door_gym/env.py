@@ -15,17 +15,14 @@ from gymnasium import spaces
 from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, MechanismParams, nominal_params, opening_fraction,
                                        sample_params, true_direction_world)
-from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_QDOT_MAX
+from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.reset import PlacementError, place_robot
 
-#: Order and sizes of the flat observation (``flat_obs=True``).
-OBS_KEYS: tuple[tuple[str, int], ...] = (
-    ("arm_qpos", 7), ("arm_qvel", 7), ("arm_torque", 7), ("base_pose", 3), ("base_velocity", 3),
-    ("ee_pos_base", 3), ("ee_quat_base", 4), ("wrench_ee", 6), ("gripper_opening", 1),
-)
-_OBS_SIZE = sum(n for _, n in OBS_KEYS)
-_OBS_SLICES = tuple((k, sum(n for _, n in OBS_KEYS[:i]), sum(n for _, n in OBS_KEYS[:i + 1])) for i, (k, _) in enumerate(OBS_KEYS))
+from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE, action_scale  # noqa: E402  (the observation contract)
+
+_OBS_SIZE = OBS_SIZE
+_OBS_SLICES = tuple((k, s.start, s.stop) for k, s in OBS_SLICE.items())
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
 #: Keys ``reset(options=...)`` accepts.
 RESET_OPTIONS = ("family", "mechanism", "misalignment")
@@ -158,7 +155,7 @@ class DoorEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
-                 width: int = 640, height: int = 480, **overrides: Any) -> None:
+                 width: int = 640, height: int = 480, mechanism_sampler: Any = None, **overrides: Any) -> None:
         if config is not None and not isinstance(config, EnvConfig):
             raise ValueError(f"config must be an EnvConfig or None, got {type(config).__name__}")
         config = (config or EnvConfig()).with_overrides(**overrides) if overrides else (config or EnvConfig())
@@ -171,15 +168,17 @@ class DoorEnv(gym.Env):
         for name, value in (("width", width), ("height", height)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
                 raise ValueError(f"{name} must be a positive integer (pixels), got {value!r}")
+        if mechanism_sampler is not None and not callable(mechanism_sampler):
+            raise ValueError(f"mechanism_sampler must be callable (family, rng, randomization) -> MechanismParams, "
+                             f"got {type(mechanism_sampler).__name__}")
         self.config = config
+        #: (family, rng, randomization) -> MechanismParams; the task distribution of the mechanisms
+        self.mechanism_sampler = mechanism_sampler if mechanism_sampler is not None else sample_params
         self.render_mode = render_mode
         self._width, self._height = int(width), int(height)
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / config.sim.control_dt))}
         self._families = (config.families or FAMILIES) if config.family == "any" else (config.family,)
-        rc = config.robot
-        self._action_scale = np.concatenate(
-            [PANDA_QDOT_MAX, [rc.base_max_speed, rc.base_max_speed, rc.base_max_yaw_rate]]
-        )
+        self._action_scale = action_scale(config.robot)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(10,), dtype=np.float32)
         inf = np.inf
         dict_space = spaces.Dict({
@@ -224,7 +223,7 @@ class DoorEnv(gym.Env):
         rng = self.np_random
         cfg = self.config
         family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
-        params = options.get("mechanism") or sample_params(family, rng, cfg.randomization)
+        params = options.get("mechanism") or self.mechanism_sampler(family, rng, cfg.randomization)
         if cfg.mechanism_overrides:
             import dataclasses
             params = dataclasses.replace(params, **dict(cfg.mechanism_overrides))

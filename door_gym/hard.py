@@ -28,9 +28,8 @@ import dataclasses
 from typing import Any
 
 import numpy as np
-from gymnasium.envs.registration import register
 
-from door_gym import ENV_IDS
+from door_gym.registration import HARD_IDS as _HARD_IDS
 from door_gym.config import EnvConfig, ResetConfig, SensorConfig
 from door_gym.env import DoorEnv
 from door_gym.model.mechanisms import FAMILIES, RANDOMIZATION, RandomizationRanges, sample_params
@@ -73,16 +72,27 @@ def hard_config(family: str = "any", **overrides: Any) -> EnvConfig:
     return EnvConfig(family=family, sensors=HARD_SENSORS, reset=HARD_RESET).with_overrides(**overrides)
 
 
+class HardMechanismSampler:
+    """The hard mechanism distribution as a sampler for ``DoorEnv(mechanism_sampler=...)``:
+    ``sample_params`` with :func:`hard_ranges` (keyword arguments ``mechanism``, default
+    :data:`HARD_MECHANISM`). Picklable."""
+
+    def __init__(self, **mechanism: Any) -> None:
+        self.mechanism = {**HARD_MECHANISM, **mechanism}
+        self.ranges = {f: hard_ranges(f, **self.mechanism) for f in FAMILIES}
+
+    def __call__(self, family: str, rng: np.random.Generator, randomization: float):
+        return sample_params(family, rng, randomization, ranges=self.ranges[family])
+
+
 class HardDoorEnv(DoorEnv):
-    """:class:`door_gym.env.DoorEnv` with hard mechanism sampling (and hard sensor/reset defaults).
+    """:class:`door_gym.env.DoorEnv` on the hard distribution: hard sensor/reset defaults
+    (:func:`hard_config`) and the :class:`HardMechanismSampler`. Nothing else differs.
 
     Args:
         config: a full ``EnvConfig`` (default: :func:`hard_config`); ``overrides`` are applied on top.
         mechanism: keyword arguments of :func:`hard_ranges` (default :data:`HARD_MECHANISM`).
         render_mode, width, height: as for ``DoorEnv``.
-
-    ``reset(options={"mechanism": params})`` or ``options={"family": ...}`` work as for ``DoorEnv``.
-    ``info["mechanism"]`` at reset holds the sampled parameters.
     """
 
     def __init__(self, config: EnvConfig | None = None, mechanism: dict[str, Any] | None = None,
@@ -94,90 +104,14 @@ class HardDoorEnv(DoorEnv):
             overrides["family"] = family
         if overrides:
             config = config.with_overrides(**overrides)
-        self.hard_mechanism = {**HARD_MECHANISM, **(mechanism or {})}
-        self._hard_ranges = {f: hard_ranges(f, **self.hard_mechanism) for f in FAMILIES}
-        super().__init__(config=config, render_mode=render_mode, width=width, height=height)
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        options = dict(options or {})
-        if seed is not None:
-            # Seed np_random here (DoorEnv.reset is then called without a seed, so it does not reseed).
-            super(DoorEnv, self).reset(seed=seed)
-        rng = self.np_random
-        if options.get("mechanism") is None:
-            family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
-            if family not in FAMILIES:
-                raise ValueError(f"options['family'] must be one of {FAMILIES}, got {family!r}")
-            options["family"] = family
-            options["mechanism"] = sample_params(family, rng, self.config.randomization,
-                                                 ranges=self._hard_ranges[family])
-        return super().reset(seed=None, options=options)
-
-
-def _register() -> None:
-    from gymnasium.envs.registration import registry
-
-    for stem, (family, steps) in ENV_IDS.items():
-        env_id = f"door_gym/Hard{stem}-v1"
-        if env_id not in registry:
-            register(id=env_id, entry_point="door_gym.hard:HardDoorEnv", max_episode_steps=steps,
-                     kwargs={"family": family})
+        sampler = HardMechanismSampler(**(mechanism or {}))
+        self.hard_mechanism = sampler.mechanism
+        super().__init__(config=config, render_mode=render_mode, width=width, height=height,
+                         mechanism_sampler=sampler)
 
 
 #: Hard id per family ("any" -> ``door_gym/HardAnyMechanism-v1``).
-HARD_IDS = {fam: f"door_gym/Hard{stem}-v1" for stem, (fam, _) in ENV_IDS.items()}
+HARD_IDS = _HARD_IDS
 
-_register()
-
-__all__ = ["HardDoorEnv", "hard_config", "hard_ranges", "HARD_SENSORS", "HARD_RESET", "HARD_MECHANISM",
-           "HARD_IDS"]
-
-
-def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1"), episodes: int = 50,
-                        seed: int = 10_000, controller: str = "c2") -> dict[str, dict[str, Any]]:
-    """Success of ``ClassicalPolicy(controller)`` on seeded episodes (seeds ``seed`` ...) per env id:
-    {"success_rate", "per_family": {family: [successes, episodes]}, "outcomes": {reason: count}}."""
-    import gymnasium as gym
-
-    from policies.classical import ClassicalPolicy
-
-    out = {}
-    for env_id in env_ids:
-        env = gym.make(env_id)
-        pol = ClassicalPolicy(controller=controller)
-        fam: dict[str, list[int]] = {}
-        outcomes: dict[str, int] = {}
-        wins = 0
-        for ep in range(episodes):
-            obs, info = env.reset(seed=seed + ep)
-            pol.reset()
-            done = False
-            while not done:
-                action, _ = pol.predict(obs)
-                obs, _, terminated, truncated, info = env.step(action)
-                done = terminated or truncated
-            ok = bool(info.get("is_success"))
-            wins += ok
-            f = fam.setdefault(info["family"], [0, 0])
-            f[0] += ok
-            f[1] += 1
-            reason = "success" if ok else (info.get("failure_reason") or "timeout")
-            outcomes[reason] = outcomes.get(reason, 0) + 1
-        out[env_id] = {"success_rate": wins / episodes, "per_family": dict(sorted(fam.items())), "outcomes": outcomes}
-    return out
-
-
-if __name__ == "__main__":  # python -m door_gym.hard [episodes]: base policy, standard vs hard
-    import sys
-
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 50
-    res = measure_base_policy(episodes=n)
-    ids = list(res)
-    fams = sorted({f for r in res.values() for f in r["per_family"]})
-    print(f"ClassicalPolicy(c2), {n} seeded episodes (seeds 10000-{10000 + n - 1}), same seeds for both ids\n")
-    print("| family | " + " | ".join(f"`{i}`" for i in ids) + " |")
-    print("|---|" + "---|" * len(ids))
-    for f in fams:
-        print(f"| {f} | " + " | ".join("{}/{}".format(*res[i]["per_family"].get(f, [0, 0])) for i in ids) + " |")
-    print("| **all** | " + " | ".join(f"**{res[i]['success_rate']:.2f}**" for i in ids) + " |")
-    print("| outcomes | " + " | ".join(", ".join(f"{k} {v}" for k, v in sorted(res[i]["outcomes"].items())) for i in ids) + " |")
+__all__ = ["HardDoorEnv", "HardMechanismSampler", "hard_config", "hard_ranges", "HARD_SENSORS", "HARD_RESET",
+           "HARD_MECHANISM", "HARD_IDS"]

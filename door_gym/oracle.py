@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from door_gym.model.kinematics import RobotKinematics
-from door_gym.model.robot import PANDA_QDOT_MAX, RobotConfig
+from door_gym.layout import action_scale
+from door_gym.model.robot import RobotConfig
 
 
 class OraclePolicy:
@@ -26,7 +27,7 @@ class OraclePolicy:
         self.speed, self.ramp_steps, self.dt = speed, ramp_steps, control_dt
         self.base_gain, self.arm_gain, self.null_gain, self.use_base = base_gain, arm_gain, null_gain, use_base
         self.kin = RobotKinematics(robot)
-        self.base_limit = np.array([robot.base_max_speed, robot.base_max_speed, robot.base_max_yaw_rate])
+        self.scale = action_scale(robot)
         self.reset()
 
     def reset(self) -> None:
@@ -66,5 +67,5 @@ class OraclePolicy:
         j_pinv = j.T @ np.linalg.inv(j @ j.T + lam * np.eye(6))
         qdot = j_pinv @ twist + (np.eye(7) - j_pinv @ j) @ (self.null_gain * (self._q0 - q))
         base_cmd = np.array([v_base[0], v_base[1], wz])
-        action = np.concatenate([qdot / PANDA_QDOT_MAX, base_cmd / self.base_limit])
+        action = np.concatenate([qdot, base_cmd]) / self.scale
         return np.clip(action, -1.0, 1.0).astype(np.float32)

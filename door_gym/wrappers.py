@@ -5,9 +5,9 @@
   the env receives ``clip(a_base + scale * a_agent, -1, 1)``.
 * :class:`FlatObservation`: the same flat observation without a base policy (RL from scratch).
 * :class:`ResidualAgent`: a trained SB3 model plus its base policy as one SB3-style policy that
-  consumes raw env observations (what ``scripts.train_residual:load_agent`` returns).
+  consumes raw env observations (what ``door_gym_lab.train_residual:load_agent`` returns).
 
-Flat observation layout (``flat=True``): the env observation's keys in ``door_gym.env.OBS_KEYS``
+Flat observation layout (``flat=True``): the env observation's keys in ``door_gym.layout.OBS_KEYS``
 order (41 values), then, when enabled, ``base_action`` (10) and ``base_direction`` (3), each
 optionally divided by a fixed per-key scale (``obs_scale``, see :data:`DEFAULT_OBS_SCALE`) so that
 an MLP sees values of order one. All wrappers are picklable (``copy.deepcopy``, ``SubprocVecEnv``).
@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from door_gym.env import OBS_KEYS
+from door_gym.layout import OBS_KEYS, split_flat
 
 #: Sizes of the extra observation entries.
 EXTRA_KEYS: tuple[tuple[str, int], ...] = (("base_action", 10), ("base_direction", 3))
@@ -40,14 +40,7 @@ def _as_dict(obs, batched: bool | None = None) -> dict[str, np.ndarray]:
     """Dict form of a door_gym observation (Dict, or flat 41 values / (n, 41))."""
     if isinstance(obs, Mapping):
         return {k: np.asarray(obs[k], dtype=np.float32) for k, _ in OBS_KEYS}
-    flat = np.asarray(obs, dtype=np.float32)
-    out, i = {}, 0
-    for key, n in OBS_KEYS:
-        out[key] = flat[..., i:i + n]
-        i += n
-    if i != flat.shape[-1]:
-        raise ValueError(f"flat observation must have {i} values, got shape {flat.shape}")
-    return out
+    return split_flat(np.asarray(obs, dtype=np.float32))
 
 
 def _scale_vector(obs_scale: Mapping[str, Any] | None, keys: tuple[tuple[str, int], ...]) -> np.ndarray:
@@ -84,10 +77,23 @@ def _direction(policy, index: int = 0) -> np.ndarray:
     return np.zeros(3, np.float32)
 
 
-def default_base_policy():
-    from policies.classical import ClassicalPolicy
+#: The default base policy, as an entry point string (door_gym does not import ``policies``; the
+#: string is resolved when a wrapper needs it, the way ``gym.make`` resolves an env's entry point).
+DEFAULT_BASE_POLICY = "policies.classical:ClassicalPolicy"
 
-    return ClassicalPolicy(controller="c2")
+
+def load_entry_point(spec: str):
+    """``"package.module:attribute"`` -> the object."""
+    import importlib
+
+    module, _, attr = spec.partition(":")
+    if not module or not attr:
+        raise ValueError(f"entry point must be 'module:attribute', got {spec!r}")
+    return getattr(importlib.import_module(module), attr)
+
+
+def default_base_policy():
+    return load_entry_point(DEFAULT_BASE_POLICY)(controller="c2")
 
 
 class _ObservationBuilder:

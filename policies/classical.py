@@ -19,15 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from door_gym.env import OBS_KEYS
+from door_gym.layout import OBS_KEYS, action_scale, split_flat
 from door_gym.model.kinematics import RobotKinematics
-from door_gym.model.robot import PANDA_QDOT_MAX, RobotConfig
+from door_gym.model.robot import RobotConfig
 
 from ._records import make
 from .config import ClassicalPolicyConfig, SplitterConfig
 from .planner import PlannerInput, PlannerOutput, WholeBodyPlanner
 
-_FLAT_SIZE = sum(n for _, n in OBS_KEYS)
 
 
 def _yaw_rot(yaw: float) -> np.ndarray:
@@ -37,14 +36,7 @@ def _yaw_rot(yaw: float) -> np.ndarray:
 
 def unflatten_observation(flat: np.ndarray) -> dict[str, np.ndarray]:
     """Split a flat door_gym observation (41,) into its ``Dict`` form (order: ``OBS_KEYS``)."""
-    flat = np.asarray(flat)
-    if flat.shape[-1] != _FLAT_SIZE:
-        raise ValueError(f"flat observation must have {_FLAT_SIZE} values, got shape {flat.shape}")
-    out, i = {}, 0
-    for key, n in OBS_KEYS:
-        out[key] = flat[..., i:i + n]
-        i += n
-    return out
+    return split_flat(flat)
 
 
 class ClassicalPolicy:
@@ -84,8 +76,7 @@ class ClassicalPolicy:
         self.config = config
         self.robot = robot
         self.reference = reference
-        self._action_scale = np.concatenate(
-            [PANDA_QDOT_MAX, [robot.base_max_speed, robot.base_max_speed, robot.base_max_yaw_rate]])
+        self._action_scale = action_scale(robot)
         self._action_scale_list = self._action_scale.astype(float).tolist()
         self._kinematics: list[RobotKinematics] = []
         self._planners: list[WholeBodyPlanner] = []

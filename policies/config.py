@@ -37,6 +37,8 @@ from typing import Literal
 
 import numpy as np
 
+from door_gym.model import panda as _panda
+
 Controller = Literal["c1", "c2", "c3", "c4"]
 CONTROLLERS: tuple[str, ...] = ("c1", "c2", "c3", "c4")
 
@@ -230,8 +232,9 @@ class SplitterConfig:
             raise ValueError(f"SplitterConfig.gamma must lie in (0, 1], got {self.gamma!r}")
 
 
-PANDA_KP: tuple[float, ...] = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
-PANDA_KD: tuple[float, ...] = (50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0)
+# The Panda's gains and limits come from door_gym's robot description (one source; door_gym.model.panda).
+PANDA_KP: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_KP)
+PANDA_KD: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_KD)
 
 
 @dataclass(frozen=True)
@@ -262,15 +265,15 @@ class RobotLimits:
     """Franka Emika Panda limits (manufacturer's published constants); symmetric velocity,
     acceleration and torque limits (min = -max)."""
 
-    q_min: tuple[float, ...] = (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973)
+    q_min: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_Q_MIN)
     """q_min [rad]."""
-    q_max: tuple[float, ...] = (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)
+    q_max: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_Q_MAX)
     """q_max [rad]."""
-    qdot_max: tuple[float, ...] = (2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100)
+    qdot_max: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_QDOT_MAX)
     """qdot_max [rad/s]."""
-    qddot_max: tuple[float, ...] = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
+    qddot_max: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_QDDOT_MAX)
     """qddot_max [rad/s^2]."""
-    tau_max: tuple[float, ...] = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+    tau_max: tuple[float, ...] = tuple(float(v) for v in _panda.PANDA_TAU_MAX)
     """tau_max [Nm]."""
 
     def __post_init__(self) -> None:

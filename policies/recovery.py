@@ -17,7 +17,6 @@ EE orientation.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 

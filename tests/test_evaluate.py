@@ -1,4 +1,4 @@
-"""The evaluation runner (scripts/evaluate.py): end to end on short episodes, determinism across
+"""The evaluation runner (door_gym_lab/evaluate.py): end to end on short episodes, determinism across
 worker counts, seeds shared by all controllers, failure classification, the policy extension point."""
 
 import json
@@ -9,7 +9,7 @@ import types
 import numpy as np
 import pytest
 
-from scripts import evaluate as E
+from door_gym_lab import evaluate as E
 
 SHORT = 25  # max_episode_steps for the tests: enough to leave the start-up phase's first iterations
 
@@ -201,8 +201,8 @@ def test_policy_spec_overrides_and_dedupe_key():
 def test_study_thesis_numbers_are_self_consistent():
     """Table 7.5 = mean over the five mechanisms of Tables 7.1-7.4, and its hat N_fail = eq. 7.7 of
     their N_fail rows: a check on the numbers copied from the thesis."""
-    from scripts import metrics as M
-    from scripts.study import THESIS, THESIS_INCONSISTENT, THESIS_RUNS
+    from door_gym_lab import metrics as M
+    from door_gym_lab.study import THESIS, THESIS_INCONSISTENT, THESIS_RUNS
 
     for i, table in enumerate(("7.1", "7.2", "7.3", "7.4")):
         rows = THESIS[table]["rows"]
@@ -221,7 +221,7 @@ def test_study_thesis_numbers_are_self_consistent():
 
 
 def test_study_plan_shares_seeds_and_dedupes_nominal_cells():
-    from scripts.study import HYPER, INIT_ERROR_RUNS, PARTS, THESIS_RUNS, plan
+    from door_gym_lab.study import HYPER, INIT_ERROR_RUNS, PARTS, THESIS_RUNS, plan
 
     tasks = plan(PARTS, THESIS_RUNS, INIT_ERROR_RUNS, "c2", 0, 0.0)
     labels = {t.policy.label for t in tasks}
@@ -242,7 +242,7 @@ def test_study_quick_end_to_end(tmp_path, request):
     """``python -m scripts.study --quick`` (about 30 s on 2 cores): run with ``pytest -m slow``."""
     if "slow" not in (request.config.getoption("markexpr") or ""):
         pytest.skip("slow: run with -m slow")
-    from scripts import study
+    from door_gym_lab import study
 
     out = tmp_path / "q"
     assert study.main(["--quick", "--no-progress", "--out", str(out), "--workers", "2"]) == 0

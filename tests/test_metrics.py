@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from scripts import metrics as M
+from door_gym_lab import metrics as M
 
 
 def test_direction_dot_normalizes_and_marks_missing_estimates():

@@ -111,7 +111,7 @@ def test_hard_env_is_seeded_and_harder():
 
 def test_short_sac_training_save_load_and_critic_warmup(tmp_path):
     th = pytest.importorskip("torch")
-    from scripts.train_residual import load_agent, train
+    from door_gym_lab.train_residual import load_agent, train
 
     # Critic warm-up longer than the run: the zero-initialized actor must stay bit-for-bit unchanged.
     model = train({**TINY, "steps": 200, "critic_warmup": 10_000, "seed": 1}, tmp_path / "frozen")
@@ -156,7 +156,7 @@ def test_vectorized_training_and_batched_agent(tmp_path):
     pytest.importorskip("torch")
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from scripts.train_residual import load_agent, train
+    from door_gym_lab.train_residual import load_agent, train
 
     model = train({**TINY, "steps": 120, "n_envs": 2, "critic_warmup": 0, "seed": 4}, tmp_path / "vec")
     assert model.num_timesteps >= 120 and model.n_envs == 2

@@ -42,26 +42,10 @@ FINGER_JOINTS: tuple[str, ...] = ("finger_joint1", "finger_joint2")
 ARM_BODIES: tuple[str, ...] = tuple(f"link{i}" for i in range(1, 8))
 
 # Craig DH: (a_{i-1} [m], d_i [m], alpha_{i-1} [rad]) for joints 1..7 and the flange (facts.md).
-PANDA_DH: tuple[tuple[float, float, float], ...] = (
-    (0.0, 0.333, 0.0),
-    (0.0, 0.0, -np.pi / 2),
-    (0.0, 0.316, np.pi / 2),
-    (0.0825, 0.0, np.pi / 2),
-    (-0.0825, 0.384, -np.pi / 2),
-    (0.0, 0.0, np.pi / 2),
-    (0.088, 0.0, np.pi / 2),
+from door_gym.model.panda import (  # noqa: E402  (the manufacturer's constants live in one place)
+    PANDA_DH, PANDA_FLANGE_D, PANDA_KD, PANDA_KP, PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START, PANDA_QDDOT_MAX,
+    PANDA_QDOT_MAX, PANDA_TAU_MAX, PANDA_TCP_OFFSET,
 )
-PANDA_FLANGE_D = 0.107  # [m] flange along z of link7
-PANDA_TCP_OFFSET = 0.1034  # [m] TCP beyond the flange
-PANDA_Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
-PANDA_Q_MAX = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
-PANDA_QDOT_MAX = np.array([2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100])
-PANDA_QDDOT_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
-PANDA_TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
-PANDA_KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])  # eq. 5.52
-PANDA_KD = np.array([50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0])  # eq. 5.52
-#: The thesis's arm start configuration (facts.md) [rad].
-PANDA_Q_START = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 
 # franka_description inertials (via MuJoCo Menagerie panda.xml): mass [kg], CoM [m] in the DH link
 # frame, full inertia (ixx, iyy, izz, ixy, ixz, iyz) [kg m^2] about the CoM.

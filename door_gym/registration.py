@@ -1,0 +1,42 @@
+"""The registered Gymnasium ids (entry points as strings: registering imports no env code).
+
+| id | family | max_episode_steps (x 0.05 s) |
+|---|---|---|
+| ``door_gym/Drawer-v1`` | drawer in a cabinet | 300 |
+| ``door_gym/SlidingDoor-v1`` | sliding door | 300 |
+| ``door_gym/SlidingLid-v1`` | sliding container lid | 200 |
+| ``door_gym/RoomDoor-v1`` | hinged room door (vertical axis) | 400 |
+| ``door_gym/Dishwasher-v1`` | dishwasher door (horizontal axis, opens down) | 300 |
+| ``door_gym/CabinetDoor-v1`` | cabinet door (small vertical hinge) | 300 |
+| ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
+| ``door_gym/Hard<Stem>-v1`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+#: Registered id stem -> (family, default max_episode_steps).
+ENV_IDS: dict[str, tuple[str, int]] = {
+    "Drawer": ("drawer", 300),
+    "SlidingDoor": ("sliding_door", 300),
+    "SlidingLid": ("sliding_lid", 200),
+    "RoomDoor": ("room_door", 400),
+    "Dishwasher": ("dishwasher", 300),
+    "CabinetDoor": ("cabinet_door", 300),
+    "AnyMechanism": ("any", 400),
+}
+VERSION = "v1"
+#: family (or "any") -> standard id.
+FAMILY_TO_ID: dict[str, str] = {fam: f"door_gym/{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
+#: family (or "any") -> hard id.
+HARD_IDS: dict[str, str] = {fam: f"door_gym/Hard{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
+
+
+def register_all() -> None:
+    """Register every id once (idempotent)."""
+    for stem, (family, steps) in ENV_IDS.items():
+        for env_id, entry in ((f"door_gym/{stem}-{VERSION}", "door_gym.env:DoorEnv"),
+                              (f"door_gym/Hard{stem}-{VERSION}", "door_gym.hard:HardDoorEnv")):
+            if env_id not in registry:
+                register(id=env_id, entry_point=entry, max_episode_steps=steps, kwargs={"family": family})

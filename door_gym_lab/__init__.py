@@ -1,0 +1,9 @@
+"""door_gym_lab: what composes ``door_gym`` (the environments) and ``policies`` (the classical
+pipeline) into experiments: the episode runner and its thesis metrics (``evaluate``, ``metrics``),
+reports and plots (``plots``, ``study``, ``policy_quality``) and residual-RL training
+(``train_residual``, ``residual_experiment``).
+
+Nothing in ``door_gym`` or ``policies`` imports it. The command lines are thin modules in the
+repository's ``scripts/`` folder (``python -m scripts.evaluate`` from a checkout) and the installed
+``door-gym-eval`` entry point.
+"""

@@ -1,0 +1,55 @@
+"""The classical policy on the standard vs the hard distribution (``python -m door_gym_lab.hard_baseline [episodes]``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1"), episodes: int = 50,
+                        seed: int = 10_000, controller: str = "c2") -> dict[str, dict[str, Any]]:
+    """Success of ``ClassicalPolicy(controller)`` on seeded episodes (seeds ``seed`` ...) per env id:
+    {"success_rate", "per_family": {family: [successes, episodes]}, "outcomes": {reason: count}}."""
+    import gymnasium as gym
+
+    from policies.classical import ClassicalPolicy
+
+    out = {}
+    for env_id in env_ids:
+        env = gym.make(env_id)
+        pol = ClassicalPolicy(controller=controller)
+        fam: dict[str, list[int]] = {}
+        outcomes: dict[str, int] = {}
+        wins = 0
+        for ep in range(episodes):
+            obs, info = env.reset(seed=seed + ep)
+            pol.reset()
+            done = False
+            while not done:
+                action, _ = pol.predict(obs)
+                obs, _, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+            ok = bool(info.get("is_success"))
+            wins += ok
+            f = fam.setdefault(info["family"], [0, 0])
+            f[0] += ok
+            f[1] += 1
+            reason = "success" if ok else (info.get("failure_reason") or "timeout")
+            outcomes[reason] = outcomes.get(reason, 0) + 1
+        out[env_id] = {"success_rate": wins / episodes, "per_family": dict(sorted(fam.items())), "outcomes": outcomes}
+    return out
+
+
+if __name__ == "__main__":  # python -m door_gym_lab.hard_baseline [episodes]: base policy, standard vs hard
+    import sys
+
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 50
+    res = measure_base_policy(episodes=n)
+    ids = list(res)
+    fams = sorted({f for r in res.values() for f in r["per_family"]})
+    print(f"ClassicalPolicy(c2), {n} seeded episodes (seeds 10000-{10000 + n - 1}), same seeds for both ids\n")
+    print("| family | " + " | ".join(f"`{i}`" for i in ids) + " |")
+    print("|---|" + "---|" * len(ids))
+    for f in fams:
+        print(f"| {f} | " + " | ".join("{}/{}".format(*res[i]["per_family"].get(f, [0, 0])) for i in ids) + " |")
+    print("| **all** | " + " | ".join(f"**{res[i]['success_rate']:.2f}**" for i in ids) + " |")
+    print("| outcomes | " + " | ".join(", ".join(f"{k} {v}" for k, v in sorted(res[i]["outcomes"].items())) for i in ids) + " |")

@@ -1,0 +1,594 @@
+"""Train a residual RL agent (or an agent from scratch) on a door_gym task with Stable-Baselines3.
+
+Usage (``python -m scripts.train_residual --help`` lists every option)::
+
+    # residual SAC on top of the classical pipeline (c2), hard task distribution
+    python -m scripts.train_residual --env door_gym/HardAnyMechanism-v1 --steps 100000 --out results/residual/sac
+    # the same budget from scratch (plain flat observation, the agent's action goes to the env)
+    python -m scripts.train_residual --residual off --out results/residual/sac_scratch
+    # TD3 / PPO, 2 envs in subprocesses, resume from the last checkpoint
+    python -m scripts.train_residual --algo td3 --n-envs 2 --out results/residual/td3
+    python -m scripts.train_residual --out results/residual/sac --resume
+
+Residual tricks (on by default, see ``docs/residual_rl.md``):
+
+* ``--zero-init``: the actor's mean output layer (SAC/TD3 ``actor.mu``, PPO ``action_net``) gets
+  zero weights and bias, so the untrained agent's residual is zero (the agent starts as the base
+  policy); SAC's ``log_std`` layer starts at ``--init-std`` (PPO: ``log_std_init``).
+* ``--critic-warmup N``: the first N gradient steps (PPO: epochs) update only the critic; the
+  actor (and SAC's entropy coefficient) stay exactly fixed (their learning rate is 0 / no gradient).
+* ``--policy-warmup``: during ``learning_starts`` the off-policy agent collects with its own
+  (zero-mean) policy instead of uniform random actions, i.e. with the base policy plus small noise.
+
+Outputs under ``--out``: ``config.json``, ``model.zip`` (final), ``best_model.zip`` (best periodic
+evaluation), ``checkpoints/`` (``model_<steps>.zip``, ``last.zip`` + replay buffer), ``eval.csv``
+and ``evaluations.npz`` (periodic seeded evaluations: success rate, return), ``monitor/``
+(training episodes), ``tb/`` (TensorBoard: ``tensorboard --logdir OUT/tb``).
+
+Evaluate a trained agent with the evaluation runner (it calls ``load_agent(PATH)``; PATH is the
+run directory or a model ``.zip`` in it)::
+
+    python -m scripts.evaluate --policy scripts.train_residual:load_agent --policy-arg results/residual/sac
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+
+import door_gym  # noqa: F401  (registers the env ids)
+from door_gym.wrappers import FlatObservation, ResidualAgent, ResidualWrapper
+
+try:
+    import torch as th
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+except ImportError as err:  # pragma: no cover
+    raise ImportError("door_gym_lab.train_residual needs stable-baselines3 and torch") from err
+
+
+# --------------------------------------------------------------------------------------------------
+# Algorithms with the residual tricks
+# --------------------------------------------------------------------------------------------------
+class _OffPolicyWarmupMixin:
+    """Critic warm-up and policy warm-up for SB3's off-policy algorithms.
+
+    ``critic_warmup``: while ``_n_updates < critic_warmup`` the actor's optimizer (and SAC's
+    entropy-coefficient optimizer) run with learning rate 0, so only the critic learns; Adam with
+    lr 0 leaves the parameters bit-for-bit unchanged. ``policy_warmup``: before ``learning_starts``
+    act with the policy (not uniformly at random).
+    """
+
+    critic_warmup: int = 0
+    policy_warmup: bool = False
+
+    @property
+    def actor_frozen(self) -> bool:
+        return self._n_updates < self.critic_warmup
+
+    def _update_learning_rate(self, optimizers) -> None:
+        super()._update_learning_rate(optimizers)
+        if self.actor_frozen:
+            frozen = [self.actor.optimizer]
+            if getattr(self, "ent_coef_optimizer", None) is not None:
+                frozen.append(self.ent_coef_optimizer)
+            for opt in frozen:
+                for group in opt.param_groups:
+                    group["lr"] = 0.0
+        self.logger.record("train/actor_frozen", float(self.actor_frozen))
+
+    def _sample_action(self, learning_starts, action_noise=None, n_envs=1):
+        if self.policy_warmup:
+            learning_starts = 0
+        return super()._sample_action(learning_starts, action_noise, n_envs)
+
+
+class ResidualSAC(_OffPolicyWarmupMixin, SAC):
+    def __init__(self, *args, critic_warmup: int = 0, policy_warmup: bool = False, **kwargs):
+        self.critic_warmup, self.policy_warmup = int(critic_warmup), bool(policy_warmup)
+        super().__init__(*args, **kwargs)
+
+
+class ResidualTD3(_OffPolicyWarmupMixin, TD3):
+    def __init__(self, *args, critic_warmup: int = 0, policy_warmup: bool = False, **kwargs):
+        self.critic_warmup, self.policy_warmup = int(critic_warmup), bool(policy_warmup)
+        super().__init__(*args, **kwargs)
+
+
+class ResidualPPO(PPO):
+    """PPO whose first ``critic_warmup`` epochs (``_n_updates``) train only the value function:
+    the actor's parameters get no gradient (``requires_grad=False``), so Adam skips them."""
+
+    def __init__(self, *args, critic_warmup: int = 0, **kwargs):
+        self.critic_warmup = int(critic_warmup)
+        super().__init__(*args, **kwargs)
+
+    @property
+    def actor_frozen(self) -> bool:
+        return self._n_updates < self.critic_warmup
+
+    def _actor_parameters(self) -> list:
+        p = self.policy
+        params = list(p.mlp_extractor.policy_net.parameters()) + list(p.action_net.parameters())
+        if isinstance(getattr(p, "log_std", None), th.nn.Parameter):
+            params.append(p.log_std)
+        if not p.share_features_extractor:
+            params += list(p.pi_features_extractor.parameters())
+        return params
+
+    def train(self) -> None:
+        frozen = self.actor_frozen
+        params = self._actor_parameters() if frozen else []
+        for q in params:
+            q.requires_grad_(False)
+        try:
+            self.logger.record("train/actor_frozen", float(frozen))
+            super().train()
+        finally:
+            for q in params:
+                q.requires_grad_(True)
+
+
+ALGOS: dict[str, type] = {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": ResidualPPO}
+
+
+def zero_init_actor(model, init_std: float | None = None) -> None:
+    """Zero the actor's mean output layer (SAC/TD3 ``actor.mu``, PPO ``action_net``) so that the
+    untrained agent outputs a zero residual; for SAC also set the initial std to ``init_std``."""
+    with th.no_grad():
+        if isinstance(model, PPO):
+            layer = model.policy.action_net
+            layer.weight.zero_()
+            layer.bias.zero_()
+            if init_std is not None:
+                model.policy.log_std.fill_(float(np.log(init_std)))
+            return
+        mu = model.actor.mu
+        layer = mu if isinstance(mu, th.nn.Linear) else [m for m in mu.modules() if isinstance(m, th.nn.Linear)][-1]
+        layer.weight.zero_()
+        layer.bias.zero_()
+        if isinstance(model, SAC) and init_std is not None and isinstance(model.actor.log_std, th.nn.Linear):
+            model.actor.log_std.weight.zero_()
+            model.actor.log_std.bias.fill_(float(np.log(init_std)))
+        if isinstance(model, TD3):
+            model.actor_target.load_state_dict(model.actor.state_dict())
+
+
+# --------------------------------------------------------------------------------------------------
+# Environments
+# --------------------------------------------------------------------------------------------------
+def wrap_env(env: gym.Env, cfg: dict[str, Any]) -> gym.Env:
+    """Wrap a raw door_gym env as the agent sees it (residual or from scratch)."""
+    if cfg["residual"]:
+        return ResidualWrapper(env, base_policy=make_base_policy(cfg), scale=cfg["scale"],
+                               include_base_action=cfg["include_base_action"],
+                               include_direction=cfg["include_direction"], flat=True,
+                               obs_scale=cfg["obs_scale"])
+    return FlatObservation(env, obs_scale=cfg["obs_scale"])
+
+
+def make_base_policy(cfg: dict[str, Any]):
+    from policies.classical import ClassicalPolicy
+
+    return ClassicalPolicy(controller=cfg.get("base_controller", "c2"))
+
+
+def make_env_fn(cfg: dict[str, Any], rank: int, monitor_dir: str | None) -> Callable[[], gym.Env]:
+    def _init() -> gym.Env:
+        env = gym.make(cfg["env_id"], **cfg.get("env_kwargs", {}))
+        env = wrap_env(env, cfg)
+        if monitor_dir is not None:
+            os.makedirs(monitor_dir, exist_ok=True)
+            env = Monitor(env, os.path.join(monitor_dir, f"env{rank}"), info_keywords=("is_success",))
+        env.reset(seed=cfg["seed"] + 1000 * rank)
+        env.action_space.seed(cfg["seed"] + 1000 * rank)
+        return env
+
+    return _init
+
+
+def make_vec_env(cfg: dict[str, Any], monitor_dir: str | None):
+    fns = [make_env_fn(cfg, i, monitor_dir) for i in range(cfg["n_envs"])]
+    if cfg["n_envs"] == 1:
+        return DummyVecEnv(fns)
+    return SubprocVecEnv(fns)
+
+
+# --------------------------------------------------------------------------------------------------
+# Callbacks
+# --------------------------------------------------------------------------------------------------
+def evaluate(model_or_agent, env: gym.Env, seeds, deterministic: bool = True, raw: bool = False) -> dict[str, Any]:
+    """Run one episode per seed; ``model_or_agent.predict`` gets the wrapped observation, or the raw
+    one with ``raw=True`` (then ``reset()`` is called per episode). Returns success rate, returns,
+    lengths, families and failure reasons."""
+    successes, returns, lengths, families, failures = [], [], [], [], []
+    for s in seeds:
+        obs, info = env.reset(seed=int(s))
+        if raw and hasattr(model_or_agent, "reset"):
+            model_or_agent.reset()
+        done, ret, n, start = False, 0.0, 0, True
+        while not done:
+            if raw:
+                action, _ = model_or_agent.predict(obs, state=None, episode_start=np.array([start]), deterministic=deterministic)
+            else:
+                action, _ = model_or_agent.predict(obs, deterministic=deterministic)
+            start = False
+            obs, r, terminated, truncated, info = env.step(action)
+            ret += float(r)
+            n += 1
+            done = terminated or truncated
+        successes.append(bool(info.get("is_success", False)))
+        returns.append(ret)
+        lengths.append(n)
+        families.append(info.get("family"))
+        failures.append(info.get("failure_reason") or ("ok" if successes[-1] else "timeout"))
+    return {"success_rate": float(np.mean(successes)), "successes": successes, "returns": returns,
+            "mean_return": float(np.mean(returns)), "lengths": lengths, "families": families, "failures": failures}
+
+
+class SeededEvalCallback(BaseCallback):
+    """Every ``eval_freq`` env steps (and at the start), evaluate the deterministic agent on a
+    fixed list of seeded episodes; log ``eval/success_rate`` (from ``info["is_success"]``) and
+    ``eval/mean_reward`` to TensorBoard, append to ``eval.csv``/``evaluations.npz`` and keep
+    ``best_model.zip`` (highest success rate, then return)."""
+
+    def __init__(self, eval_env: gym.Env, seeds, eval_freq: int, out_dir: Path, verbose: int = 1) -> None:
+        super().__init__(verbose)
+        self.eval_env, self.seeds, self.eval_freq, self.out_dir = eval_env, list(seeds), int(eval_freq), Path(out_dir)
+        self.history: list[dict[str, Any]] = []
+        self.best = (-np.inf, -np.inf)
+        self._last = None
+        csv_path = self.out_dir / "eval.csv"
+        if csv_path.exists():  # resumed run
+            with open(csv_path) as f:
+                for row in csv.DictReader(f):
+                    self.history.append({k: float(v) for k, v in row.items()})
+            if self.history:
+                self.best = max((h["success_rate"], h["mean_reward"]) for h in self.history)
+                self._last = int(self.history[-1]["timesteps"])
+
+    def _run(self) -> None:
+        t0 = time.perf_counter()
+        res = evaluate(self.model, self.eval_env, self.seeds, deterministic=True)
+        row = {"timesteps": float(self.num_timesteps), "success_rate": res["success_rate"],
+               "mean_reward": res["mean_return"], "mean_length": float(np.mean(res["lengths"])),
+               "wall_s": time.perf_counter() - t0}
+        self.history.append(row)
+        self._last = self.num_timesteps
+        self.logger.record("eval/success_rate", row["success_rate"])
+        self.logger.record("eval/mean_reward", row["mean_reward"])
+        self.logger.record("eval/mean_ep_length", row["mean_length"])
+        with open(self.out_dir / "eval.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row))
+            w.writeheader()
+            w.writerows(self.history)
+        np.savez(self.out_dir / "evaluations.npz", timesteps=[h["timesteps"] for h in self.history],
+                 success_rate=[h["success_rate"] for h in self.history],
+                 mean_reward=[h["mean_reward"] for h in self.history])
+        key = (row["success_rate"], row["mean_reward"])
+        if key > self.best:
+            self.best = key
+            self.model.save(self.out_dir / "best_model.zip")
+        if self.verbose:
+            print(f"[eval] t={self.num_timesteps} success={row['success_rate']:.2f} return={row['mean_reward']:.2f} "
+                  f"({row['wall_s']:.0f} s)", flush=True)
+
+    def _on_training_start(self) -> None:
+        if self._last is None:
+            self._run()
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.num_timesteps - (self._last or 0) >= self.eval_freq:
+            self._run()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self._last != self.num_timesteps:
+            self._run()
+
+
+class CheckpointSaver(BaseCallback):
+    """Every ``save_freq`` env steps save ``checkpoints/model_<steps>.zip`` and ``checkpoints/last.zip``
+    (+ ``last_replay_buffer.pkl`` for off-policy algorithms, overwritten)."""
+
+    def __init__(self, save_freq: int, out_dir: Path, replay_buffer: bool = True) -> None:
+        super().__init__(0)
+        self.save_freq, self.dir, self.replay_buffer = int(save_freq), Path(out_dir) / "checkpoints", replay_buffer
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps
+
+    def save(self) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.model.save(self.dir / f"model_{self.num_timesteps}.zip")
+        self.model.save(self.dir / "last.zip")
+        if self.replay_buffer and hasattr(self.model, "save_replay_buffer"):
+            self.model.save_replay_buffer(self.dir / "last_replay_buffer.pkl")
+
+    def _on_step(self) -> bool:
+        if self.save_freq > 0 and self.num_timesteps - self._last >= self.save_freq:
+            self._last = self.num_timesteps
+            self.save()
+        return True
+
+
+class TqdmProgress(BaseCallback):
+    """A tqdm progress bar (SB3's own needs ``rich``)."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__(0)
+        self.total = int(total)
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True, mininterval=2.0)
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.update(self.num_timesteps - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+# --------------------------------------------------------------------------------------------------
+# Training
+# --------------------------------------------------------------------------------------------------
+DEFAULTS: dict[str, Any] = dict(
+    env_id="door_gym/HardAnyMechanism-v1", env_kwargs={}, algo="sac", residual=True, scale=0.05,
+    include_base_action=True, include_direction=True, obs_scale="default", base_controller="c2",
+    steps=100_000, n_envs=1, seed=0, net_arch=[256, 256], learning_rate=3e-4, gamma=0.99,
+    batch_size=256, buffer_size=300_000, learning_starts=None, train_freq=1, gradient_steps=1,
+    tau=0.005, ent_coef="auto_0.1", target_entropy="auto", zero_init=True, init_std=0.1, critic_warmup=None,
+    policy_warmup=None, n_steps=1024, n_epochs=10, ppo_batch_size=64, action_noise=0.1,
+    eval_freq=10_000, eval_episodes=10, eval_seed=100_000, checkpoint_freq=25_000, device="cpu", threads=1,
+    progress=True, verbose=0,
+)
+
+
+def resolve_config(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Fill the defaults that depend on residual/from scratch."""
+    cfg = {**DEFAULTS, **cfg}
+    res = cfg["residual"]
+    if cfg["learning_starts"] is None:
+        cfg["learning_starts"] = 1000
+    if cfg["critic_warmup"] is None:
+        cfg["critic_warmup"] = 5000 if res else 0
+    if cfg["policy_warmup"] is None:
+        cfg["policy_warmup"] = bool(res)
+    if not res:
+        cfg["zero_init"] = cfg["zero_init"] if cfg.get("_zero_init_set") else False
+    cfg.pop("_zero_init_set", None)
+    cfg.pop("_steps_set", None)
+    return cfg
+
+
+def _tensorboard_dir(tb_dir: str | None) -> str | None:
+    """TensorBoard logging needs the ``tensorboard`` package (the ``rl`` extra); without it, warn
+    and train without TensorBoard logs instead of failing."""
+    if tb_dir is None:
+        return None
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        print("tensorboard is not installed (pip install -e '.[rl]'): training without TensorBoard logs")
+        return None
+    return tb_dir
+
+
+def build_model(cfg: dict[str, Any], env, tb_dir: str | None):
+    tb_dir = _tensorboard_dir(tb_dir)
+    algo = cfg["algo"]
+    cls = ALGOS[algo]
+    common = dict(learning_rate=cfg["learning_rate"], gamma=cfg["gamma"], seed=cfg["seed"], device=cfg["device"],
+                  tensorboard_log=tb_dir, verbose=cfg["verbose"], policy_kwargs=dict(net_arch=list(cfg["net_arch"])))
+    if algo in ("sac", "td3"):
+        off = dict(buffer_size=cfg["buffer_size"], learning_starts=cfg["learning_starts"], batch_size=cfg["batch_size"],
+                   tau=cfg["tau"], train_freq=cfg["train_freq"], gradient_steps=cfg["gradient_steps"],
+                   critic_warmup=cfg["critic_warmup"], policy_warmup=cfg["policy_warmup"])
+        if algo == "sac":
+            te = cfg["target_entropy"]
+            return cls("MlpPolicy", env, ent_coef=cfg["ent_coef"],
+                       target_entropy=te if te == "auto" else float(te), **off, **common)
+        noise = NormalActionNoise(np.zeros(10), cfg["action_noise"] * np.ones(10)) if cfg["action_noise"] > 0 else None
+        return cls("MlpPolicy", env, action_noise=noise, **off, **common)
+    pk = common.pop("policy_kwargs")
+    pk["net_arch"] = dict(pi=list(cfg["net_arch"]), vf=list(cfg["net_arch"]))
+    if cfg["zero_init"] and cfg["init_std"] is not None:
+        pk["log_std_init"] = float(np.log(cfg["init_std"]))
+    return cls("MlpPolicy", env, n_steps=cfg["n_steps"], n_epochs=cfg["n_epochs"], batch_size=cfg["ppo_batch_size"],
+               critic_warmup=cfg["critic_warmup"], policy_kwargs=pk, **common)
+
+
+def train(cfg: dict[str, Any], out: str | Path, resume: str | bool | None = None) -> Any:
+    """Train per ``cfg`` (keys of :data:`DEFAULTS`) into ``out``; returns the model."""
+    cfg = resolve_config(cfg)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    th.set_num_threads(int(cfg["threads"]))
+    saved = {k: v for k, v in cfg.items()}
+    with open(out / "config.json", "w") as f:
+        json.dump(saved, f, indent=2, default=str)
+    env = make_vec_env(cfg, str(out / "monitor"))
+    eval_env = wrap_env(gym.make(cfg["env_id"], **cfg.get("env_kwargs", {})), cfg)
+    tb_dir = str(out / "tb")
+    ckpt = None
+    if resume:
+        ckpt = Path(resume) if isinstance(resume, (str, Path)) and str(resume) not in ("True", "auto") else out / "checkpoints" / "last.zip"
+        if not ckpt.exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
+    if ckpt is not None:
+        model = ALGOS[cfg["algo"]].load(ckpt, env=env, device=cfg["device"], tensorboard_log=_tensorboard_dir(tb_dir))
+        rb = ckpt.parent / "last_replay_buffer.pkl"
+        if hasattr(model, "load_replay_buffer") and rb.exists():
+            model.load_replay_buffer(rb)
+        print(f"resumed from {ckpt} at {model.num_timesteps} steps", flush=True)
+    else:
+        model = build_model(cfg, env, tb_dir)
+        if cfg["zero_init"]:
+            zero_init_actor(model, cfg["init_std"])
+    remaining = int(cfg["steps"]) - int(model.num_timesteps)
+    saver = CheckpointSaver(cfg["checkpoint_freq"], out)
+    callbacks = [SeededEvalCallback(eval_env, range(cfg["eval_seed"], cfg["eval_seed"] + cfg["eval_episodes"]),
+                                    cfg["eval_freq"], out, verbose=1), saver]
+    if cfg["progress"]:
+        callbacks.append(TqdmProgress(cfg["steps"]))
+    t0 = time.perf_counter()
+    if remaining > 0:
+        model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=ckpt is None,
+                    tb_log_name=cfg["algo"] + ("_residual" if cfg["residual"] else "_scratch"), progress_bar=False)
+    wall = time.perf_counter() - t0
+    model.save(out / "model.zip")
+    saver.model = model
+    saver.save()
+    with open(out / "train_time.json", "w") as f:
+        json.dump({"wall_s": wall, "timesteps": int(model.num_timesteps), "n_updates": int(getattr(model, "_n_updates", 0))}, f)
+    env.close()
+    return model
+
+
+# --------------------------------------------------------------------------------------------------
+# Loading a trained agent for the evaluation runner
+# --------------------------------------------------------------------------------------------------
+def _find(path: Path) -> tuple[Path, dict[str, Any]]:
+    path = Path(path)
+    model_path = path
+    if path.is_dir():
+        model_path = next((path / n for n in ("model.zip", "best_model.zip", "checkpoints/last.zip") if (path / n).exists()), None)
+        if model_path is None:
+            raise FileNotFoundError(f"no model.zip, best_model.zip or checkpoints/last.zip in {path}")
+    elif not path.exists() and path.with_suffix(".zip").exists():
+        model_path = path.with_suffix(".zip")
+    for d in (model_path.parent, model_path.parent.parent):
+        if (d / "config.json").exists():
+            with open(d / "config.json") as f:
+                return model_path, json.load(f)
+    raise FileNotFoundError(f"no config.json next to {model_path} (or one level up)")
+
+
+def load_agent(path: str | Path, device: str = "cpu") -> ResidualAgent:
+    """A trained agent (run directory or model ``.zip``) with its base policy, as one SB3-style
+    policy on **raw** env observations: ``reset()`` and ``predict(obs, state, episode_start,
+    deterministic)``. For ``python -m scripts.evaluate --policy scripts.train_residual:load_agent
+    --policy-arg PATH``."""
+    model_path, cfg = _find(Path(path))
+    model = ALGOS[cfg["algo"]].load(model_path, device=device)
+    base = make_base_policy(cfg) if cfg["residual"] else None
+    agent = ResidualAgent(model, residual=cfg["residual"], base_policy=base, scale=cfg["scale"],
+                          include_base_action=cfg["include_base_action"], include_direction=cfg["include_direction"],
+                          obs_scale=cfg["obs_scale"])
+    agent.config = cfg
+    agent.model_path = str(model_path)
+    return agent
+
+
+# --------------------------------------------------------------------------------------------------
+# CLI
+# --------------------------------------------------------------------------------------------------
+def _onoff(v: str) -> bool:
+    if v.lower() in ("on", "true", "1", "yes"):
+        return True
+    if v.lower() in ("off", "false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected on/off, got {v!r}")
+
+
+def parse_args(argv=None) -> tuple[dict[str, Any], str, Any]:
+    d = DEFAULTS
+    p = argparse.ArgumentParser(prog="python -m scripts.train_residual", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--env", dest="env_id", default=d["env_id"], help="gymnasium id")
+    p.add_argument("--env-kwargs", default="{}", help="JSON dict of gym.make overrides, e.g. '{\"randomization\": 0.5}'")
+    p.add_argument("--algo", choices=list(ALGOS), default=d["algo"])
+    p.add_argument("--residual", type=_onoff, default=True, help="on: residual on the base policy; off: RL from scratch")
+    p.add_argument("--scale", type=float, default=d["scale"], help="residual scale (env action = clip(base + scale * agent))")
+    p.add_argument("--base-controller", default=d["base_controller"], help="ClassicalPolicy controller of the base policy")
+    p.add_argument("--no-base-action-obs", dest="include_base_action", action="store_false", help="do not observe the base action")
+    p.add_argument("--no-direction-obs", dest="include_direction", action="store_false", help="do not observe the base direction estimate")
+    p.add_argument("--raw-obs", dest="obs_scale", action="store_const", const=None, default=d["obs_scale"],
+                   help="no fixed per-key observation scaling")
+    p.add_argument("--steps", type=int, default=None, help=f"total env steps, all envs (default {d['steps']}; with --resume: the original run's)")
+    p.add_argument("--n-envs", type=int, default=d["n_envs"], help="parallel envs (SubprocVecEnv if > 1)")
+    p.add_argument("--seed", type=int, default=d["seed"])
+    p.add_argument("--net-arch", default="256,256", help="hidden layer sizes (actor and critic)")
+    p.add_argument("--lr", dest="learning_rate", type=float, default=d["learning_rate"])
+    p.add_argument("--gamma", type=float, default=d["gamma"])
+    p.add_argument("--batch-size", type=int, default=d["batch_size"], help="SAC/TD3 batch size")
+    p.add_argument("--buffer-size", type=int, default=d["buffer_size"])
+    p.add_argument("--learning-starts", type=int, default=None, help="default 1000")
+    p.add_argument("--train-freq", type=int, default=d["train_freq"], help="SAC/TD3: train every N env steps (per env)")
+    p.add_argument("--gradient-steps", type=int, default=d["gradient_steps"], help="SAC/TD3: gradient steps per training")
+    p.add_argument("--ent-coef", default=d["ent_coef"], help="SAC entropy coefficient ('auto_<init>' or a number)")
+    p.add_argument("--target-entropy", default=d["target_entropy"])
+    p.add_argument("--action-noise", type=float, default=d["action_noise"], help="TD3 Gaussian exploration noise std")
+    p.add_argument("--n-steps", type=int, default=d["n_steps"], help="PPO rollout length per env")
+    p.add_argument("--n-epochs", type=int, default=d["n_epochs"], help="PPO epochs per rollout")
+    p.add_argument("--ppo-batch-size", type=int, default=d["ppo_batch_size"])
+    p.add_argument("--zero-init", type=_onoff, default=None, help="zero residual at start (default: on with --residual on)")
+    p.add_argument("--init-std", type=float, default=d["init_std"], help="initial policy std with --zero-init (SAC, PPO)")
+    p.add_argument("--critic-warmup", type=int, default=None,
+                   help="critic-only gradient steps (PPO: epochs) before the actor moves (default: 5000 residual, 0 scratch)")
+    p.add_argument("--policy-warmup", type=_onoff, default=None,
+                   help="collect with the policy, not uniform noise, before learning_starts (default: on residual)")
+    p.add_argument("--eval-freq", type=int, default=d["eval_freq"], help="env steps between evaluations (0: only at start/end)")
+    p.add_argument("--eval-episodes", type=int, default=d["eval_episodes"])
+    p.add_argument("--eval-seed", type=int, default=d["eval_seed"], help="first seed of the fixed evaluation episodes")
+    p.add_argument("--checkpoint-freq", type=int, default=d["checkpoint_freq"])
+    p.add_argument("--threads", type=int, default=d["threads"], help="torch CPU threads")
+    p.add_argument("--device", default=d["device"])
+    p.add_argument("--no-progress", dest="progress", action="store_false")
+    p.add_argument("--verbose", type=int, default=d["verbose"])
+    p.add_argument("--out", default=None, help="output directory (default results/residual/<env>_<algo>_<residual|scratch>_s<seed>)")
+    p.add_argument("--resume", nargs="?", const="auto", default=None,
+                   help="resume from OUT/checkpoints/last.zip (or the given checkpoint) with its replay buffer")
+    a = p.parse_args(argv)
+    cfg = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch", "zero_init")}
+    cfg["env_kwargs"] = json.loads(a.env_kwargs)
+    cfg["net_arch"] = [int(x) for x in a.net_arch.split(",") if x]
+    try:
+        cfg["ent_coef"] = float(a.ent_coef)
+    except ValueError:
+        cfg["ent_coef"] = a.ent_coef
+    cfg["steps"] = a.steps if a.steps is not None else d["steps"]
+    cfg["_steps_set"] = a.steps is not None
+    cfg["zero_init"] = a.residual if a.zero_init is None else a.zero_init
+    cfg["_zero_init_set"] = True
+    out = a.out or f"results/residual/{a.env_id.split('/')[-1]}_{a.algo}_{'residual' if a.residual else 'scratch'}_s{a.seed}"
+    return cfg, out, a.resume
+
+
+def main(argv=None) -> int:
+    cfg, out, resume = parse_args(argv)
+    if resume:
+        cfg_path = Path(out) / "config.json"
+        if cfg_path.exists():  # keep the original run's settings (the step budget may be raised)
+            with open(cfg_path) as f:
+                old = json.load(f)
+            if cfg["_steps_set"]:
+                old["steps"] = cfg["steps"]
+            old["progress"] = cfg["progress"]
+            cfg = old
+    model = train(cfg, out, resume=resume)
+    print(f"saved {out}/model.zip after {model.num_timesteps} steps", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
