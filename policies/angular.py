@@ -42,15 +42,5 @@ def plan_angular_velocity(direction_ee: np.ndarray, config: AngularPlannerConfig
     if norm <= 1e-12:
         return np.zeros(3)
     x, y, z = x / norm, y / norm, z / norm
-    # theta (eq. 5.5) = _misalignment(x, y, z, theta_des), inlined
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm <= 1e-12:
-        theta = 0.0
-    else:
-        cosine = -z / norm
-        if cosine != cosine:
-            theta = math.nan
-        else:
-            theta = math.acos(1.0 if cosine > 1.0 else (-1.0 if cosine < -1.0 else cosine)) - config.theta_des
-    gain = config.k * theta
+    gain = config.k * _misalignment(x, y, z, config.theta_des)  # theta of eq. 5.5
     return np.array([gain * y, gain * -x, 0.0])  # z x (-n) = (n_y, -n_x, 0)

@@ -56,8 +56,19 @@ def mid_range_joint_velocity(
     NOTE: eq. 5.13 as printed writes gamma (q_k - q_mid) / dt in its second case
     (q_mid - q_k < 0), which would push away from mid-range; the intended value in both cases
     is gamma (q_mid - q_k) / dt, clipped by the velocity limit on its side."""
-    step = gamma * (np.asarray(q_mid, dtype=float) - np.asarray(q, dtype=float)) / dt  # eq. 5.12 scaled
-    return np.clip(step, qdot_min, qdot_max)
+    return np.array(_mid_range_list(np.asarray(q_mid, dtype=float).tolist(), np.asarray(q, dtype=float).tolist(),
+                                    dt, gamma, np.asarray(qdot_min, dtype=float).tolist(),
+                                    np.asarray(qdot_max, dtype=float).tolist()))
+
+
+def _mid_range_list(q_mid: list, q: list, dt: float, gamma: float, qdot_min: list, qdot_max: list) -> list:
+    """The one implementation of eq. 5.12-5.13, on Python floats (the split's hot path calls it
+    directly; numpy calls on 7-vectors cost more than the arithmetic). nan stays nan, as in np.clip."""
+    out = []
+    for qm, qi, lo, hi in zip(q_mid, q, qdot_min, qdot_max):
+        step = gamma * (qm - qi) / dt  # eq. 5.12 scaled
+        out.append(lo if step < lo else (hi if step > hi else step))
+    return out
 
 
 def polygon_constraints(n_polygon: int, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -108,6 +119,7 @@ class VelocitySplitter:
         self.qdot_max = np.asarray(limits.qdot_max, dtype=float)
         self._q_mid_list = np.asarray(self.q_mid, dtype=float).tolist()
         self._qdot_max_list = self.qdot_max.tolist()
+        self._qdot_min_list = [-v for v in self._qdot_max_list]
 
     def split(
         self,
@@ -126,16 +138,11 @@ class VelocitySplitter:
         v_des = np.asarray(v_des_base, dtype=float)
         px, py = np.asarray(p_base_ee, dtype=float)[:2].tolist()
         lam = adaptive_scaling(math.hypot(px, py), cfg.r_lim, cfg.lambda_rate)  # 5.8-5.9
-        # qdot_mid of mid_range_joint_velocity (eq. 5.12-5.13) on Python floats (cheaper than
-        # numpy calls on 7-vectors; same arithmetic, and nan stays nan as in np.clip)
-        gamma, dt = cfg.gamma, self.control_dt
         q_l = np.asarray(q, dtype=float).tolist()
         if len(q_l) != len(self._q_mid_list):
             raise ValueError(f"q must have {len(self._q_mid_list)} values, got {len(q_l)}")
-        qdot_mid = []
-        for q_mid, qi, v_max in zip(self._q_mid_list, q_l, self._qdot_max_list):
-            step = gamma * (q_mid - qi) / dt
-            qdot_mid.append(-v_max if step < -v_max else (v_max if step > v_max else step))
+        qdot_mid = _mid_range_list(self._q_mid_list, q_l, self.control_dt, cfg.gamma, self._qdot_min_list,
+                                   self._qdot_max_list)  # eq. 5.12-5.13
         mid_x, mid_y = (np.asarray(J_lin_base, dtype=float) @ np.array(qdot_mid))[:2].tolist()  # = lam * hat v_mid (eq. 5.16)
         lam_safe = lam if abs(lam) >= LAMBDA_EPS else (LAMBDA_EPS if lam >= 0 else -LAMBDA_EPS)
         v_hat_mid = np.array([mid_x / lam_safe, mid_y / lam_safe])
