@@ -28,7 +28,7 @@ and ``evaluations.npz`` (periodic seeded evaluations: success rate, return), ``m
 Evaluate a trained agent with the evaluation runner (it calls ``load_agent(PATH)``; PATH is the
 run directory or a model ``.zip`` in it)::
 
-    python -m scripts.evaluate --policy scripts.train_residual:load_agent --policy-arg results/residual/sac
+    python -m scripts.evaluate --policy door_gym_lab.train_residual:load_agent --policy-arg results/residual/sac
 """
 
 from __future__ import annotations
@@ -486,7 +486,7 @@ def _find(path: Path) -> tuple[Path, dict[str, Any]]:
 def load_agent(path: str | Path, device: str = "cpu") -> ResidualAgent:
     """A trained agent (run directory or model ``.zip``) with its base policy, as one SB3-style
     policy on **raw** env observations: ``reset()`` and ``predict(obs, state, episode_start,
-    deterministic)``. For ``python -m scripts.evaluate --policy scripts.train_residual:load_agent
+    deterministic)``. For ``python -m scripts.evaluate --policy door_gym_lab.train_residual:load_agent
     --policy-arg PATH``."""
     model_path, cfg = _find(Path(path))
     model = ALGOS[cfg["algo"]].load(model_path, device=device)
