@@ -799,8 +799,10 @@ def compare_presets(agg: Mapping, cagg: Mapping, preset: str, compare: str, cont
     fams = list(THESIS_RUNS)
     L = ["", f"## The v2 pipeline beside it: preset `{compare}` at the env's 0.05 s", "",
          f"The controllers part again (same seeds and +{THESIS_MISALIGNMENT_DEG:g} deg misalignment; the env's own step "
-         f"limits; {wall:.0f} s). Preset `{preset}` at {control_dt:g} s (above) vs `{compare}` at 0.05 s: success n/N, "
-         "then <n_true, n_est>^avr over the successful runs.", "",
+         f"limits; {wall:.0f} s). Preset `{preset}` at {control_dt:g} s (above) vs `{compare}` at 0.05 s: successful / "
+         "total runs, then <n_true, n_est>^avr over the successful runs. In the thesis's setting a run is successful when "
+         "it completes its N_total iterations without failure (the thesis's criterion, above); at 0.05 s it must reach "
+         "door_gym's success opening (a controlled opening: grasp held, |F| <= 100 N, handle <= 0.5 m/s).", "",
          "| controller | " + " | ".join(f"{f} {preset}" + f" / {compare}" for f in fams) + " |",
          "|---" * (len(fams) + 1) + "|"]
     for c in ("c1", "c2", "c3", "c4"):
