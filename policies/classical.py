@@ -154,8 +154,9 @@ class ClassicalPolicy:
             except Exception as err:  # noqa: BLE001 - a control loop gets a safe stop, not an exception
                 fault = monitor.latch(f"policy_error:{type(err).__name__}")
             else:
-                if all(math.isfinite(a) for a in action.tolist()):
-                    monitor.commanded(action)
+                values = action.tolist()
+                if math.isfinite(sum(values)):
+                    monitor.commanded(values)
                     return action
                 fault = monitor.latch("policy_error:non_finite_action")
         self._diagnostics[i] = {"phase": "safe_stop", "status": fault, "direction_ee": np.full(3, np.nan),
@@ -257,8 +258,8 @@ class SensorMonitor:
 
     def __init__(self, config, limits) -> None:
         self.config = config
-        self._q_lo = np.asarray(limits.q_min) - config.joint_margin
-        self._q_hi = np.asarray(limits.q_max) + config.joint_margin
+        self._q_lo = (np.asarray(limits.q_min) - config.joint_margin).tolist()
+        self._q_hi = (np.asarray(limits.q_max) + config.joint_margin).tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -272,8 +273,8 @@ class SensorMonitor:
         self.fault = self.fault or fault
         return self.fault
 
-    def commanded(self, action: np.ndarray) -> None:
-        self._moving = bool(np.abs(action[:7]).max() > 1e-4)
+    def commanded(self, action: list[float]) -> None:
+        self._moving = max(map(abs, action[:7])) > 1e-4
 
     def check(self, obs: dict[str, np.ndarray]) -> str | None:
         if self.fault is not None:
@@ -281,16 +282,18 @@ class SensorMonitor:
         c = self.config
         if not c.enabled:
             return None
-        for key, value in obs.items():
-            if not np.isfinite(value).all():
-                return self.latch(f"sensor_fault:non_finite_{key}")
-        wrench = obs["wrench_ee"]
-        if np.abs(wrench[:3]).max() >= c.max_force or np.abs(wrench[3:]).max() >= c.max_torque:
+        # Python floats: a sum is finite only if every term is (nan, inf or an overflow go to the
+        # exact check); numpy calls per key would cost more than the whole check
+        lists = {key: value.tolist() for key, value in obs.items()}
+        if not math.isfinite(sum(sum(v) for v in lists.values())):
+            for key, value in lists.items():
+                if not all(map(math.isfinite, value)):
+                    return self.latch(f"sensor_fault:non_finite_{key}")
+        w, ql = lists["wrench_ee"], lists["arm_qpos"]
+        if max(map(abs, w[:3])) >= c.max_force or max(map(abs, w[3:])) >= c.max_torque:
             return self.latch("sensor_fault:saturated_wrench_ee")
-        q = obs["arm_qpos"]
-        if (q < self._q_lo).any() or (q > self._q_hi).any():
+        if any(x < lo or x > hi for x, lo, hi in zip(ql, self._q_lo, self._q_hi)):
             return self.latch("sensor_fault:arm_qpos_out_of_range")
-        w, ql = wrench.tolist(), q.tolist()
         self._same_wrench = self._same_wrench + 1 if (self._moving and w == self._last_wrench) else 0
         self._same_q = self._same_q + 1 if (self._moving and ql == self._last_q) else 0
         self._last_wrench, self._last_q = w, ql

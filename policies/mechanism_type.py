@@ -25,24 +25,30 @@ def fit_circle(points: np.ndarray, with_axis: bool = False):
     turns positively about it (the rotation axis of a hinge), or None for collinear points."""
     pts = np.asarray(points, dtype=float)
     centered = pts - pts.mean(axis=0)
-    _, sigma, vt = np.linalg.svd(centered, full_matrices=False)
     n = len(pts)
-    line_rms = math.sqrt(float(sigma[1] ** 2 + sigma[2] ** 2) / n)
-    a, b = centered @ vt[0], centered @ vt[1]
+    # plane by the 3x3 scatter's eigenvectors (the first right singular vectors of the centered
+    # points, at a fraction of an SVD's cost); eigenvalues ascending
+    w, v = np.linalg.eigh(centered.T @ centered)
+    u1, u2 = v[:, 2], v[:, 1]
+    line_rms = math.sqrt(max(0.0, float(w[0] + w[1])) / n)
+    a, b = centered @ u1, centered @ u2
     design = np.column_stack([2.0 * a, 2.0 * b, np.ones(n)])
     rhs = a * a + b * b
-    sol, *_ = np.linalg.lstsq(design, rhs, rcond=None)
-    xc, yc, c = sol
+    try:  # least squares by the 3x3 normal equations (well conditioned: centred coordinates)
+        xc, yc, c = np.linalg.solve(design.T @ design, design.T @ rhs)
+    except np.linalg.LinAlgError:
+        xc = yc = c = math.nan
     r2 = c + xc * xc + yc * yc
+    sigma3 = max(0.0, float(w[0]))
     if not (r2 > 0 and math.isfinite(r2)):
         return (math.inf, line_rms, line_rms, None) if with_axis else (math.inf, line_rms, line_rms)
     radius = math.sqrt(r2)
-    circle_rms = math.sqrt(float(np.mean((np.hypot(a - xc, b - yc) - radius) ** 2)) + float(sigma[2] ** 2) / n)
+    circle_rms = math.sqrt(float(np.mean((np.hypot(a - xc, b - yc) - radius) ** 2)) + sigma3 / n)
     if not with_axis:
         return radius, line_rms, circle_rms
     # sense of rotation in the plane (u = vt[0], v = vt[1]): sign of (p0 - c) x (p_last - c)
     turn = (a[0] - xc) * (b[-1] - yc) - (b[0] - yc) * (a[-1] - xc)
-    axis = np.cross(vt[0], vt[1]) * (1.0 if turn >= 0 else -1.0)
+    axis = np.cross(u1, u2) * (1.0 if turn >= 0 else -1.0)
     return radius, line_rms, circle_rms, axis
 
 

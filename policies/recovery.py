@@ -69,19 +69,22 @@ class BlockedPullRecovery:
         environment on the EE [N], the fingers' closing axis y_EE; world frame). Returns True (and
         activates) when blocked."""
         c = self.config
+        p = np.asarray(p_world, dtype=float).tolist()  # floats: this runs every control step
         if self._pull_start is None:
-            self._pull_start = np.array(p_world, dtype=float)
+            self._pull_start = np.array(p)
         self._commanded += speed * self.dt
-        self._history.append((np.array(p_world, dtype=float), self._commanded))
+        self._history.append((p, self._commanded))
         if self._grace > 0:
             self._grace -= 1
             return False
         if not c.enabled or self.count >= c.max_recoveries or len(self._history) <= self._window:
             return False
-        p_old, cmd_old = self._history[0]
+        (ox, oy, oz), cmd_old = self._history[0]
         commanded = self._commanded - cmd_old
-        progress = float((np.asarray(p_world) - p_old) @ e_world)
-        against = -float(np.asarray(force_world) @ e_world)
+        ex, ey, ez = np.asarray(e_world, dtype=float).tolist()
+        fx, fy, fz = np.asarray(force_world, dtype=float).tolist()
+        progress = (p[0] - ox) * ex + (p[1] - oy) * ey + (p[2] - oz) * ez
+        against = -(fx * ex + fy * ey + fz * ez)
         if (commanded > 0.0 and progress < c.min_progress * commanded and progress < c.max_progress
                 and against > c.block_force):
             self._start(np.asarray(p_world, dtype=float), np.asarray(e_world, dtype=float),
@@ -90,6 +93,7 @@ class BlockedPullRecovery:
         return False
 
     def _start(self, p_world: np.ndarray, e_world: np.ndarray, finger_axis: np.ndarray, force_world: np.ndarray) -> None:
+        p_world = np.asarray(p_world, dtype=float)
         self.active = True
         self.count += 1
         self._e = e_world / max(_TINY, float(np.linalg.norm(e_world)))
