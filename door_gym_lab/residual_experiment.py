@@ -76,7 +76,7 @@ def measure_costs(cfg: dict[str, Any], n_steps: int = 300, n_grad: int = 150) ->
     out = {}
     for name, residual in (("residual", True), ("scratch", False)):
         c = resolve_config({**cfg, "residual": residual, "n_envs": 1})
-        env = wrap_env(gym.make(c["env_id"], **c["env_kwargs"]), c)
+        env = wrap_env(gym.make(c.env_id, **c.env_kwargs), c)
         env.reset(seed=0)
         rng = np.random.default_rng(0)
         t0 = time.perf_counter()
@@ -89,9 +89,9 @@ def measure_costs(cfg: dict[str, Any], n_steps: int = 300, n_grad: int = 150) ->
     c = resolve_config({**cfg, "residual": True, "n_envs": 1, "learning_starts": 0, "progress": False})
     venv = make_vec_env(c, None)
     model = build_model(c, venv, None)
-    model.learn(max(c["batch_size"], 200), progress_bar=False)  # fill the buffer a little
+    model.learn(max(c.batch_size, 200), progress_bar=False)  # fill the buffer a little
     t0 = time.perf_counter()
-    model.train(gradient_steps=n_grad, batch_size=c["batch_size"])
+    model.train(gradient_steps=n_grad, batch_size=c.batch_size)
     out["grad_step_ms"] = 1000 * (time.perf_counter() - t0) / n_grad
     t0 = time.perf_counter()
     obs = venv.reset()
@@ -255,7 +255,7 @@ def main(argv=None) -> int:
     curves: dict[str, Any] = {}
     for name, (sub, residual) in runs.items():
         cfg = {**common, "residual": residual, "steps": steps,
-               "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual, "_zero_init_set": True}
+               "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual}
         t0 = time.perf_counter()
         train(cfg, out / sub)
         train_s = time.perf_counter() - t0

@@ -35,10 +35,13 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import os
 import sys
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -169,39 +172,39 @@ def zero_init_actor(model, init_std: float | None = None) -> None:
 # --------------------------------------------------------------------------------------------------
 # Environments
 # --------------------------------------------------------------------------------------------------
-def wrap_env(env: gym.Env, cfg: dict[str, Any]) -> gym.Env:
+def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
     """Wrap a raw door_gym env as the agent sees it (residual or from scratch)."""
-    if cfg["residual"]:
-        return ResidualWrapper(env, base_policy=make_base_policy(cfg), scale=cfg["scale"],
-                               include_base_action=cfg["include_base_action"],
-                               include_direction=cfg["include_direction"], flat=True,
-                               obs_scale=cfg["obs_scale"])
-    return FlatObservation(env, obs_scale=cfg["obs_scale"])
+    if cfg.residual:
+        return ResidualWrapper(env, base_policy=make_base_policy(cfg), scale=cfg.scale,
+                               include_base_action=cfg.include_base_action,
+                               include_direction=cfg.include_direction, flat=True,
+                               obs_scale=cfg.obs_scale)
+    return FlatObservation(env, obs_scale=cfg.obs_scale)
 
 
-def make_base_policy(cfg: dict[str, Any]):
+def make_base_policy(cfg: TrainConfig):
     from policies.classical import ClassicalPolicy
 
-    return ClassicalPolicy(controller=cfg.get("base_controller", "c2"))
+    return ClassicalPolicy(controller=cfg.base_controller)
 
 
-def make_env_fn(cfg: dict[str, Any], rank: int, monitor_dir: str | None) -> Callable[[], gym.Env]:
+def make_env_fn(cfg: TrainConfig, rank: int, monitor_dir: str | None) -> Callable[[], gym.Env]:
     def _init() -> gym.Env:
-        env = gym.make(cfg["env_id"], **cfg.get("env_kwargs", {}))
+        env = gym.make(cfg.env_id, **cfg.env_kwargs)
         env = wrap_env(env, cfg)
         if monitor_dir is not None:
             os.makedirs(monitor_dir, exist_ok=True)
             env = Monitor(env, os.path.join(monitor_dir, f"env{rank}"), info_keywords=("is_success",))
-        env.reset(seed=cfg["seed"] + 1000 * rank)
-        env.action_space.seed(cfg["seed"] + 1000 * rank)
+        env.reset(seed=cfg.seed + 1000 * rank)
+        env.action_space.seed(cfg.seed + 1000 * rank)
         return env
 
     return _init
 
 
-def make_vec_env(cfg: dict[str, Any], monitor_dir: str | None):
-    fns = [make_env_fn(cfg, i, monitor_dir) for i in range(cfg["n_envs"])]
-    if cfg["n_envs"] == 1:
+def make_vec_env(cfg: TrainConfig, monitor_dir: str | None):
+    fns = [make_env_fn(cfg, i, monitor_dir) for i in range(cfg.n_envs)]
+    if cfg.n_envs == 1:
         return DummyVecEnv(fns)
     return SubprocVecEnv(fns)
 
@@ -351,33 +354,114 @@ class TqdmProgress(BaseCallback):
 # --------------------------------------------------------------------------------------------------
 # Training
 # --------------------------------------------------------------------------------------------------
-DEFAULTS: dict[str, Any] = dict(
-    env_id="door_gym/HardAnyMechanism-v1", env_kwargs={}, algo="sac", residual=True, scale=0.05,
-    include_base_action=True, include_direction=True, obs_scale="default", base_controller="c2",
-    steps=100_000, n_envs=1, seed=0, net_arch=[256, 256], learning_rate=3e-4, gamma=0.99,
-    batch_size=256, buffer_size=300_000, learning_starts=None, train_freq=1, gradient_steps=1,
-    tau=0.005, ent_coef="auto_0.1", target_entropy="auto", zero_init=True, init_std=0.1, critic_warmup=None,
-    policy_warmup=None, n_steps=1024, n_epochs=10, ppo_batch_size=64, action_noise=0.1,
-    eval_freq=10_000, eval_episodes=10, eval_seed=100_000, checkpoint_freq=25_000, device="cpu", threads=1,
-    progress=True, verbose=0,
-)
+@dataclass(frozen=True)
+class TrainConfig:
+    """One residual-RL (or from-scratch) training run. ``None`` fields take defaults that depend on
+    ``residual`` (:meth:`resolved`). Unknown keys in :meth:`from_dict` raise ``ValueError``."""
+
+    env_id: str = "door_gym/HardAnyMechanism-v1"
+    env_kwargs: dict = field(default_factory=dict)
+    """``gym.make`` overrides."""
+    algo: str = "sac"
+    """"sac", "td3" or "ppo"."""
+    residual: bool = True
+    """True: learn a correction on the base policy; False: RL from scratch."""
+    scale: float = 0.05
+    """Residual scale: env action = clip(base + scale * agent)."""
+    include_base_action: bool = True
+    include_direction: bool = True
+    obs_scale: Any = "default"
+    """"default" (fixed per-key scales), None (raw) or a mapping key -> scale."""
+    base_controller: str = "c2"
+    steps: int = 100_000
+    """Total env steps over all envs."""
+    n_envs: int = 1
+    seed: int = 0
+    net_arch: tuple = (256, 256)
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    batch_size: int = 256
+    buffer_size: int = 300_000
+    learning_starts: int | None = None
+    """None: 1000."""
+    train_freq: int = 1
+    gradient_steps: int = 1
+    tau: float = 0.005
+    ent_coef: Any = "auto_0.1"
+    target_entropy: Any = "auto"
+    zero_init: bool | None = None
+    """Zero residual head at start; None: on for residual runs, off from scratch."""
+    init_std: float | None = 0.1
+    critic_warmup: int | None = None
+    """Critic-only gradient steps (PPO: epochs) first; None: 5000 residual, 0 from scratch."""
+    policy_warmup: bool | None = None
+    """Collect with the policy before learning_starts; None: on for residual runs."""
+    n_steps: int = 1024
+    n_epochs: int = 10
+    ppo_batch_size: int = 64
+    action_noise: float = 0.1
+    eval_freq: int = 10_000
+    eval_episodes: int = 10
+    eval_seed: int = 100_000
+    checkpoint_freq: int = 25_000
+    device: str = "cpu"
+    threads: int = 1
+    progress: bool = True
+    verbose: int = 0
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"TrainConfig.algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
+        for name in ("steps", "n_envs", "batch_size", "buffer_size", "train_freq", "gradient_steps", "n_steps",
+                     "n_epochs", "ppo_batch_size", "eval_episodes", "threads"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"TrainConfig.{name} must be an int >= 1, got {v!r}")
+        for name in ("scale", "learning_rate"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise ValueError(f"TrainConfig.{name} must be a number > 0, got {v!r}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"TrainConfig.gamma must lie in (0, 1], got {self.gamma!r}")
+        if not isinstance(self.env_kwargs, Mapping):
+            raise ValueError(f"TrainConfig.env_kwargs must be a dict, got {type(self.env_kwargs).__name__}")
+        object.__setattr__(self, "net_arch", tuple(int(x) for x in self.net_arch))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "TrainConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown training configuration field(s) {unknown}")
+        return cls(**dict(d))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+    def resolved(self) -> "TrainConfig":
+        """The ``None`` fields filled with their residual-dependent defaults."""
+        res = self.residual
+        return dataclasses.replace(
+            self,
+            learning_starts=1000 if self.learning_starts is None else self.learning_starts,
+            critic_warmup=(5000 if res else 0) if self.critic_warmup is None else self.critic_warmup,
+            policy_warmup=bool(res) if self.policy_warmup is None else self.policy_warmup,
+            zero_init=bool(res) if self.zero_init is None else self.zero_init)
 
 
-def resolve_config(cfg: dict[str, Any]) -> dict[str, Any]:
-    """Fill the defaults that depend on residual/from scratch."""
-    cfg = {**DEFAULTS, **cfg}
-    res = cfg["residual"]
-    if cfg["learning_starts"] is None:
-        cfg["learning_starts"] = 1000
-    if cfg["critic_warmup"] is None:
-        cfg["critic_warmup"] = 5000 if res else 0
-    if cfg["policy_warmup"] is None:
-        cfg["policy_warmup"] = bool(res)
-    if not res:
-        cfg["zero_init"] = cfg["zero_init"] if cfg.get("_zero_init_set") else False
-    cfg.pop("_zero_init_set", None)
-    cfg.pop("_steps_set", None)
-    return cfg
+def as_train_config(cfg: "TrainConfig | Mapping[str, Any]") -> TrainConfig:
+    return cfg if isinstance(cfg, TrainConfig) else TrainConfig.from_dict(cfg)
+
+
+def resolve_config(cfg: "TrainConfig | Mapping[str, Any]") -> TrainConfig:
+    """``TrainConfig`` (from a config or a dict of its fields) with the defaults resolved."""
+    return as_train_config(cfg).resolved()
+
+
+#: The defaults as a dict (CLI help).
+DEFAULTS: dict[str, Any] = TrainConfig().to_dict()
 
 
 def _tensorboard_dir(tb_dir: str | None) -> str | None:
@@ -393,41 +477,41 @@ def _tensorboard_dir(tb_dir: str | None) -> str | None:
     return tb_dir
 
 
-def build_model(cfg: dict[str, Any], env, tb_dir: str | None):
+def build_model(cfg: TrainConfig, env, tb_dir: str | None):
     tb_dir = _tensorboard_dir(tb_dir)
-    algo = cfg["algo"]
+    algo = cfg.algo
     cls = ALGOS[algo]
-    common = dict(learning_rate=cfg["learning_rate"], gamma=cfg["gamma"], seed=cfg["seed"], device=cfg["device"],
-                  tensorboard_log=tb_dir, verbose=cfg["verbose"], policy_kwargs=dict(net_arch=list(cfg["net_arch"])))
+    common = dict(learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed, device=cfg.device,
+                  tensorboard_log=tb_dir, verbose=cfg.verbose, policy_kwargs=dict(net_arch=list(cfg.net_arch)))
     if algo in ("sac", "td3"):
-        off = dict(buffer_size=cfg["buffer_size"], learning_starts=cfg["learning_starts"], batch_size=cfg["batch_size"],
-                   tau=cfg["tau"], train_freq=cfg["train_freq"], gradient_steps=cfg["gradient_steps"],
-                   critic_warmup=cfg["critic_warmup"], policy_warmup=cfg["policy_warmup"])
+        off = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, batch_size=cfg.batch_size,
+                   tau=cfg.tau, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
+                   critic_warmup=cfg.critic_warmup, policy_warmup=cfg.policy_warmup)
         if algo == "sac":
-            te = cfg["target_entropy"]
-            return cls("MlpPolicy", env, ent_coef=cfg["ent_coef"],
+            te = cfg.target_entropy
+            return cls("MlpPolicy", env, ent_coef=cfg.ent_coef,
                        target_entropy=te if te == "auto" else float(te), **off, **common)
-        noise = NormalActionNoise(np.zeros(10), cfg["action_noise"] * np.ones(10)) if cfg["action_noise"] > 0 else None
+        noise = NormalActionNoise(np.zeros(10), cfg.action_noise * np.ones(10)) if cfg.action_noise > 0 else None
         return cls("MlpPolicy", env, action_noise=noise, **off, **common)
     pk = common.pop("policy_kwargs")
-    pk["net_arch"] = dict(pi=list(cfg["net_arch"]), vf=list(cfg["net_arch"]))
-    if cfg["zero_init"] and cfg["init_std"] is not None:
-        pk["log_std_init"] = float(np.log(cfg["init_std"]))
-    return cls("MlpPolicy", env, n_steps=cfg["n_steps"], n_epochs=cfg["n_epochs"], batch_size=cfg["ppo_batch_size"],
-               critic_warmup=cfg["critic_warmup"], policy_kwargs=pk, **common)
+    pk["net_arch"] = dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch))
+    if cfg.zero_init and cfg.init_std is not None:
+        pk["log_std_init"] = float(np.log(cfg.init_std))
+    return cls("MlpPolicy", env, n_steps=cfg.n_steps, n_epochs=cfg.n_epochs, batch_size=cfg.ppo_batch_size,
+               critic_warmup=cfg.critic_warmup, policy_kwargs=pk, **common)
 
 
-def train(cfg: dict[str, Any], out: str | Path, resume: str | bool | None = None) -> Any:
-    """Train per ``cfg`` (keys of :data:`DEFAULTS`) into ``out``; returns the model."""
+def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None) -> Any:
+    """Train per ``cfg`` (a :class:`TrainConfig`, or a dict of its fields) into ``out``; returns the model."""
     cfg = resolve_config(cfg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    th.set_num_threads(int(cfg["threads"]))
-    saved = {k: v for k, v in cfg.items()}
+    th.set_num_threads(int(cfg.threads))
+    saved = cfg.to_dict()
     with open(out / "config.json", "w") as f:
         json.dump(saved, f, indent=2, default=str)
     env = make_vec_env(cfg, str(out / "monitor"))
-    eval_env = wrap_env(gym.make(cfg["env_id"], **cfg.get("env_kwargs", {})), cfg)
+    eval_env = wrap_env(gym.make(cfg.env_id, **cfg.env_kwargs), cfg)
     tb_dir = str(out / "tb")
     ckpt = None
     if resume:
@@ -435,25 +519,25 @@ def train(cfg: dict[str, Any], out: str | Path, resume: str | bool | None = None
         if not ckpt.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
     if ckpt is not None:
-        model = ALGOS[cfg["algo"]].load(ckpt, env=env, device=cfg["device"], tensorboard_log=_tensorboard_dir(tb_dir))
+        model = ALGOS[cfg.algo].load(ckpt, env=env, device=cfg.device, tensorboard_log=_tensorboard_dir(tb_dir))
         rb = ckpt.parent / "last_replay_buffer.pkl"
         if hasattr(model, "load_replay_buffer") and rb.exists():
             model.load_replay_buffer(rb)
         print(f"resumed from {ckpt} at {model.num_timesteps} steps", flush=True)
     else:
         model = build_model(cfg, env, tb_dir)
-        if cfg["zero_init"]:
-            zero_init_actor(model, cfg["init_std"])
-    remaining = int(cfg["steps"]) - int(model.num_timesteps)
-    saver = CheckpointSaver(cfg["checkpoint_freq"], out)
-    callbacks = [SeededEvalCallback(eval_env, range(cfg["eval_seed"], cfg["eval_seed"] + cfg["eval_episodes"]),
-                                    cfg["eval_freq"], out, verbose=1), saver]
-    if cfg["progress"]:
-        callbacks.append(TqdmProgress(cfg["steps"]))
+        if cfg.zero_init:
+            zero_init_actor(model, cfg.init_std)
+    remaining = int(cfg.steps) - int(model.num_timesteps)
+    saver = CheckpointSaver(cfg.checkpoint_freq, out)
+    callbacks = [SeededEvalCallback(eval_env, range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes),
+                                    cfg.eval_freq, out, verbose=1), saver]
+    if cfg.progress:
+        callbacks.append(TqdmProgress(cfg.steps))
     t0 = time.perf_counter()
     if remaining > 0:
         model.learn(remaining, callback=CallbackList(callbacks), reset_num_timesteps=ckpt is None,
-                    tb_log_name=cfg["algo"] + ("_residual" if cfg["residual"] else "_scratch"), progress_bar=False)
+                    tb_log_name=cfg.algo + ("_residual" if cfg.residual else "_scratch"), progress_bar=False)
     wall = time.perf_counter() - t0
     model.save(out / "model.zip")
     saver.model = model
@@ -488,12 +572,13 @@ def load_agent(path: str | Path, device: str = "cpu") -> ResidualAgent:
     policy on **raw** env observations: ``reset()`` and ``predict(obs, state, episode_start,
     deterministic)``. For ``python -m scripts.evaluate --policy door_gym_lab.train_residual:load_agent
     --policy-arg PATH``."""
-    model_path, cfg = _find(Path(path))
-    model = ALGOS[cfg["algo"]].load(model_path, device=device)
-    base = make_base_policy(cfg) if cfg["residual"] else None
-    agent = ResidualAgent(model, residual=cfg["residual"], base_policy=base, scale=cfg["scale"],
-                          include_base_action=cfg["include_base_action"], include_direction=cfg["include_direction"],
-                          obs_scale=cfg["obs_scale"])
+    model_path, saved = _find(Path(path))
+    cfg = resolve_config(saved)
+    model = ALGOS[cfg.algo].load(model_path, device=device)
+    base = make_base_policy(cfg) if cfg.residual else None
+    agent = ResidualAgent(model, residual=cfg.residual, base_policy=base, scale=cfg.scale,
+                          include_base_action=cfg.include_base_action, include_direction=cfg.include_direction,
+                          obs_scale=cfg.obs_scale)
     agent.config = cfg
     agent.model_path = str(model_path)
     return agent
@@ -510,7 +595,8 @@ def _onoff(v: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected on/off, got {v!r}")
 
 
-def parse_args(argv=None) -> tuple[dict[str, Any], str, Any]:
+def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
+    """(config, output directory, --resume value, whether --steps was given)."""
     d = DEFAULTS
     p = argparse.ArgumentParser(prog="python -m scripts.train_residual", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -559,32 +645,27 @@ def parse_args(argv=None) -> tuple[dict[str, Any], str, Any]:
     p.add_argument("--resume", nargs="?", const="auto", default=None,
                    help="resume from OUT/checkpoints/last.zip (or the given checkpoint) with its replay buffer")
     a = p.parse_args(argv)
-    cfg = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch", "zero_init")}
-    cfg["env_kwargs"] = json.loads(a.env_kwargs)
-    cfg["net_arch"] = [int(x) for x in a.net_arch.split(",") if x]
+    fields = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch")}
+    fields["env_kwargs"] = json.loads(a.env_kwargs)
+    fields["net_arch"] = tuple(int(x) for x in a.net_arch.split(",") if x)
     try:
-        cfg["ent_coef"] = float(a.ent_coef)
+        fields["ent_coef"] = float(a.ent_coef)
     except ValueError:
-        cfg["ent_coef"] = a.ent_coef
-    cfg["steps"] = a.steps if a.steps is not None else d["steps"]
-    cfg["_steps_set"] = a.steps is not None
-    cfg["zero_init"] = a.residual if a.zero_init is None else a.zero_init
-    cfg["_zero_init_set"] = True
+        fields["ent_coef"] = a.ent_coef
+    steps_given = a.steps is not None
+    fields["steps"] = a.steps if steps_given else d["steps"]
     out = a.out or f"results/residual/{a.env_id.split('/')[-1]}_{a.algo}_{'residual' if a.residual else 'scratch'}_s{a.seed}"
-    return cfg, out, a.resume
+    return TrainConfig.from_dict(fields), out, a.resume, steps_given
 
 
 def main(argv=None) -> int:
-    cfg, out, resume = parse_args(argv)
+    cfg, out, resume, steps_given = parse_args(argv)
     if resume:
         cfg_path = Path(out) / "config.json"
         if cfg_path.exists():  # keep the original run's settings (the step budget may be raised)
             with open(cfg_path) as f:
-                old = json.load(f)
-            if cfg["_steps_set"]:
-                old["steps"] = cfg["steps"]
-            old["progress"] = cfg["progress"]
-            cfg = old
+                old = TrainConfig.from_dict(json.load(f))
+            cfg = dataclasses.replace(old, steps=cfg.steps if steps_given else old.steps, progress=cfg.progress)
     model = train(cfg, out, resume=resume)
     print(f"saved {out}/model.zip after {model.num_timesteps} steps", flush=True)
     return 0

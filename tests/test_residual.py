@@ -142,7 +142,7 @@ def test_short_sac_training_save_load_and_critic_warmup(tmp_path):
     model = train({**TINY, "steps": 200, "critic_warmup": 0, "seed": 2}, tmp_path / "moving")
     assert th.count_nonzero(model.actor.mu.weight) > 0
     agent = load_agent(tmp_path / "moving" / "model.zip")
-    wrapped = ResidualWrapper(gym.make(ENV_ID), scale=agent.scale, obs_scale=agent.config["obs_scale"])
+    wrapped = ResidualWrapper(gym.make(ENV_ID), scale=agent.scale, obs_scale=agent.config.obs_scale)
     wobs, _ = wrapped.reset(seed=3)
     env = gym.make(ENV_ID)
     obs, _ = env.reset(seed=3)
@@ -171,3 +171,26 @@ def test_vectorized_training_and_batched_agent(tmp_path):
         obs, _, dones, _ = venv.step(a)
         starts = dones
     assert isinstance(agent, ResidualAgent)
+
+
+def test_train_config_is_a_validated_frozen_dataclass():
+    import dataclasses
+
+    from door_gym_lab.train_residual import TrainConfig, parse_args, resolve_config
+
+    cfg = TrainConfig()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.steps = 5
+    with pytest.raises(ValueError, match="stepz"):
+        TrainConfig.from_dict({"stepz": 10})
+    with pytest.raises(ValueError, match="algo"):
+        TrainConfig(algo="dqn")
+    with pytest.raises(ValueError, match="steps"):
+        TrainConfig(steps=0)
+    res, scratch = resolve_config({"residual": True}), resolve_config({"residual": False})
+    assert (res.zero_init, res.critic_warmup, res.policy_warmup) == (True, 5000, True)
+    assert (scratch.zero_init, scratch.critic_warmup, scratch.policy_warmup) == (False, 0, False)
+    assert TrainConfig.from_dict(res.to_dict()) == res  # round trip through config.json
+    cfg, out, resume, steps_given = parse_args(["--residual", "off", "--steps", "500", "--net-arch", "64,64"])
+    assert cfg.steps == 500 and steps_given and cfg.net_arch == (64, 64) and not cfg.resolved().zero_init
+    assert resume is None and "scratch" in out
