@@ -17,7 +17,7 @@ from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, Mechanism
                                        sample_params, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
-from door_gym.reset import PlacementError, place_robot
+from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE, action_scale  # noqa: E402  (the observation contract)
 
@@ -497,12 +497,8 @@ class DoorEnv(gym.Env):
         return np.concatenate([obs[k] for k, _ in OBS_KEYS]) if self.config.flat_obs else obs
 
     def manipulability(self) -> float:
-        """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3)."""
-        m, d, r = self.model, self.data, self._idx.robot
-        jac = self._jac_buf
-        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], r.grasp_site)
-        j = jac[:, r.arm_dof]
-        return math.sqrt(max(np.linalg.det(j @ j.T), 0.0))
+        """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3, ``reset.arm_manipulability``)."""
+        return arm_manipulability(self.model, self.data, self._idx, self._jac_buf)
 
     def _info(self, terms, success, failure, contacts=None, slip=None, fraction=None, force_ee=None) -> dict[str, Any]:
         d, idx = self.data, self._idx

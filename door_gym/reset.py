@@ -15,6 +15,7 @@ above 3.75 rad), and each call costs ~5 ms plus ~5 ms to wrap the model in a dm_
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -118,12 +119,15 @@ def grasp_rotation(handle_rot: np.ndarray, misalignment: float, flip: bool,
     return rot
 
 
-def arm_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices) -> float:
-    jp = np.zeros((3, model.nv))
-    jr = np.zeros((3, model.nv))
-    mujoco.mj_jacSite(model, data, jp, jr, idx.robot.grasp_site)
-    j = np.vstack([jp[:, idx.robot.arm_dof], jr[:, idx.robot.arm_dof]])
-    return float(np.sqrt(max(np.linalg.det(j @ j.T), 0.0)))
+def arm_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices,
+                       jac: np.ndarray | None = None) -> float:
+    """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3; the one implementation,
+    used by the reset's feasibility check and ``DoorEnv.manipulability``). ``jac``: an optional
+    preallocated (6, nv) buffer (needs kinematics and ``mj_comPos`` of ``data``)."""
+    jac = np.zeros((6, model.nv)) if jac is None else jac
+    mujoco.mj_jacSite(model, data, jac[:3], jac[3:], idx.robot.grasp_site)
+    j = jac[:, idx.robot.arm_dof]
+    return math.sqrt(max(np.linalg.det(j @ j.T), 0.0))
 
 
 def projected_ik(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, target_pos: np.ndarray,
