@@ -13,8 +13,8 @@ import numpy as np
 from gymnasium import spaces
 
 from door_gym.config import EnvConfig
-from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, MechanismParams, nominal_params, opening_fraction,
-                                       sample_params, true_direction_world)
+from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, MechanismParams, is_success, nominal_params,
+                                       opening_fraction, sample_params, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
@@ -321,62 +321,23 @@ class DoorEnv(gym.Env):
     def step(self, action):
         if self._needs_reset or self.data is None:
             raise RuntimeError("step() called before reset() (or after the episode ended without reset)")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != (10,):
-            raise ValueError(f"action must have shape (10,), got {action.shape}")
-        if not np.isfinite(action).all():
-            raise ValueError(f"action must be finite (no NaN or inf), got {action}")
-        action = np.minimum(np.maximum(action, -1.0), 1.0)
-        m, d, idx = self.model, self.data, self._idx
-        sl = self._sl
-        cmd = action * self._action_scale
-        qdot_cmd = cmd[:7]
-        d.ctrl[sl.arm_p_act] = qdot_cmd
-        d.ctrl[sl.arm_d_act] = qdot_cmd
-        yaw = d.qpos[sl.base_qpos][2]
-        c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy = cmd[7], cmd[8]
-        d.ctrl[sl.base_act] = (c * vx - s * vy, s * vx + c * vy, cmd[9])
-        # Coriolis/centrifugal compensation, held over the control period (gravity: gravcomp).
-        d.qfrc_applied[sl.arm_dof] = d.qfrc_bias[sl.arm_dof] - d.qfrc_gravcomp[sl.arm_dof]
-        mujoco.mj_step(m, d, nstep=self.config.sim.n_substeps)
+        action = self._check_action(action)
+        self._apply_action(action)
+        mujoco.mj_step(self.model, self.data, nstep=self.config.sim.n_substeps)
         self._steps += 1
 
-        # NaN fails the comparison too, so this catches non-finite states.
-        unstable = (not np.abs(d.qvel).max() <= self.config.termination.max_qvel
-                    or not np.isfinite(d.qpos).all()
-                    or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)
-        fraction = self._opening_fraction() if not unstable else self._prev_fraction
-        success = (not unstable) and d.qpos[idx.mech_qpos] >= self.mechanism.success_position
-        failure = None
-        contacts, base_hit = self._contacts() if not unstable else (0, False)
-        wrench = self._wrench_ee_true() if not unstable else np.zeros(6)
-        force = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
-        if unstable:
-            failure = "physics_unstable"
+        if self._is_unstable():
+            fraction, wrench, force = self._prev_fraction, np.zeros(6), 0.0
+            success, failure, contacts, slip = False, "physics_unstable", 0, None
         else:
-            tc, sc = self.config.termination, self.config.safety
-            speed = abs(float(d.qvel[idx.mech_dof])) * self._lever
-            self._peak_force = max(self._peak_force, force)
-            self._peak_speed = max(self._peak_speed, speed)
-            self._contact_loss_steps = self._contact_loss_steps + 1 if contacts == 0 else 0
-            slip = self._slip()
-            if slip > tc.max_slip or self._contact_loss_steps >= tc.max_contact_loss_steps:
-                failure = "grasp_lost"
-            elif base_hit:
-                failure = "base_collision"
-            elif force > sc.max_force:
-                failure = "excessive_force"
-            elif speed > sc.max_handle_speed:
-                failure = "excessive_speed"
-            elif success and sc.success_requires_grasp and contacts < 2:
-                success = False  # reached the opening without holding the handle: not yet a success
-        if failure is not None:
-            success = False
+            fraction = self._opening_fraction()
+            wrench = self._wrench_ee_true()
+            force = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+            success, failure, contacts, slip = self._outcome(force)
         reward, terms = self._reward(fraction, force, action, success, failure)
         self._prev_fraction = fraction
         terminated = bool(success or failure is not None)
-        if unstable:
+        if failure == "physics_unstable":
             obs = self._zero_observation()
             info = {"is_success": False, "failure_reason": failure, "reward_terms": terms, "family": self.mechanism.family}
         else:
@@ -389,6 +350,62 @@ class DoorEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info
+
+    @staticmethod
+    def _check_action(action) -> np.ndarray:
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (10,):
+            raise ValueError(f"action must have shape (10,), got {action.shape}")
+        if not np.isfinite(action).all():
+            raise ValueError(f"action must be finite (no NaN or inf), got {action}")
+        return np.minimum(np.maximum(action, -1.0), 1.0)
+
+    def _apply_action(self, action: np.ndarray) -> None:
+        """Commands for the control period: joint velocities to the impedance actuators, the base
+        command rotated into the world, the Coriolis compensation held over the period."""
+        d, sl = self.data, self._sl
+        cmd = action * self._action_scale
+        qdot_cmd = cmd[:7]
+        d.ctrl[sl.arm_p_act] = qdot_cmd
+        d.ctrl[sl.arm_d_act] = qdot_cmd
+        yaw = d.qpos[sl.base_qpos][2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy = cmd[7], cmd[8]
+        d.ctrl[sl.base_act] = (c * vx - s * vy, s * vx + c * vy, cmd[9])
+        # Coriolis/centrifugal compensation, held over the control period (gravity: gravcomp).
+        d.qfrc_applied[sl.arm_dof] = d.qfrc_bias[sl.arm_dof] - d.qfrc_gravcomp[sl.arm_dof]
+
+    def _is_unstable(self) -> bool:
+        d = self.data
+        # NaN fails the comparison too, so this catches non-finite states.
+        return (not np.abs(d.qvel).max() <= self.config.termination.max_qvel
+                or not np.isfinite(d.qpos).all()
+                or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)
+
+    def _outcome(self, force: float) -> tuple[bool, str | None, int, float]:
+        """(success, failure reason or None, pads on the handle, slip [m]) after a stable step;
+        updates the episode's peaks and the contact-loss counter. See "Episode end" above."""
+        d, idx = self.data, self._idx
+        tc, sc = self.config.termination, self.config.safety
+        contacts, base_hit = self._contacts()
+        speed = abs(float(d.qvel[idx.mech_dof])) * self._lever
+        self._peak_force = max(self._peak_force, force)
+        self._peak_speed = max(self._peak_speed, speed)
+        self._contact_loss_steps = self._contact_loss_steps + 1 if contacts == 0 else 0
+        slip = self._slip()
+        success = is_success(d.qpos[idx.mech_qpos], self.mechanism)
+        failure = None
+        if slip > tc.max_slip or self._contact_loss_steps >= tc.max_contact_loss_steps:
+            failure = "grasp_lost"
+        elif base_hit:
+            failure = "base_collision"
+        elif force > sc.max_force:
+            failure = "excessive_force"
+        elif speed > sc.max_handle_speed:
+            failure = "excessive_speed"
+        elif success and sc.success_requires_grasp and contacts < 2:
+            success = False  # reached the opening without holding the handle: not yet a success
+        return success and failure is None, failure, contacts, slip
 
     def _reward(self, fraction: float, force: float, action: np.ndarray, success: bool,
                 failure: str | None) -> tuple[float, dict[str, float]]:

@@ -32,7 +32,7 @@ import numpy as np
 from door_gym.registration import HARD_IDS as _HARD_IDS
 from door_gym.config import EnvConfig, ResetConfig, SensorConfig
 from door_gym.env import DoorEnv
-from door_gym.model.mechanisms import FAMILIES, RANDOMIZATION, RandomizationRanges, sample_params
+from door_gym.model.mechanisms import FAMILIES, RandomizationRanges, randomization_ranges, sample_params
 
 #: Hard sensor defaults: wrench noise (N, N m), per-episode bias (N, N m), 2-step (0.1 s) delay.
 HARD_SENSORS = SensorConfig(wrench_noise_std=(1.0, 0.05), wrench_bias_std=(1.0, 0.05),
@@ -54,7 +54,7 @@ def hard_ranges(family: str, mass_scale: float = 1.5, damping_scale: float = 1.5
     ``(lo * spring_scale, hi * spring_scale)`` with probability ``spring_probability``. Geometry
     ranges are unchanged.
     """
-    r = RANDOMIZATION[family]
+    r = randomization_ranges(family)
 
     def up(lohi: tuple[float, float], scale: float) -> tuple[float, float]:
         lo, hi = lohi
