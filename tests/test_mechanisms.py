@@ -234,3 +234,22 @@ def test_two_mechanisms_in_one_spec():
     d2 = M.add_mechanism(spec, M.nominal_params("room_door"), np.array([-2.0, 0, 0]), math.pi, prefix="b/")
     model = spec.compile()
     assert model.njnt == 2 and d1.joint_name != d2.joint_name
+
+
+def test_families_are_data():
+    """Every family is one FamilySpec: the family lists, ranges and nominal values derive from it."""
+    from door_gym.model import mechanisms as M
+
+    assert M.FAMILIES == tuple(M.FAMILY_SPECS)
+    assert set(M.SLIDE_FAMILIES) | set(M.HINGE_FAMILIES) == set(M.FAMILIES)
+    assert not set(M.SLIDE_FAMILIES) & set(M.HINGE_FAMILIES)
+    for fam, spec in M.FAMILY_SPECS.items():
+        assert M.randomization_ranges(fam) is spec.ranges
+        p = M.nominal_params(fam)
+        assert p.panel_size == tuple(spec.nominal["panel_size"])
+        _, desc = M.build_mechanism_only_model(p)
+        assert desc.joint_type == spec.joint and desc.handle_body_name.endswith(spec.moving_body)
+        for mount in spec.mounts:
+            M.nominal_params(fam, mount=mount)  # every declared mount builds
+    with pytest.raises(ValueError, match="mount"):
+        M.nominal_params("drawer", mount="wall")

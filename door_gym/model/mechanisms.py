@@ -33,7 +33,9 @@ contype = conaffinity = 1 and so collide with the world and the robot.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -41,14 +43,13 @@ import numpy as np
 
 from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 
-FAMILIES: tuple[str, ...] = (
-    "drawer", "sliding_door", "sliding_lid", "room_door", "dishwasher", "cabinet_door",
-)
-SLIDE_FAMILIES = ("drawer", "sliding_door", "sliding_lid")
-HINGE_FAMILIES = ("room_door", "dishwasher", "cabinet_door")
+# FAMILIES, SLIDE_FAMILIES and HINGE_FAMILIES are derived from FAMILY_SPECS (end of the layout
+# section): one FamilySpec per family holds its nominal values, ranges, sizing and layout.
 HANDLE_SHAPES = ("box", "cylinder", "capsule")
 
 GAP = 0.002            # clearance between moving and static parts [m]
+CABINET_WALL = 0.03    # drawer cabinet plate thickness [m]
+LID_TRAVEL_MARGIN = 0.03  # the lid's travel stops this short of its width [m]
 FLOOR_CLEARANCE = 0.01  # door panels float this high above the floor [m]
 HANDLE_FRICTION = (1.0, 0.005, 0.0001)
 
@@ -162,8 +163,9 @@ class MechanismParams:
             raise ValueError(f"success_fraction: must be in (0, 1], got {self.success_fraction}")
         if self.mount not in ("floor", "wall"):
             raise ValueError(f"mount: must be 'floor' or 'wall', got {self.mount!r}")
-        if self.mount == "wall" and self.family != "cabinet_door":
-            raise ValueError(f"mount: 'wall' is only supported for cabinet_door, not {self.family}")
+        if self.mount not in FAMILY_SPECS[self.family].mounts:
+            raise ValueError(f"mount: {self.mount!r} is not supported for {self.family} "
+                             f"(supported: {FAMILY_SPECS[self.family].mounts})")
         if self.handle_shape not in HANDLE_SHAPES:
             raise ValueError(f"handle_shape: must be one of {HANDLE_SHAPES}, got {self.handle_shape!r}")
         _layout(self)  # geometric consistency; raises ValueError naming the field
@@ -172,61 +174,19 @@ class MechanismParams:
         return dataclasses.replace(self, **changes)
 
 
-_NOMINAL: dict[str, dict] = {
-    # Thesis values (facts.md); handles get standoff posts (the originals float in front of the face).
-    "drawer": dict(
-        panel_size=(0.015, 0.9 - 2 * 0.03 - 2 * GAP, 0.2), panel_mass=1.0,
-        body_size=(0.6, 0.9, 0.7), support_height=0.0, joint_range=(0.0, 0.48),
-        damping=8.0, frictionloss=0.0, spring_stiffness=0.0,
-        handle_length=0.36, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
-        handle_position=(0.418, 0.596), hinge_side="left", success_fraction=0.6),
-    "sliding_door": dict(
-        panel_size=(0.05, 0.9, 1.9), panel_mass=1.0,
-        body_size=(0.1, 0.1, 2.0), support_height=0.0, joint_range=(0.0, 2.0),
-        damping=1.0, frictionloss=0.0001, spring_stiffness=0.0,
-        handle_length=0.2, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
-        handle_position=(0.7, 0.85), hinge_side="left", success_fraction=0.25),
-    "sliding_lid": dict(
-        panel_size=(0.01, 0.315, 0.21), panel_mass=0.02,
-        body_size=(0.2, 0.3, 0.1), support_height=0.625, joint_range=(0.0, 0.27),
-        damping=8.0, frictionloss=0.0, spring_stiffness=0.0,
-        handle_length=0.16, handle_radius=0.01, handle_standoff=0.05, handle_mass=0.01,
-        handle_position=(0.1575, 0.0), hinge_side="left", success_fraction=0.6,
-        # Bar along the slide axis, so that the robot grasps it from its side like a drawer handle
-        # (hand horizontal, fingers closing vertically) and pulls along e0 = -z_EE as in the thesis.
-        handle_shape="cylinder", handle_vertical=True),
-    "room_door": dict(
-        panel_size=(0.05, 0.9, 1.9), panel_mass=1.0,
-        body_size=(0.1, 0.1, 2.0), support_height=0.0, joint_range=(0.0, math.pi / 2),
-        damping=4.0, frictionloss=0.001, spring_stiffness=0.0,
-        handle_length=0.2, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
-        handle_position=(0.7, 0.85), hinge_side="left", success_fraction=0.5),
-    "dishwasher": dict(
-        panel_size=(0.02, 0.6, 0.8), panel_mass=1.0,
-        body_size=(0.6, 0.6, 0.85), support_height=0.0, joint_range=(0.0, math.pi / 2),
-        damping=1.0, frictionloss=4.0, spring_stiffness=0.0,
-        handle_length=0.2, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
-        handle_position=(0.3, 0.05 + 0.77), hinge_side="left", success_fraction=0.5),
-    # Not in the thesis: a 0.4 x 0.6 x 0.018 kitchen cabinet door (values chosen, see module doc).
-    "cabinet_door": dict(
-        panel_size=(0.018, 0.4, 0.6), panel_mass=1.5,
-        body_size=(0.35, 0.404, 0.7), support_height=0.0, joint_range=(0.0, math.pi / 2),
-        damping=1.0, frictionloss=0.2, spring_stiffness=0.0,
-        handle_length=0.12, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.1,
-        handle_position=(0.3, 0.61), hinge_side="left", success_fraction=0.5),
-}
 _WALL_CABINET = dict(body_size=(0.35, 0.404, 0.64), support_height=1.0, handle_position=(0.3, 1.11))
 
 
 def nominal_params(family: str, mount: str | None = None) -> MechanismParams:
-    """Nominal (thesis) parameters of a family; ``mount`` ("floor"/"wall") only for cabinet_door."""
+    """Nominal (thesis) parameters of a family; ``mount`` ("floor"/"wall") where the family has both."""
     if family not in FAMILIES:
         raise ValueError(f"family: unknown mechanism family {family!r}; expected one of {FAMILIES}")
-    kw = dict(_NOMINAL[family])
+    spec = FAMILY_SPECS[family]
+    kw = dict(spec.nominal)
     if mount == "wall":
-        if family != "cabinet_door":
-            raise ValueError(f"mount: 'wall' is only supported for cabinet_door, not {family}")
-        kw.update(_WALL_CABINET, mount="wall")
+        if "wall" not in spec.mounts:
+            raise ValueError(f"mount: 'wall' is not supported for {family} (supported: {spec.mounts})")
+        kw.update(spec.wall_nominal, mount="wall")
     elif mount not in (None, "floor"):
         raise ValueError(f"mount: must be 'floor' or 'wall', got {mount!r}")
     return MechanismParams(family=family, **kw)
@@ -274,35 +234,6 @@ class RandomizationRanges:
     wall_probability: float = 0.0
 
 
-RANDOMIZATION: dict[str, RandomizationRanges] = {
-    "drawer": RandomizationRanges(
-        size_scale=(0.85, 1.15), range_max=(0.35, 0.48), panel_mass=(0.5, 5.0), damping=(2.0, 15.0),
-        frictionloss=(0.0, 5.0), spring_stiffness=(5.0, 20.0), handle_length=(0.12, 0.36),
-        handle_lateral_frac=(0.4, 0.6), handle_height_frac=(0.45, 0.75), flip_probability=0.0),
-    "sliding_door": RandomizationRanges(
-        size_scale=(0.9, 1.1), range_max=(1.2, 2.0), panel_mass=(1.0, 15.0), damping=(0.5, 10.0),
-        frictionloss=(0.0, 5.0), spring_stiffness=(1.0, 5.0), handle_length=(0.15, 0.3),
-        handle_lateral_frac=(0.72, 0.85), handle_height_frac=(0.38, 0.52)),
-    "sliding_lid": RandomizationRanges(
-        size_scale=(0.9, 1.15), range_max=(0.2, 0.27), panel_mass=(0.02, 0.3), damping=(1.0, 10.0),
-        frictionloss=(0.0, 0.5), spring_stiffness=(0.5, 3.0), handle_length=(0.1, 0.16),
-        handle_radius=(0.0075, 0.0125), handle_lateral_frac=(0.35, 0.65),
-        handle_height_frac=(0.0, 0.05), handle_mass_scale=(0.5, 2.0), support_height=(0.55, 0.8)),
-    "room_door": RandomizationRanges(
-        size_scale=(0.9, 1.1), range_max=(math.radians(80), math.radians(110)), panel_mass=(1.0, 15.0),
-        damping=(1.0, 8.0), frictionloss=(0.0, 2.0), spring_stiffness=(1.0, 5.0),
-        handle_length=(0.12, 0.25), handle_lateral_frac=(0.72, 0.85), handle_height_frac=(0.38, 0.52)),
-    "dishwasher": RandomizationRanges(
-        size_scale=(0.9, 1.1), range_max=(math.radians(80), math.radians(90)), panel_mass=(1.0, 5.0),
-        damping=(0.5, 3.0), frictionloss=(2.0, 6.0), spring_stiffness=(1.0, 4.0),
-        handle_length=(0.15, 0.4), handle_lateral_frac=(0.4, 0.6), handle_height_frac=(0.85, 0.9625),
-        flip_probability=0.0),
-    "cabinet_door": RandomizationRanges(
-        size_scale=(0.85, 1.2), range_max=(math.radians(90), math.radians(120)), panel_mass=(0.8, 3.0),
-        damping=(0.3, 2.0), frictionloss=(0.0, 0.5), spring_stiffness=(0.2, 1.5),
-        handle_length=(0.08, 0.16), handle_lateral_frac=(0.7, 0.82), handle_height_frac=(0.8, 0.9),
-        support_height=(0.95, 1.15), wall_probability=0.5),
-}
 
 
 def randomization_ranges(family: str) -> RandomizationRanges:
@@ -321,7 +252,8 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
     s = float(randomization)
     if not 0.0 <= s <= 1.0:
         raise ValueError(f"randomization: must be in [0, 1], got {randomization}")
-    r = ranges if ranges is not None else RANDOMIZATION[family]
+    spec = FAMILY_SPECS[family]
+    r = ranges if ranges is not None else spec.ranges
     u = rng.uniform(size=16)
     coin = rng.uniform(size=4)
 
@@ -332,39 +264,16 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
 
     if mount is None:
         mount = "wall" if coin[3] < r.wall_probability * s else "floor"
-    nom = nominal_params(family, mount=mount if family == "cabinet_door" else None)
+    walls = "wall" in spec.mounts
+    nom = nominal_params(family, mount=mount if walls else None)
     sx = pick(0, r.size_scale, 1.0)   # depth / thickness scale
     sy = pick(1, r.size_scale, 1.0)   # width scale
     sz = pick(2, r.size_scale, 1.0)   # height scale
-    t0, w0, h0 = nom.panel_size
-    d0, bw0, bh0 = nom.body_size
-    support = nom.support_height
-
-    if family == "drawer":
-        D, W, H = d0 * sx, bw0 * sy, bh0 * sz
-        panel = (t0, W - 2 * 0.03 - 2 * GAP, h0 * sz)
-        body = (D, W, H)
-    elif family in ("sliding_door", "room_door"):
-        panel = (t0, w0 * sy, h0 * sz)
-        body = (d0, bw0, FLOOR_CLEARANCE + panel[2] + (bh0 - FLOOR_CLEARANCE - h0))
-    elif family == "sliding_lid":
-        body = (d0 * sx, bw0 * sy, bh0 * sz)
-        panel = (t0, body[1] + (w0 - bw0), body[0] + (h0 - d0))
-        support = pick(9, r.support_height, nom.support_height)
-    elif family == "dishwasher":
-        body = (d0 * sx, bw0 * sy, bh0 * sz)
-        panel = (t0, body[1], body[2] - (bh0 - h0))
-    else:  # cabinet_door
-        panel = (t0, w0 * sy, h0 * sz)
-        body = (d0 * sx, panel[1] + (bw0 - w0), panel[2] + (bh0 - h0))
-        if mount == "wall":
-            support = pick(9, r.support_height, nom.support_height)
-
+    panel, body, picks_support = spec.sizes(nom, sx, sy, sz, mount)
+    support = pick(9, r.support_height, nom.support_height) if picks_support else nom.support_height
     rmax = pick(3, r.range_max, nom.joint_range[1])
-    if family == "drawer":
-        rmax = min(rmax, body[0] - 0.03 - GAP - 0.06)
-    if family == "sliding_lid":
-        rmax = min(rmax, panel[1] - 0.03)
+    if spec.max_travel is not None:
+        rmax = min(rmax, spec.max_travel(panel, body))
     mass = pick(4, r.panel_mass, nom.panel_mass)
     damping = pick(5, r.damping, nom.damping)
     friction = pick(6, r.frictionloss, nom.frictionloss)
@@ -385,9 +294,9 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
     bottom0 = _panel_bottom(nom)
     hfrac_nom = (nom.handle_position[1] - bottom0) / nom.panel_size[2]
     hrange = r.handle_height_frac
-    if family == "cabinet_door" and mount == "wall":
+    if mount == "wall":
         hrange = (1.0 - hrange[1], 1.0 - hrange[0])
-    if family == "sliding_lid":
+    if spec.top_face:
         hfrac_nom = nom.handle_position[1] / nom.panel_size[2]
     hfrac = pick(14, hrange, hfrac_nom)
 
@@ -396,21 +305,21 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
         joint_range=(0.0, rmax), damping=damping, frictionloss=friction, spring_stiffness=spring,
         handle_length=hlen, handle_radius=hrad, handle_standoff=hoff, handle_mass=hmass,
         handle_position=(lat, 0.0), hinge_side=side, success_fraction=nom.success_fraction,
-        mount=mount if family == "cabinet_door" else "floor", handle_shape=nom.handle_shape,
+        mount=mount if walls else "floor", handle_shape=nom.handle_shape,
         handle_vertical=nom.handle_vertical)
     # vertical position needs the panel bottom, which depends on the layout of the sampled sizes
     bottom = _panel_bottom_kw(kw)
-    vert = hfrac * panel[2] + (0.0 if family == "sliding_lid" else bottom)
+    vert = hfrac * panel[2] + (0.0 if spec.top_face else bottom)
     # clamp the bar onto the panel face (10 mm margin)
     half_w = hrad + 0.01
     half_l = hlen / 2 + 0.01
     lat_half, vert_half = (half_w, half_l) if nom.handle_vertical else (half_l, half_w)
-    if family == "sliding_lid":  # bar along x: lateral extent is the bar's thickness
+    if spec.top_face:  # bar along x: lateral extent is the bar's thickness
         lat_half, vert_half = (half_w, half_l) if not nom.handle_vertical else (half_l, half_w)
     lat = float(np.clip(lat, lat_half, panel[1] - lat_half))
     # The lid's bar may sit right over its front edge (a lip handle), so the hand clears the box.
-    lo_v = 0.0 if family == "sliding_lid" else bottom + vert_half
-    hi_v = (0.0 if family == "sliding_lid" else bottom) + panel[2] - vert_half
+    lo_v = 0.0 if spec.top_face else bottom + vert_half
+    hi_v = (0.0 if spec.top_face else bottom) + panel[2] - vert_half
     vert = float(np.clip(vert, lo_v, hi_v))
     kw["handle_position"] = (lat, vert)
     return MechanismParams(**kw)
@@ -418,18 +327,7 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
 
 def _panel_bottom_kw(kw: dict) -> float:
     """Height of the moving panel's bottom edge (lid: its top surface is irrelevant here)."""
-    fam = kw["family"]
-    t, w, h = kw["panel_size"]
-    D, W, H = kw["body_size"]
-    if fam == "drawer":
-        return H - 0.03 - GAP - h
-    if fam in ("sliding_door", "room_door"):
-        return FLOOR_CLEARANCE
-    if fam == "dishwasher":
-        return H - h
-    if fam == "cabinet_door":
-        return kw["support_height"] + H - 0.01 - h
-    return 0.0
+    return FAMILY_SPECS[kw["family"]].panel_bottom(kw)
 
 
 def _panel_bottom(p: MechanismParams) -> float:
@@ -488,124 +386,156 @@ def _hollow(prefix: str, x0, x1, y0, y1, z0, z1, wall, bottom=None) -> list:
     ]
 
 
-def _layout(p: MechanismParams) -> _Layout:
-    L = _Layout()
+def _layout_drawer(p: MechanismParams, L: _Layout) -> tuple | None:
+    """A drawer in an open-front cabinet with a divider and a lower front; slides out along +x. Returns the face's z extent (None: a top face)."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
+    wall = CABINET_WALL
+    _check(w <= W - 2 * wall - 2 * GAP + 1e-9, "panel_size", "drawer wider than the cabinet opening")
+    zt = H - wall - GAP
+    zb = zt - h
+    zdiv = zb - GAP - wall
+    _check(zdiv >= wall + 0.05, "panel_size", "drawer too high for the cabinet")
+    _check(D > 0.2, "body_size", "cabinet too shallow")
+    Dd = D - wall - GAP
+    _check(p.joint_range[1] <= Dd - 0.05, "joint_range", f"drawer travel must be <= depth - 0.05 = {Dd - 0.05:.3f}")
+    _check(t < 0.05, "panel_size", "drawer plate thickness must be < 0.05")
+    L.fixed = _hollow("cab_", -D, 0.0, -W / 2, W / 2, 0.0, H, wall)
+    L.fixed.append(_Box("cab_divider", (-D + wall, -W / 2 + wall, zdiv), (0.0, W / 2 - wall, zdiv + wall)))
+    L.fixed.append(_Box("cab_lower_front", (-t, -W / 2 + wall, wall), (0.0, W / 2 - wall, zdiv)))
+    y0, y1 = -w / 2, w / 2
+    L.moving = [
+        _Box("front", (-t, y0, zb), (0.0, y1, zt)),
+        _Box("side_l", (-Dd, y0, zb), (-t, y0 + t, zt - 0.02)),
+        _Box("side_r", (-Dd, y1 - t, zb), (-t, y1, zt - 0.02)),
+        _Box("back", (-Dd, y0 + t, zb), (-Dd + t, y1 - t, zt - 0.02)),
+        _Box("bottom", (-Dd + t, y0 + t, zb), (-t, y1 - t, zb + t)),
+    ]
+    L.joint_type, L.joint_axis = "slide", (1.0, 0.0, 0.0)
+    L.body_pos = (0.0, 0.0, (zb + zt) / 2)
+    L.face_point = (0.0, sgn * (w / 2 - lat), vert)
+    face_z = (zb, zt)
+    return face_z
+
+
+def _layout_frame(p: MechanismParams, L: _Layout, hinged: bool = False) -> tuple | None:
+    """A panel in a post-and-lintel frame: slides sideways (sliding door) or turns on an offset vertical hinge (room door). Returns the face's z extent (None: a top face)."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
+    fd, pw, Hf = D, W, H
+    zb, zt = FLOOR_CLEARANCE, FLOOR_CLEARANCE + h
+    _check(Hf >= zt + GAP, "body_size", "frame lower than the panel")
+    _check(pw < w / 2, "body_size", "frame posts too wide for the panel")
+    xb0, xb1 = -t - GAP - fd, -t - GAP
+    L.fixed = [
+        _Box("frame_post_l", (xb0, -w / 2 - pw / 2, 0.0), (xb1, -w / 2 + pw / 2, Hf - pw)),
+        _Box("frame_post_r", (xb0, w / 2 - pw / 2, 0.0), (xb1, w / 2 + pw / 2, Hf - pw)),
+        _Box("frame_lintel", (xb0, -w / 2 - pw / 2, Hf - pw), (xb1, w / 2 + pw / 2, Hf)),
+    ]
+    L.moving = [_Box("panel", (-t, -w / 2, zb), (0.0, w / 2, zt))]
+    L.face_point = (0.0, sgn * (w / 2 - lat), vert)
+    face_z = (zb, zt)
+    if not hinged:
+        L.joint_type, L.joint_axis = "slide", (0.0, sgn, 0.0)
+        L.body_pos = (0.0, 0.0, (zb + zt) / 2)
+    else:
+        L.joint_type = "hinge"
+        # left hinge (-y edge): free edge at +y moves to +x for rotation about -z
+        L.joint_axis = (0.0, 0.0, -1.0 if p.hinge_side == "left" else 1.0)
+        L.body_pos = (clear, sgn * w / 2, (zb + zt) / 2)
+    return face_z
+
+
+def _layout_lid(p: MechanismParams, L: _Layout) -> tuple | None:
+    """A lid on a box on a table; slides sideways; the handle is on its top face (a lip handle over the front edge). Returns the face's z extent (None: a top face)."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
+    _check(t < 0.05, "panel_size", "lid thickness must be < 0.05")
+    _check(w >= W and h >= D, "panel_size", "lid must cover the box")
+    _check(p.joint_range[1] <= w - 0.02, "joint_range", "lid travel must be <= lid width - 0.02")
+    sh = p.support_height
+    _check(sh >= 0.3, "support_height", "table must be >= 0.3 m high")
+    tab_d, tab_w, tab_t, leg = max(0.5, D + 0.1), max(0.7, W + 0.2), 0.03, 0.04
+    bx1 = -0.05
+    bx0 = bx1 - D
+    L.fixed = [
+        _Box("table_top", (-tab_d, -tab_w / 2, sh - tab_t), (0.0, tab_w / 2, sh)),
+        _Box("table_leg_fl", (-leg, -tab_w / 2, 0.0), (0.0, -tab_w / 2 + leg, sh - tab_t)),
+        _Box("table_leg_fr", (-leg, tab_w / 2 - leg, 0.0), (0.0, tab_w / 2, sh - tab_t)),
+        _Box("table_leg_bl", (-tab_d, -tab_w / 2, 0.0), (-tab_d + leg, -tab_w / 2 + leg, sh - tab_t)),
+        _Box("table_leg_br", (-tab_d, tab_w / 2 - leg, 0.0), (-tab_d + leg, tab_w / 2, sh - tab_t)),
+        _Box("box", (bx0, -W / 2, sh), (bx1, W / 2, sh + H)),
+    ]
+    cx = (bx0 + bx1) / 2
+    z0 = sh + H + GAP
+    lx1 = cx + h / 2
+    L.moving = [_Box("lid", (cx - h / 2, -w / 2, z0), (lx1, w / 2, z0 + t))]
+    L.joint_type, L.joint_axis = "slide", (0.0, sgn, 0.0)
+    L.body_pos = (cx, 0.0, z0 + t / 2)
+    L.face_point = (lx1 - vert, sgn * (w / 2 - lat), z0 + t)
+    L.normal = (0.0, 0.0, 1.0)
+    L.bar_axis = (0.0, 1.0, 0.0) if p.handle_vertical else (1.0, 0.0, 0.0)
+    face_z = None
+    return face_z
+
+
+def _layout_dishwasher(p: MechanismParams, L: _Layout) -> tuple | None:
+    """A door on a horizontal hinge at the bottom of a tub; its top moves toward +x. Returns the face's z extent (None: a top face)."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
+    wall = 0.02
+    zb = H - h
+    _check(zb >= 0.02, "panel_size", "door taller than the tub minus a 0.02 plinth")
+    _check(w <= W + 1e-9, "panel_size", "door wider than the tub")
+    _check(D > 0.2, "body_size", "tub too shallow")
+    L.fixed = _hollow("tub_", -D, -t - GAP, -W / 2, W / 2, 0.0, H, wall, bottom=zb - GAP)
+    L.moving = [_Box("panel", (-t, -w / 2, zb), (0.0, w / 2, H))]
+    L.joint_type, L.joint_axis = "hinge", (0.0, 1.0, 0.0)   # top moves toward +x
+    L.body_pos = (clear, 0.0, zb)
+    L.face_point = (0.0, sgn * (w / 2 - lat), vert)
+    face_z = (zb, H)
+    return face_z
+
+
+def _layout_cabinet(p: MechanismParams, L: _Layout) -> tuple | None:
+    """A door on an offset vertical hinge in front of a carcass, on the floor or on a wall. Returns the face's z extent (None: a top face)."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
+    wall = 0.018
+    sh = p.support_height
+    zt = sh + H - 0.01
+    zb = zt - h
+    _check(zb >= sh + 0.005, "panel_size", "door taller than the carcass")
+    _check(w <= W + 1e-9, "panel_size", "door wider than the carcass")
+    _check(D > 0.1, "body_size", "carcass too shallow")
+    if p.mount == "floor":
+        _check(sh == 0.0, "support_height", "a floor cabinet stands on the floor (support_height 0)")
+    else:
+        _check(sh >= 0.5, "support_height", "a wall cabinet's bottom must be >= 0.5 m high")
+    L.fixed = _hollow("carcass_", -D, -t - GAP, -W / 2, W / 2, sh, sh + H, wall,
+                      bottom=(zb - GAP - sh) if p.mount == "floor" else wall)
+    if p.mount == "wall":
+        L.fixed.append(_Box("wall", (-D - 0.05, -W / 2 - 0.3, 0.0), (-D, W / 2 + 0.3, sh + H + 0.1)))
+    L.moving = [_Box("panel", (-t, -w / 2, zb), (0.0, w / 2, zt))]
+    L.joint_type = "hinge"
+    L.joint_axis = (0.0, 0.0, -1.0 if p.hinge_side == "left" else 1.0)
+    L.body_pos = (clear, sgn * w / 2, (zb + zt) / 2)
+    L.face_point = (0.0, sgn * (w / 2 - lat), vert)
+    face_z = (zb, zt)
+    return face_z
+
+
+def _dims(p: MechanismParams):
+    """(t, w, h, D, W, H, lat, vert, sgn, clear) of a mechanism: panel and body sizes, handle
+    position, the y sign of the hinge / leading edge and the face-to-bar-axis clearance."""
     t, w, h = p.panel_size
     D, W, H = p.body_size
     lat, vert = p.handle_position
     sgn = -1.0 if p.hinge_side == "left" else 1.0   # y sign of the hinge / leading edge
     clear = p.handle_standoff + p.handle_radius       # face -> bar axis
-    fam = p.family
+    return t, w, h, D, W, H, lat, vert, sgn, clear
 
-    if fam == "drawer":
-        wall = 0.03
-        _check(w <= W - 2 * wall - 2 * GAP + 1e-9, "panel_size", "drawer wider than the cabinet opening")
-        zt = H - wall - GAP
-        zb = zt - h
-        zdiv = zb - GAP - wall
-        _check(zdiv >= wall + 0.05, "panel_size", "drawer too high for the cabinet")
-        _check(D > 0.2, "body_size", "cabinet too shallow")
-        Dd = D - wall - GAP
-        _check(p.joint_range[1] <= Dd - 0.05, "joint_range", f"drawer travel must be <= depth - 0.05 = {Dd - 0.05:.3f}")
-        _check(t < 0.05, "panel_size", "drawer plate thickness must be < 0.05")
-        L.fixed = _hollow("cab_", -D, 0.0, -W / 2, W / 2, 0.0, H, wall)
-        L.fixed.append(_Box("cab_divider", (-D + wall, -W / 2 + wall, zdiv), (0.0, W / 2 - wall, zdiv + wall)))
-        L.fixed.append(_Box("cab_lower_front", (-t, -W / 2 + wall, wall), (0.0, W / 2 - wall, zdiv)))
-        y0, y1 = -w / 2, w / 2
-        L.moving = [
-            _Box("front", (-t, y0, zb), (0.0, y1, zt)),
-            _Box("side_l", (-Dd, y0, zb), (-t, y0 + t, zt - 0.02)),
-            _Box("side_r", (-Dd, y1 - t, zb), (-t, y1, zt - 0.02)),
-            _Box("back", (-Dd, y0 + t, zb), (-Dd + t, y1 - t, zt - 0.02)),
-            _Box("bottom", (-Dd + t, y0 + t, zb), (-t, y1 - t, zb + t)),
-        ]
-        L.joint_type, L.joint_axis = "slide", (1.0, 0.0, 0.0)
-        L.body_pos = (0.0, 0.0, (zb + zt) / 2)
-        L.face_point = (0.0, sgn * (w / 2 - lat), vert)
-        face_z = (zb, zt)
-    elif fam in ("sliding_door", "room_door"):
-        fd, pw, Hf = D, W, H
-        zb, zt = FLOOR_CLEARANCE, FLOOR_CLEARANCE + h
-        _check(Hf >= zt + GAP, "body_size", "frame lower than the panel")
-        _check(pw < w / 2, "body_size", "frame posts too wide for the panel")
-        xb0, xb1 = -t - GAP - fd, -t - GAP
-        L.fixed = [
-            _Box("frame_post_l", (xb0, -w / 2 - pw / 2, 0.0), (xb1, -w / 2 + pw / 2, Hf - pw)),
-            _Box("frame_post_r", (xb0, w / 2 - pw / 2, 0.0), (xb1, w / 2 + pw / 2, Hf - pw)),
-            _Box("frame_lintel", (xb0, -w / 2 - pw / 2, Hf - pw), (xb1, w / 2 + pw / 2, Hf)),
-        ]
-        L.moving = [_Box("panel", (-t, -w / 2, zb), (0.0, w / 2, zt))]
-        L.face_point = (0.0, sgn * (w / 2 - lat), vert)
-        face_z = (zb, zt)
-        if fam == "sliding_door":
-            L.joint_type, L.joint_axis = "slide", (0.0, sgn, 0.0)
-            L.body_pos = (0.0, 0.0, (zb + zt) / 2)
-        else:
-            L.joint_type = "hinge"
-            # left hinge (-y edge): free edge at +y moves to +x for rotation about -z
-            L.joint_axis = (0.0, 0.0, -1.0 if p.hinge_side == "left" else 1.0)
-            L.body_pos = (clear, sgn * w / 2, (zb + zt) / 2)
-    elif fam == "sliding_lid":
-        _check(t < 0.05, "panel_size", "lid thickness must be < 0.05")
-        _check(w >= W and h >= D, "panel_size", "lid must cover the box")
-        _check(p.joint_range[1] <= w - 0.02, "joint_range", "lid travel must be <= lid width - 0.02")
-        sh = p.support_height
-        _check(sh >= 0.3, "support_height", "table must be >= 0.3 m high")
-        tab_d, tab_w, tab_t, leg = max(0.5, D + 0.1), max(0.7, W + 0.2), 0.03, 0.04
-        bx1 = -0.05
-        bx0 = bx1 - D
-        L.fixed = [
-            _Box("table_top", (-tab_d, -tab_w / 2, sh - tab_t), (0.0, tab_w / 2, sh)),
-            _Box("table_leg_fl", (-leg, -tab_w / 2, 0.0), (0.0, -tab_w / 2 + leg, sh - tab_t)),
-            _Box("table_leg_fr", (-leg, tab_w / 2 - leg, 0.0), (0.0, tab_w / 2, sh - tab_t)),
-            _Box("table_leg_bl", (-tab_d, -tab_w / 2, 0.0), (-tab_d + leg, -tab_w / 2 + leg, sh - tab_t)),
-            _Box("table_leg_br", (-tab_d, tab_w / 2 - leg, 0.0), (-tab_d + leg, tab_w / 2, sh - tab_t)),
-            _Box("box", (bx0, -W / 2, sh), (bx1, W / 2, sh + H)),
-        ]
-        cx = (bx0 + bx1) / 2
-        z0 = sh + H + GAP
-        lx1 = cx + h / 2
-        L.moving = [_Box("lid", (cx - h / 2, -w / 2, z0), (lx1, w / 2, z0 + t))]
-        L.joint_type, L.joint_axis = "slide", (0.0, sgn, 0.0)
-        L.body_pos = (cx, 0.0, z0 + t / 2)
-        L.face_point = (lx1 - vert, sgn * (w / 2 - lat), z0 + t)
-        L.normal = (0.0, 0.0, 1.0)
-        L.bar_axis = (0.0, 1.0, 0.0) if p.handle_vertical else (1.0, 0.0, 0.0)
-        face_z = None
-    elif fam == "dishwasher":
-        wall = 0.02
-        zb = H - h
-        _check(zb >= 0.02, "panel_size", "door taller than the tub minus a 0.02 plinth")
-        _check(w <= W + 1e-9, "panel_size", "door wider than the tub")
-        _check(D > 0.2, "body_size", "tub too shallow")
-        L.fixed = _hollow("tub_", -D, -t - GAP, -W / 2, W / 2, 0.0, H, wall, bottom=zb - GAP)
-        L.moving = [_Box("panel", (-t, -w / 2, zb), (0.0, w / 2, H))]
-        L.joint_type, L.joint_axis = "hinge", (0.0, 1.0, 0.0)   # top moves toward +x
-        L.body_pos = (clear, 0.0, zb)
-        L.face_point = (0.0, sgn * (w / 2 - lat), vert)
-        face_z = (zb, H)
-    else:  # cabinet_door
-        wall = 0.018
-        sh = p.support_height
-        zt = sh + H - 0.01
-        zb = zt - h
-        _check(zb >= sh + 0.005, "panel_size", "door taller than the carcass")
-        _check(w <= W + 1e-9, "panel_size", "door wider than the carcass")
-        _check(D > 0.1, "body_size", "carcass too shallow")
-        if p.mount == "floor":
-            _check(sh == 0.0, "support_height", "a floor cabinet stands on the floor (support_height 0)")
-        else:
-            _check(sh >= 0.5, "support_height", "a wall cabinet's bottom must be >= 0.5 m high")
-        L.fixed = _hollow("carcass_", -D, -t - GAP, -W / 2, W / 2, sh, sh + H, wall,
-                          bottom=(zb - GAP - sh) if p.mount == "floor" else wall)
-        if p.mount == "wall":
-            L.fixed.append(_Box("wall", (-D - 0.05, -W / 2 - 0.3, 0.0), (-D, W / 2 + 0.3, sh + H + 0.1)))
-        L.moving = [_Box("panel", (-t, -w / 2, zb), (0.0, w / 2, zt))]
-        L.joint_type = "hinge"
-        L.joint_axis = (0.0, 0.0, -1.0 if p.hinge_side == "left" else 1.0)
-        L.body_pos = (clear, sgn * w / 2, (zb + zt) / 2)
-        L.face_point = (0.0, sgn * (w / 2 - lat), vert)
-        face_z = (zb, zt)
+
+def _layout(p: MechanismParams) -> _Layout:
+    """The family's geometry (``FamilySpec.layout``), then the checks that the bar lies on its face."""
+    L = _Layout()
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
+    face_z = FAMILY_SPECS[p.family].layout(p, L)
 
     if face_z is not None:
         L.normal = (1.0, 0.0, 0.0)
@@ -628,6 +558,189 @@ def _layout(p: MechanismParams) -> _Layout:
         _check(-1e-9 <= vert <= h - ext_d + 1e-9, "handle_position",
                f"depth {vert:.3f} puts the bar off the lid (depth {h:.3f})")
     return L
+
+
+# --------------------------------------------------------------------------------------------------
+# Families as data: sizing rules (sampled scales -> panel and body sizes), travel limits, panel bottom
+# --------------------------------------------------------------------------------------------------
+def _sizes_drawer(nom, sx, sy, sz, mount):
+    (t0, _, h0), (d0, bw0, bh0) = nom.panel_size, nom.body_size
+    D, W, H = d0 * sx, bw0 * sy, bh0 * sz
+    return (t0, W - 2 * CABINET_WALL - 2 * GAP, h0 * sz), (D, W, H), False
+
+
+def _sizes_frame(nom, sx, sy, sz, mount):
+    (t0, w0, h0), (d0, bw0, bh0) = nom.panel_size, nom.body_size
+    panel = (t0, w0 * sy, h0 * sz)
+    return panel, (d0, bw0, FLOOR_CLEARANCE + panel[2] + (bh0 - FLOOR_CLEARANCE - h0)), False
+
+
+def _sizes_lid(nom, sx, sy, sz, mount):
+    (t0, w0, h0), (d0, bw0, bh0) = nom.panel_size, nom.body_size
+    body = (d0 * sx, bw0 * sy, bh0 * sz)
+    return (t0, body[1] + (w0 - bw0), body[0] + (h0 - d0)), body, True
+
+
+def _sizes_dishwasher(nom, sx, sy, sz, mount):
+    (t0, _, h0), (d0, bw0, bh0) = nom.panel_size, nom.body_size
+    body = (d0 * sx, bw0 * sy, bh0 * sz)
+    return (t0, body[1], body[2] - (bh0 - h0)), body, False
+
+
+def _sizes_cabinet(nom, sx, sy, sz, mount):
+    (t0, w0, h0), (d0, bw0, bh0) = nom.panel_size, nom.body_size
+    panel = (t0, w0 * sy, h0 * sz)
+    return panel, (d0 * sx, panel[1] + (bw0 - w0), panel[2] + (bh0 - h0)), mount == "wall"
+
+
+def _travel_drawer(panel, body):
+    return body[0] - CABINET_WALL - GAP - 0.06
+
+
+def _travel_lid(panel, body):
+    return panel[1] - LID_TRAVEL_MARGIN
+
+
+def _bottom_drawer(kw):
+    return kw["body_size"][2] - CABINET_WALL - GAP - kw["panel_size"][2]
+
+
+def _bottom_floor_clearance(kw):
+    return FLOOR_CLEARANCE
+
+
+def _bottom_zero(kw):
+    return 0.0
+
+
+def _bottom_dishwasher(kw):
+    return kw["body_size"][2] - kw["panel_size"][2]
+
+
+def _bottom_cabinet(kw):
+    return kw["support_height"] + kw["body_size"][2] - 0.01 - kw["panel_size"][2]
+
+
+@dataclass(frozen=True)
+class FamilySpec:
+    """Everything that makes a mechanism family: adding a family means adding one entry to
+    :data:`FAMILY_SPECS` (nominal values, randomization ranges, sizing rules, layout)."""
+
+    joint: str
+    """"slide" or "hinge"."""
+    moving_body: str
+    """Name of the moving body (under the mechanism's prefix)."""
+    nominal: dict
+    """Nominal ``MechanismParams`` fields (the thesis's values where it has the family)."""
+    ranges: "RandomizationRanges"
+    layout: Callable
+    """(params, _Layout) -> the face's z extent, or None for a top face: fills the geometry."""
+    sizes: Callable
+    """(nominal params, sx, sy, sz, mount) -> (panel_size, body_size, samples support_height)."""
+    max_travel: Callable | None
+    """(panel, body) -> the largest joint travel the geometry allows, or None (no limit)."""
+    panel_bottom: Callable
+    """(params as a dict) -> height of the moving panel's bottom edge."""
+    top_face: bool = False
+    """The handle sits on the part's top face (the lid), not on a vertical face."""
+    mounts: tuple = ("floor",)
+    wall_nominal: dict = field(default_factory=dict)
+    """Nominal fields replaced for the wall mount."""
+
+
+FAMILY_SPECS: dict[str, FamilySpec] = {
+    # Thesis values (facts.md); handles get standoff posts (the originals float in front of the face).
+    "drawer": FamilySpec(
+        joint="slide", moving_body="drawer", layout=_layout_drawer, sizes=_sizes_drawer, max_travel=_travel_drawer,
+        panel_bottom=_bottom_drawer, top_face=False, mounts=("floor",), wall_nominal={},
+        nominal=dict(
+            panel_size=(0.015, 0.9 - 2 * CABINET_WALL - 2 * GAP, 0.2), panel_mass=1.0,
+            body_size=(0.6, 0.9, 0.7), support_height=0.0, joint_range=(0.0, 0.48),
+            damping=8.0, frictionloss=0.0, spring_stiffness=0.0,
+            handle_length=0.36, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
+            handle_position=(0.418, 0.596), hinge_side="left", success_fraction=0.6),
+        ranges=RandomizationRanges(
+            size_scale=(0.85, 1.15), range_max=(0.35, 0.48), panel_mass=(0.5, 5.0), damping=(2.0, 15.0),
+            frictionloss=(0.0, 5.0), spring_stiffness=(5.0, 20.0), handle_length=(0.12, 0.36),
+            handle_lateral_frac=(0.4, 0.6), handle_height_frac=(0.45, 0.75), flip_probability=0.0)),
+    "sliding_door": FamilySpec(
+        joint="slide", moving_body="panel", layout=_layout_frame, sizes=_sizes_frame, max_travel=None,
+        panel_bottom=_bottom_floor_clearance, top_face=False, mounts=("floor",), wall_nominal={},
+        nominal=dict(
+            panel_size=(0.05, 0.9, 1.9), panel_mass=1.0,
+            body_size=(0.1, 0.1, 2.0), support_height=0.0, joint_range=(0.0, 2.0),
+            damping=1.0, frictionloss=0.0001, spring_stiffness=0.0,
+            handle_length=0.2, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
+            handle_position=(0.7, 0.85), hinge_side="left", success_fraction=0.25),
+        ranges=RandomizationRanges(
+            size_scale=(0.9, 1.1), range_max=(1.2, 2.0), panel_mass=(1.0, 15.0), damping=(0.5, 10.0),
+            frictionloss=(0.0, 5.0), spring_stiffness=(1.0, 5.0), handle_length=(0.15, 0.3),
+            handle_lateral_frac=(0.72, 0.85), handle_height_frac=(0.38, 0.52))),
+    "sliding_lid": FamilySpec(
+        joint="slide", moving_body="lid", layout=_layout_lid, sizes=_sizes_lid, max_travel=_travel_lid,
+        panel_bottom=_bottom_zero, top_face=True, mounts=("floor",), wall_nominal={},
+        nominal=dict(
+            panel_size=(0.01, 0.315, 0.21), panel_mass=0.02,
+            body_size=(0.2, 0.3, 0.1), support_height=0.625, joint_range=(0.0, 0.27),
+            damping=8.0, frictionloss=0.0, spring_stiffness=0.0,
+            handle_length=0.16, handle_radius=0.01, handle_standoff=0.05, handle_mass=0.01,
+            handle_position=(0.1575, 0.0), hinge_side="left", success_fraction=0.6,
+            # Bar along the slide axis, so that the robot grasps it from its side like a drawer handle
+            # (hand horizontal, fingers closing vertically) and pulls along e0 = -z_EE as in the thesis.
+            handle_shape="cylinder", handle_vertical=True),
+        ranges=RandomizationRanges(
+            size_scale=(0.9, 1.15), range_max=(0.2, 0.27), panel_mass=(0.02, 0.3), damping=(1.0, 10.0),
+            frictionloss=(0.0, 0.5), spring_stiffness=(0.5, 3.0), handle_length=(0.1, 0.16),
+            handle_radius=(0.0075, 0.0125), handle_lateral_frac=(0.35, 0.65),
+            handle_height_frac=(0.0, 0.05), handle_mass_scale=(0.5, 2.0), support_height=(0.55, 0.8))),
+    "room_door": FamilySpec(
+        joint="hinge", moving_body="panel", layout=functools.partial(_layout_frame, hinged=True), sizes=_sizes_frame, max_travel=None,
+        panel_bottom=_bottom_floor_clearance, top_face=False, mounts=("floor",), wall_nominal={},
+        nominal=dict(
+            panel_size=(0.05, 0.9, 1.9), panel_mass=1.0,
+            body_size=(0.1, 0.1, 2.0), support_height=0.0, joint_range=(0.0, math.pi / 2),
+            damping=4.0, frictionloss=0.001, spring_stiffness=0.0,
+            handle_length=0.2, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
+            handle_position=(0.7, 0.85), hinge_side="left", success_fraction=0.5),
+        ranges=RandomizationRanges(
+            size_scale=(0.9, 1.1), range_max=(math.radians(80), math.radians(110)), panel_mass=(1.0, 15.0),
+            damping=(1.0, 8.0), frictionloss=(0.0, 2.0), spring_stiffness=(1.0, 5.0),
+            handle_length=(0.12, 0.25), handle_lateral_frac=(0.72, 0.85), handle_height_frac=(0.38, 0.52))),
+    "dishwasher": FamilySpec(
+        joint="hinge", moving_body="panel", layout=_layout_dishwasher, sizes=_sizes_dishwasher, max_travel=None,
+        panel_bottom=_bottom_dishwasher, top_face=False, mounts=("floor",), wall_nominal={},
+        nominal=dict(
+            panel_size=(0.02, 0.6, 0.8), panel_mass=1.0,
+            body_size=(0.6, 0.6, 0.85), support_height=0.0, joint_range=(0.0, math.pi / 2),
+            damping=1.0, frictionloss=4.0, spring_stiffness=0.0,
+            handle_length=0.2, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.2,
+            handle_position=(0.3, 0.05 + 0.77), hinge_side="left", success_fraction=0.5),
+        ranges=RandomizationRanges(
+            size_scale=(0.9, 1.1), range_max=(math.radians(80), math.radians(90)), panel_mass=(1.0, 5.0),
+            damping=(0.5, 3.0), frictionloss=(2.0, 6.0), spring_stiffness=(1.0, 4.0),
+            handle_length=(0.15, 0.4), handle_lateral_frac=(0.4, 0.6), handle_height_frac=(0.85, 0.9625),
+            flip_probability=0.0)),
+    # Not in the thesis: a 0.4 x 0.6 x 0.018 kitchen cabinet door (values chosen, see module doc).
+    "cabinet_door": FamilySpec(
+        joint="hinge", moving_body="panel", layout=_layout_cabinet, sizes=_sizes_cabinet, max_travel=None,
+        panel_bottom=_bottom_cabinet, top_face=False, mounts=("floor", "wall"), wall_nominal=dict(_WALL_CABINET),
+        nominal=dict(
+            panel_size=(0.018, 0.4, 0.6), panel_mass=1.5,
+            body_size=(0.35, 0.404, 0.7), support_height=0.0, joint_range=(0.0, math.pi / 2),
+            damping=1.0, frictionloss=0.2, spring_stiffness=0.0,
+            handle_length=0.12, handle_radius=0.0075, handle_standoff=0.05, handle_mass=0.1,
+            handle_position=(0.3, 0.61), hinge_side="left", success_fraction=0.5),
+        ranges=RandomizationRanges(
+            size_scale=(0.85, 1.2), range_max=(math.radians(90), math.radians(120)), panel_mass=(0.8, 3.0),
+            damping=(0.3, 2.0), frictionloss=(0.0, 0.5), spring_stiffness=(0.2, 1.5),
+            handle_length=(0.08, 0.16), handle_lateral_frac=(0.7, 0.82), handle_height_frac=(0.8, 0.9),
+            support_height=(0.95, 1.15), wall_probability=0.5)),
+}
+FAMILIES: tuple[str, ...] = tuple(FAMILY_SPECS)
+SLIDE_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if spec.joint == "slide")
+HINGE_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if spec.joint == "hinge")
+#: The families' randomization ranges (derived; ``randomization_ranges(family)``).
+RANDOMIZATION: dict[str, RandomizationRanges] = {f: spec.ranges for f, spec in FAMILY_SPECS.items()}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -690,7 +803,7 @@ def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
         _box_geom(root, nm, b, (0.0, 0.0, 0.0), None, fixed_rgba)
         fixed_names.append(nm)
 
-    moving_name = prefix + {"drawer": "drawer", "sliding_lid": "lid"}.get(params.family, "panel")
+    moving_name = prefix + FAMILY_SPECS[params.family].moving_body
     body = root.add_body(name=moving_name, pos=list(L.body_pos))
     bp = np.array(L.body_pos)
     total_vol = sum(b.volume for b in L.moving)
