@@ -59,45 +59,60 @@ class JointQPProblem:
 def box_bounds(
     q: np.ndarray, qdot: np.ndarray, limits: RobotLimits, dt: float, use_acceleration_limits: bool = True
 ) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
-    """(lower, upper, relaxed) of eq. 5.49-5.50, each bound (7,) [rad/s].
+    """(lower, upper, relaxed) of eq. 5.49-5.50, each bound (7,) [rad/s], for finite q, qdot (7,).
 
     lower = max((q_min - q)/dt, qdot_min, qdot + qddot_min dt), upper = min(...). Where they
     cross (a joint already past a position limit, or moving faster than the acceleration limit
     lets it stop), the position bound is dropped first and zeta is pinned to the end of the
     velocity/acceleration interval that moves back toward the position range; if velocity and
     acceleration bounds cross too (|qdot| beyond qdot_max + qddot_max dt), the velocity bound
-    alone is kept and zeta is pinned to its end nearest qdot."""
-    v_max = np.asarray(limits.qdot_max, dtype=float)
-    a_max = np.asarray(limits.qddot_max, dtype=float)
-    return _box_bounds(
-        np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), np.asarray(limits.q_min, dtype=float),
-        np.asarray(limits.q_max, dtype=float), -v_max, v_max, a_max * dt if use_acceleration_limits else None, dt,
-    )
+    alone is kept and zeta is pinned to its end nearest qdot. (One implementation,
+    :func:`_joint_box`, shared with the joint QP's hot path.)"""
+    q_l, qdot_l = _finite7(q, "q"), _finite7(qdot, "qdot")
+    v_max = np.asarray(limits.qdot_max, dtype=float).tolist()
+    a_dt = (np.asarray(limits.qddot_max, dtype=float) * dt).tolist() if use_acceleration_limits else [0.0] * 7
+    lower, upper, relaxed = [], [], []
+    for i, (qi, qdi, q_min, q_max, vm, ad) in enumerate(zip(q_l, qdot_l, limits.q_min, limits.q_max, v_max, a_dt)):
+        lo, hi, crossed = _joint_box(qi, qdi, float(q_min), float(q_max), -vm, vm, ad, use_acceleration_limits, dt)
+        lower.append(lo)
+        upper.append(hi)
+        if crossed:
+            relaxed.append(i)
+    return np.array(lower), np.array(upper), tuple(relaxed)
 
 
-def _box_bounds(q, qdot, q_min, q_max, v_min, v_max, a_max_dt, dt):
-    """box_bounds on float arrays: v_min = -qdot_max; a_max_dt = qddot_max * dt, or None without
-    acceleration limits. Returns new arrays (the inputs are never written)."""
-    pos_lo = (q_min - q) / dt  # eq. 5.46
-    pos_hi = (q_max - q) / dt
-    if a_max_dt is not None:
-        hard_lo = np.maximum(v_min, qdot - a_max_dt)  # eq. 5.47-5.48
-        hard_hi = np.minimum(v_max, qdot + a_max_dt)
+def _finite7(x, name: str) -> list[float]:
+    values = np.asarray(x, dtype=float).ravel().tolist()
+    if len(values) != 7 or not math.isfinite(sum(values)):
+        raise ValueError(f"{name} must be 7 finite values, got {x!r}")
+    return values
+
+
+def _joint_box(qi: float, qdi: float, q_min: float, q_max: float, v_min: float, v_max: float, a_dt: float,
+               acc: bool, dt: float) -> tuple[float, float, bool]:
+    """(lower, upper, relaxed) of one joint: eqs. 5.46-5.50 with the relaxation of :func:`box_bounds`,
+    on Python floats (the hot path; numpy calls on 7-vectors cost more than the arithmetic)."""
+    pos_lo = (q_min - qi) / dt  # eq. 5.46
+    pos_hi = (q_max - qi) / dt
+    if acc:  # eq. 5.47-5.48
+        t = qdi - a_dt
+        hard_lo = v_min if v_min >= t else t
+        t = qdi + a_dt
+        hard_hi = v_max if v_max <= t else t
     else:
         hard_lo, hard_hi = v_min, v_max  # eq. 5.47
-    lower, upper = np.maximum(pos_lo, hard_lo), np.minimum(pos_hi, hard_hi)  # eq. 5.49-5.50
-    relaxed = []
-    crossed = lower > upper + _FEAS_TOL
-    if crossed.any():
-        for i in np.flatnonzero(crossed):
-            relaxed.append(int(i))
-            if hard_lo[i] <= hard_hi[i]:
-                value = hard_hi[i] if pos_lo[i] > hard_hi[i] else hard_lo[i]
-            else:
-                value = np.clip(qdot[i], -v_max[i], v_max[i])
-            lower[i] = upper[i] = value
-    upper = np.maximum(upper, lower)  # remove sub-tolerance crossings
-    return lower, upper, tuple(relaxed)
+    lo = pos_lo if pos_lo >= hard_lo else hard_lo  # eq. 5.49-5.50
+    hi = pos_hi if pos_hi <= hard_hi else hard_hi
+    crossed = lo > hi + _FEAS_TOL
+    if crossed:
+        if hard_lo <= hard_hi:
+            lo = hi = hard_hi if pos_lo > hard_hi else hard_lo
+        else:
+            v = qdi if qdi >= -v_max else -v_max
+            lo = hi = v if v <= v_max else v_max
+    if not hi >= lo:  # remove sub-tolerance crossings
+        hi = lo
+    return lo, hi, crossed
 
 
 class JointVelocityQP:
@@ -145,38 +160,16 @@ class JointVelocityQP:
         P = Jt @ J + self._reg_eye  # eq. 5.44 + eps I
         c = -(Jt @ np.asarray(v_total, dtype=float))  # -a, eq. 5.45
         torque = self.config.use_torque_limits
-        q_l = np.asarray(q, dtype=float).tolist()
-        qdot_l = np.asarray(qdot, dtype=float).tolist()
-        bias_l = np.asarray(bias_torque, dtype=float).tolist() if torque else [0.0] * 7
-        if not (len(q_l) == len(qdot_l) == len(bias_l) == 7 and math.isfinite(sum(q_l) + sum(qdot_l) + sum(bias_l))):
-            return self._assemble_numpy(P, c, q, qdot, bias_torque)
-        # The bounds, one joint at a time on Python floats: ~25 numpy calls on 7-vectors cost
-        # more than this loop. Same arithmetic as box_bounds and the numpy path, operation by
-        # operation (np.maximum(a, b) = a if a >= b else b for numbers).
+        q_l, qdot_l = _finite7(q, "q"), _finite7(qdot, "qdot")
+        bias_l = _finite7(bias_torque, "bias_torque") if torque else [0.0] * 7
+        # The bounds, one joint at a time on Python floats (eqs. 5.46-5.50: _joint_box).
         dt, acc, tol = self.control_dt, self._a_max_dt is not None, _FEAS_TOL
         lower, upper, h_l, h_u, relaxed, infeasible = [], [], [], [], [], False
         for qi, qdi, bi, (q_min, q_max, v_min, v_max, a_dt, tau_min, tau_max, kd, gain) in zip(
                 q_l, qdot_l, bias_l, self._joint_constants):
-            pos_lo = (q_min - qi) / dt  # eq. 5.46
-            pos_hi = (q_max - qi) / dt
-            if acc:  # eq. 5.47-5.48
-                t = qdi - a_dt
-                hard_lo = v_min if v_min >= t else t
-                t = qdi + a_dt
-                hard_hi = v_max if v_max <= t else t
-            else:
-                hard_lo, hard_hi = v_min, v_max
-            lo = pos_lo if pos_lo >= hard_lo else hard_lo  # eq. 5.49-5.50
-            hi = pos_hi if pos_hi <= hard_hi else hard_hi
-            if lo > hi + tol:  # crossed: relaxed as in box_bounds
+            lo, hi, crossed = _joint_box(qi, qdi, q_min, q_max, v_min, v_max, a_dt, acc, dt)
+            if crossed:
                 relaxed.append(len(lower))  # (the joint's index)
-                if hard_lo <= hard_hi:
-                    lo = hi = hard_hi if pos_lo > hard_hi else hard_lo
-                else:
-                    v = qdi if qdi >= -v_max else -v_max
-                    lo = hi = v if v <= v_max else v_max
-            if not hi >= lo:
-                hi = lo
             lower.append(lo)
             upper.append(hi)
             if torque:  # eq. 5.53-5.55, and the interval check of solve()
@@ -197,20 +190,6 @@ class JointVelocityQP:
         problem = make(JointQPProblem, P=P, c=c, lower=lower, upper=upper, G=G, h_l=h_l, h_u=h_u, relaxed_joints=relaxed)
         return problem, infeasible
 
-    def _assemble_numpy(self, P, c, q, qdot, bias_torque) -> tuple[JointQPProblem, bool]:
-        """_assemble with numpy (any input, e.g. nan, inf or the wrong length)."""
-        qdot = np.asarray(qdot, dtype=float)
-        lower, upper, relaxed = _box_bounds(np.asarray(q, dtype=float), qdot, self._q_min, self._q_max, self._v_min,
-                                            self._v_max, self._a_max_dt, self.control_dt)
-        G = h_l = h_u = None
-        infeasible = False
-        if self.config.use_torque_limits:
-            offset = self.kd * qdot - np.asarray(bias_torque, dtype=float)
-            G, h_l, h_u = self._G, self._tau_min + offset, self._tau_max + offset  # eq. 5.53-5.55
-            gain = self.torque_gain
-            infeasible = bool(np.any(np.maximum(h_l / gain, lower) > np.minimum(h_u / gain, upper) + _FEAS_TOL))
-        return JointQPProblem(P, c, lower, upper, G, h_l, h_u, relaxed), infeasible
-
     def solve(self, J: np.ndarray, v_total: np.ndarray, q: np.ndarray, qdot: np.ndarray, bias_torque: np.ndarray) -> JointQPResult:
         """zeta* for one control step (arguments as in ``build``); never raises."""
         start = time.perf_counter()
@@ -218,7 +197,10 @@ class JointVelocityQP:
             # Kp dt + Kd is diagonal, so each torque row is an interval on one joint: _assemble
             # checks it against the box up front instead of relying on the solver's
             # infeasibility detection.
-            problem, infeasible = self._assemble(J, v_total, q, qdot, bias_torque)
+            try:
+                problem, infeasible = self._assemble(J, v_total, q, qdot, bias_torque)
+            except ValueError:  # q, qdot or the bias torque not 7 finite values
+                return JointQPResult(np.zeros(7), "failed_non_finite_input", time.perf_counter() - start)
             if infeasible:
                 return JointQPResult(np.zeros(7), "infeasible_torque", time.perf_counter() - start, problem.relaxed_joints)
             qdot_star, status = self._solve(problem)

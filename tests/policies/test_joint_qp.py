@@ -95,6 +95,11 @@ def test_solver_is_reused_consistently():
     np.testing.assert_allclose(qp.solve(J, v, q, qdot, bias).qdot, first, atol=1e-7)
 
 
+def test_box_bounds_rejects_non_finite_input():
+    with pytest.raises(ValueError, match="qdot"):
+        box_bounds(LIMITS.q_mid, np.full(7, np.nan), LIMITS, DT)
+
+
 def test_garbage_input_does_not_raise():
     res = JointVelocityQP(CFG, LIMITS, DT).solve(np.full((6, 7), np.nan), np.ones(6), LIMITS.q_mid, np.zeros(7), np.zeros(7))
     assert not res.ok and np.all(res.qdot == 0)

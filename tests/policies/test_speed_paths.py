@@ -16,7 +16,7 @@ from policies._records import make
 from policies.classical import ClassicalPolicy, _yaw_rot
 from policies.config import ClassicalPolicyConfig, JointQPConfig, OnlineEstimationConfig, RobotLimits, SplitterConfig
 from policies.estimation import ButterworthFilter, OnlineDirectionEstimator, butterworth_coefficients, pca_direction
-from policies.joint_qp import JointQPProblem, JointQPResult, JointVelocityQP, box_bounds
+from policies.joint_qp import JointQPProblem, JointQPResult, JointVelocityQP
 from policies.planner import PlannerInput, PlannerOutput
 from policies.splitting import SplitResult, adaptive_scaling, make_splitter, mid_range_joint_velocity
 
@@ -37,12 +37,37 @@ def test_make_equals_the_constructor(cls):
     assert pickle.loads(pickle.dumps(made)).__dict__.keys() == made.__dict__.keys()
 
 
+def _numpy_box_bounds(q, qdot, limits, dt, use_acceleration_limits=True):
+    """Eqs. 5.46-5.50 and box_bounds's relaxation with numpy: the readable reference (the package
+    has one implementation, on floats, ``policies.joint_qp._joint_box``)."""
+    q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
+    q_min, q_max = np.asarray(limits.q_min, dtype=float), np.asarray(limits.q_max, dtype=float)
+    v_max = np.asarray(limits.qdot_max, dtype=float)
+    v_min = -v_max
+    pos_lo, pos_hi = (q_min - q) / dt, (q_max - q) / dt  # eq. 5.46
+    if use_acceleration_limits:
+        a_max_dt = np.asarray(limits.qddot_max, dtype=float) * dt
+        hard_lo, hard_hi = np.maximum(v_min, qdot - a_max_dt), np.minimum(v_max, qdot + a_max_dt)  # 5.47-5.48
+    else:
+        hard_lo, hard_hi = v_min, v_max
+    lower, upper = np.maximum(pos_lo, hard_lo), np.minimum(pos_hi, hard_hi)  # eq. 5.49-5.50
+    relaxed = []
+    for i in np.flatnonzero(lower > upper + 1e-9):
+        relaxed.append(int(i))
+        if hard_lo[i] <= hard_hi[i]:
+            value = hard_hi[i] if pos_lo[i] > hard_hi[i] else hard_lo[i]
+        else:
+            value = np.clip(qdot[i], -v_max[i], v_max[i])
+        lower[i] = upper[i] = value
+    return lower, np.maximum(upper, lower), tuple(relaxed)
+
+
 def _numpy_joint_problem(qp, J, v, q, qdot, bias):
-    """The joint QP's data with the public box_bounds and numpy (the pre-optimization build)."""
+    """The joint QP's data with numpy (the pre-optimization build)."""
     cfg = qp.config
     P = J.T @ J + cfg.regularization * np.eye(7)
     c = -J.T @ v
-    lower, upper, relaxed = box_bounds(q, qdot, LIMITS, DT, cfg.use_acceleration_limits)
+    lower, upper, relaxed = _numpy_box_bounds(q, qdot, LIMITS, DT, cfg.use_acceleration_limits)
     out = {"P": P, "c": c, "lower": lower, "upper": upper, "relaxed": relaxed}
     if cfg.use_torque_limits:
         tau = np.asarray(LIMITS.tau_max)
@@ -65,8 +90,14 @@ def test_joint_qp_float_path_is_the_numpy_build(config):
         q = rng.uniform(q_min - 0.3, q_max + 0.3)  # some past a limit
         qdot = rng.normal(size=7) * rng.choice([0.5, 3.0])  # some beyond qdot_max + qddot_max dt
         bias = rng.normal(size=7) * rng.choice([5.0, 60.0])
-        if trial % 25 == 0:  # non-finite input takes the numpy path
+        if trial % 25 == 0:  # non-finite input: a clear error, and solve() a safe zero command
             [q, qdot, bias][trial % 3][trial % 7] = np.nan
+            if trial % 3 < 2 or config.use_torque_limits:
+                with pytest.raises(ValueError, match="finite"):
+                    qp._assemble(J, v, q, qdot, bias)
+                res = qp.solve(J, v, q, qdot, bias)
+                assert res.status == "failed_non_finite_input" and np.all(res.qdot == 0)
+                continue
         problem, infeasible = qp._assemble(J, v, q, qdot, bias)
         ref = _numpy_joint_problem(qp, J, v, q, qdot, bias)
         for name in ("P", "c", "lower", "upper", "h_l", "h_u", "G"):
