@@ -220,8 +220,20 @@ class DoorEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = self._check_options(options)
-        rng = self.np_random
-        cfg = self.config
+        params = self._build_scene(options)
+        self._place_robot(params.family, options.get("misalignment"))
+        self._start_episode()
+        obs = self._observation()
+        info = self._info(terms=None, success=False, failure=None)
+        info["mechanism"] = params
+        info["misalignment"] = self._placement.misalignment
+        info["misalignment_side"] = self._placement.misalignment_side
+        info["reset_tries"] = self._placement.tries
+        return obs, info
+
+    def _build_scene(self, options: dict[str, Any]) -> MechanismParams:
+        """Draw the family, the mechanism (``mechanism_sampler``) and its world pose; compile the scene."""
+        rng, cfg = self.np_random, self.config
         family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
         params = options.get("mechanism") or self.mechanism_sampler(family, rng, cfg.randomization)
         if cfg.mechanism_overrides:
@@ -233,15 +245,22 @@ class DoorEnv(gym.Env):
         self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio)
         self._idx = SceneIndices.from_model(self.model, self.mechanism)
         self.data = mujoco.MjData(self.model)
+        return params
+
+    def _place_robot(self, family: str, misalignment: float | None) -> None:
+        """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""
         try:
-            self._placement = place_robot(self.model, self.data, self._idx, self.mechanism, cfg, rng,
-                                          misalignment=options.get("misalignment"))
+            self._placement = place_robot(self.model, self.data, self._idx, self.mechanism, self.config,
+                                          self.np_random, misalignment=misalignment)
         except PlacementError as err:
             raise RuntimeError(f"reset: could not place the robot for {family}: {err}") from err
-        if cfg.grasp == "weld":
+        if self.config.grasp == "weld":
             self._activate_weld()
         self._close_renderer()
-        idx, d = self._idx, self.data
+
+    def _start_episode(self) -> None:
+        """Per-episode state: odometry origin, slices and buffers, sensor bias and delay line, peaks."""
+        idx, d, rng, s = self._idx, self.data, self.np_random, self.config.sensors
         self._base_pose0 = d.qpos[idx.robot.base_qpos].copy()
         x0, y0, yaw0 = self._base_pose0
         self._odom_origin = (x0, y0, yaw0, np.cos(yaw0), np.sin(yaw0))
@@ -249,7 +268,6 @@ class DoorEnv(gym.Env):
         self._sl = _Slices(idx.robot)
         self._jac_buf = np.zeros((6, self.model.nv))
         self._handle_in_grasp0 = self._handle_in_grasp()
-        s = cfg.sensors
         self._wrench_bias = np.concatenate([
             rng.normal(0.0, s.wrench_bias_std[0], 3), rng.normal(0.0, s.wrench_bias_std[1], 3)])
         self._wrench_history = [self._wrench_ee_true()] * (s.wrench_delay_steps + 1)
@@ -261,13 +279,6 @@ class DoorEnv(gym.Env):
         self._contact_loss_steps = 0
         self._steps = 0
         self._needs_reset = False
-        obs = self._observation()
-        info = self._info(terms=None, success=False, failure=None)
-        info["mechanism"] = params
-        info["misalignment"] = self._placement.misalignment
-        info["misalignment_side"] = self._placement.misalignment_side
-        info["reset_tries"] = self._placement.tries
-        return obs, info
 
     @staticmethod
     def _check_options(options: Any) -> dict[str, Any]:
