@@ -67,18 +67,13 @@ def box_bounds(
     velocity/acceleration interval that moves back toward the position range; if velocity and
     acceleration bounds cross too (|qdot| beyond qdot_max + qddot_max dt), the velocity bound
     alone is kept and zeta is pinned to its end nearest qdot. (One implementation,
-    :func:`_joint_box`, shared with the joint QP's hot path.)"""
+    :func:`_box_rows`, shared with the joint QP's hot path.)"""
     q_l, qdot_l = _finite7(q, "q"), _finite7(qdot, "qdot")
     v_max = np.asarray(limits.qdot_max, dtype=float).tolist()
     a_dt = (np.asarray(limits.qddot_max, dtype=float) * dt).tolist() if use_acceleration_limits else [0.0] * 7
-    lower, upper, relaxed = [], [], []
-    for i, (qi, qdi, q_min, q_max, vm, ad) in enumerate(zip(q_l, qdot_l, limits.q_min, limits.q_max, v_max, a_dt)):
-        lo, hi, crossed = _joint_box(qi, qdi, float(q_min), float(q_max), -vm, vm, ad, use_acceleration_limits, dt)
-        lower.append(lo)
-        upper.append(hi)
-        if crossed:
-            relaxed.append(i)
-    return np.array(lower), np.array(upper), tuple(relaxed)
+    joints = [(float(lo), float(hi), -vm, vm, ad) for lo, hi, vm, ad in zip(limits.q_min, limits.q_max, v_max, a_dt)]
+    lower, upper, relaxed = _box_rows(q_l, qdot_l, joints, use_acceleration_limits, dt)
+    return np.array(lower), np.array(upper), relaxed
 
 
 def _finite7(x, name: str) -> list[float]:
@@ -88,31 +83,36 @@ def _finite7(x, name: str) -> list[float]:
     return values
 
 
-def _joint_box(qi: float, qdi: float, q_min: float, q_max: float, v_min: float, v_max: float, a_dt: float,
-               acc: bool, dt: float) -> tuple[float, float, bool]:
-    """(lower, upper, relaxed) of one joint: eqs. 5.46-5.50 with the relaxation of :func:`box_bounds`,
-    on Python floats (the hot path; numpy calls on 7-vectors cost more than the arithmetic)."""
-    pos_lo = (q_min - qi) / dt  # eq. 5.46
-    pos_hi = (q_max - qi) / dt
-    if acc:  # eq. 5.47-5.48
-        t = qdi - a_dt
-        hard_lo = v_min if v_min >= t else t
-        t = qdi + a_dt
-        hard_hi = v_max if v_max <= t else t
-    else:
-        hard_lo, hard_hi = v_min, v_max  # eq. 5.47
-    lo = pos_lo if pos_lo >= hard_lo else hard_lo  # eq. 5.49-5.50
-    hi = pos_hi if pos_hi <= hard_hi else hard_hi
-    crossed = lo > hi + _FEAS_TOL
-    if crossed:
-        if hard_lo <= hard_hi:
-            lo = hi = hard_hi if pos_lo > hard_hi else hard_lo
+def _box_rows(q: list, qdot: list, joints: list, acc: bool, dt: float) -> tuple[list, list, tuple[int, ...]]:
+    """(lower, upper, relaxed) of eqs. 5.46-5.50 with the relaxation of :func:`box_bounds`, the one
+    implementation, on Python floats (the hot path: numpy calls on 7-vectors cost more than the
+    arithmetic). ``joints``: per joint (q_min, q_max, v_min, v_max, qddot_max dt, ...)."""
+    lower, upper, relaxed = [], [], []
+    for i, (qi, qdi, lim) in enumerate(zip(q, qdot, joints)):
+        q_min, q_max, v_min, v_max, a_dt = lim[:5]
+        pos_lo = (q_min - qi) / dt  # eq. 5.46
+        pos_hi = (q_max - qi) / dt
+        if acc:  # eq. 5.47-5.48
+            t = qdi - a_dt
+            hard_lo = v_min if v_min >= t else t
+            t = qdi + a_dt
+            hard_hi = v_max if v_max <= t else t
         else:
-            v = qdi if qdi >= -v_max else -v_max
-            lo = hi = v if v <= v_max else v_max
-    if not hi >= lo:  # remove sub-tolerance crossings
-        hi = lo
-    return lo, hi, crossed
+            hard_lo, hard_hi = v_min, v_max  # eq. 5.47
+        lo = pos_lo if pos_lo >= hard_lo else hard_lo  # eq. 5.49-5.50
+        hi = pos_hi if pos_hi <= hard_hi else hard_hi
+        if lo > hi + _FEAS_TOL:  # crossed: relaxed
+            relaxed.append(i)
+            if hard_lo <= hard_hi:
+                lo = hi = hard_hi if pos_lo > hard_hi else hard_lo
+            else:
+                v = qdi if qdi >= -v_max else -v_max
+                lo = hi = v if v <= v_max else v_max
+        if not hi >= lo:  # remove sub-tolerance crossings
+            hi = lo
+        lower.append(lo)
+        upper.append(hi)
+    return lower, upper, tuple(relaxed)
 
 
 class JointVelocityQP:
@@ -162,25 +162,20 @@ class JointVelocityQP:
         torque = self.config.use_torque_limits
         q_l, qdot_l = _finite7(q, "q"), _finite7(qdot, "qdot")
         bias_l = _finite7(bias_torque, "bias_torque") if torque else [0.0] * 7
-        # The bounds, one joint at a time on Python floats (eqs. 5.46-5.50: _joint_box).
-        dt, acc, tol = self.control_dt, self._a_max_dt is not None, _FEAS_TOL
-        lower, upper, h_l, h_u, relaxed, infeasible = [], [], [], [], [], False
-        for qi, qdi, bi, (q_min, q_max, v_min, v_max, a_dt, tau_min, tau_max, kd, gain) in zip(
-                q_l, qdot_l, bias_l, self._joint_constants):
-            lo, hi, crossed = _joint_box(qi, qdi, q_min, q_max, v_min, v_max, a_dt, acc, dt)
-            if crossed:
-                relaxed.append(len(lower))  # (the joint's index)
-            lower.append(lo)
-            upper.append(hi)
-            if torque:  # eq. 5.53-5.55, and the interval check of solve()
-                offset = kd * qdi - bi
+        # The bounds on Python floats (eqs. 5.46-5.50: _box_rows), then the torque rows per joint.
+        lower, upper, relaxed = _box_rows(q_l, qdot_l, self._joint_constants, self._a_max_dt is not None,
+                                          self.control_dt)
+        h_l, h_u, infeasible, tol = [], [], False, _FEAS_TOL
+        if torque:
+            for lo, hi, qdi, bi, (_, _, _, _, _, tau_min, tau_max, kd, gain) in zip(
+                    lower, upper, qdot_l, bias_l, self._joint_constants):
+                offset = kd * qdi - bi  # eq. 5.53-5.55, and the interval check of solve()
                 hl, hu = tau_min + offset, tau_max + offset
                 h_l.append(hl)
                 h_u.append(hu)
                 t_lo, t_hi = hl / gain, hu / gain
                 if (t_lo if t_lo >= lo else lo) > (t_hi if t_hi <= hi else hi) + tol:
                     infeasible = True
-        relaxed = tuple(relaxed)
         if torque:  # (one fromiter is cheaper than four np.array of lists)
             lower, upper, h_l, h_u = np.fromiter(lower + upper + h_l + h_u, float, 28).reshape(4, 7)
             G = self._G
