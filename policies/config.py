@@ -444,6 +444,9 @@ V2_INITIAL = InitialEstimationConfig(probe_time=0.15, settle_time=0.25)
 V2_ONLINE = OnlineEstimationConfig(haptic_rate=2.0, haptic_force_ref=10.0, cutoff_hz=1.0)
 V2_PROFILE = VelocityProfileConfig(rate_init=10.0, rate_regular=10.0)
 V2_SPLITTER = SplitterConfig(mid_range_rate=0.2)
+#: k = 0.1 1/s instead of the thesis's 0.2 (tuning seeds 0-49 of room door, cabinet door and dishwasher:
+#: 148/150 opened against 143/150 at 0.2, 139/150 at 0.35, 136/150 at 0.5, 121/150 with k = 0).
+V2_ANGULAR = AngularPlannerConfig(k=0.1)
 
 
 @dataclass(frozen=True)
@@ -465,7 +468,7 @@ class ClassicalPolicyConfig:
     initial: InitialEstimationConfig = field(default_factory=lambda: V2_INITIAL)
     online: OnlineEstimationConfig = field(default_factory=lambda: V2_ONLINE)
     profile: VelocityProfileConfig = field(default_factory=lambda: V2_PROFILE)
-    angular: AngularPlannerConfig = field(default_factory=AngularPlannerConfig)
+    angular: AngularPlannerConfig = field(default_factory=lambda: V2_ANGULAR)
     splitter: SplitterConfig = field(default_factory=lambda: V2_SPLITTER)
     joint_qp: JointQPConfig = field(default_factory=JointQPConfig)
     limits: RobotLimits = field(default_factory=RobotLimits)
@@ -535,7 +538,7 @@ class ClassicalPolicyConfig:
         return cls(
             control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
             initial=InitialEstimationConfig(), online=OnlineEstimationConfig(), profile=VelocityProfileConfig(),
-            splitter=SplitterConfig(), mechanism_type=MechanismTypeConfig(enabled=False),
+            angular=AngularPlannerConfig(), splitter=SplitterConfig(), mechanism_type=MechanismTypeConfig(enabled=False),
             recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False),
         )
 

@@ -18,6 +18,7 @@ def test_thesis_preset_matches_the_printed_nominal_values():
     assert cfg.control_dt == pytest.approx(1 / 240) and cfg.n_total == 1100 and cfg.total_iterations == 1100
     assert cfg.n_startup == 110 and cfg.buffer_length == 110  # eq. 2.1: floor(N_total / 10); L_buff = N_start-up
     assert not (cfg.mechanism_type.enabled or cfg.recovery.enabled or cfg.force.enabled)
+    assert cfg.angular.k == 0.2  # eq. 5.6's gain as printed (the v2 default uses 0.1)
     assert cfg.per_iteration() == cfg  # nothing physical to convert
     cfg = ClassicalPolicyConfig.thesis(control_dt=0.05, n_total=400)
     assert cfg.control_dt == 0.05 and cfg.n_total == 400
