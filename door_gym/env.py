@@ -21,8 +21,6 @@ from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE, action_scale  # noqa: E402  (the observation contract)
 
-_OBS_SIZE = OBS_SIZE
-_OBS_SLICES = tuple((k, s.start, s.stop) for k, s in OBS_SLICE.items())
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
 #: Keys ``reset(options=...)`` accepts.
 RESET_OPTIONS = ("family", "mechanism", "misalignment")
@@ -482,7 +480,7 @@ class DoorEnv(gym.Env):
     def _observation(self):
         d, r = self.data, self._idx.robot
         cfg = self.config.sensors
-        flat = np.empty(_OBS_SIZE)  # filled in OBS_KEYS order, converted to float32 once
+        flat = np.empty(OBS_SIZE)  # filled in OBS_KEYS order, converted to float32 once
         sl = self._sl
         flat[0:7] = d.qpos[sl.arm_qpos]
         flat[7:14] = d.qvel[sl.arm_dof]
@@ -517,7 +515,7 @@ class DoorEnv(gym.Env):
         obs = flat.astype(np.float32)
         if self.config.flat_obs:
             return obs
-        return {k: obs[a:b] for k, a, b in _OBS_SLICES}
+        return {k: obs[sl] for k, sl in OBS_SLICE.items()}
 
     def _zero_observation(self):
         obs = {k: np.zeros(self._dict_space[k].shape, np.float32) for k, _ in OBS_KEYS}
