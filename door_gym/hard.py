@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from door_gym.registration import HARD_IDS as _HARD_IDS
+from door_gym.registration import GENTLE_ID as _GENTLE_ID, HARD_IDS as _HARD_IDS
 from door_gym.config import EnvConfig, ResetConfig, SensorConfig
 from door_gym.env import DoorEnv
 from door_gym.model.mechanisms import FAMILIES, RandomizationRanges, randomization_ranges, sample_params
@@ -110,8 +110,32 @@ class HardDoorEnv(DoorEnv):
                          mechanism_sampler=sampler)
 
 
+#: Gentle-handling defaults: the hard mechanisms three times heavier, more damped and stiffer in dry
+#: friction, misalignment up to +-75 deg, and a fixture that tolerates only 70 N at the handle.
+GENTLE_MECHANISM = dict(HARD_MECHANISM, mass_scale=3.0, damping_scale=3.0, friction_scale=3.0)
+GENTLE_RESET = ResetConfig(misalignment=(-np.deg2rad(75), np.deg2rad(75)))
+GENTLE_MAX_FORCE = 70.0
+
+
+class GentleDoorEnv(HardDoorEnv):
+    """The residual-RL benchmark distribution (``door_gym/GentleAnyMechanism-v1``): the hard task with
+    :data:`GENTLE_MECHANISM`, :data:`GENTLE_RESET` and ``SafetyConfig.max_force`` =
+    :data:`GENTLE_MAX_FORCE`. The classical v2 policy fails 10-20 % of it, nearly always on the force
+    limit (docs/residual_rl.md). Arguments as for :class:`HardDoorEnv`; ``overrides`` apply on top."""
+
+    def __init__(self, config: EnvConfig | None = None, mechanism: dict[str, Any] | None = None,
+                 render_mode: str | None = None, width: int = 640, height: int = 480,
+                 family: str | None = None, **overrides: Any) -> None:
+        if config is None:
+            config = hard_config(family or "any", reset=GENTLE_RESET, max_force=GENTLE_MAX_FORCE)
+            family = None
+        super().__init__(config=config, mechanism={**GENTLE_MECHANISM, **(mechanism or {})}, render_mode=render_mode,
+                         width=width, height=height, family=family, **overrides)
+
+
 #: Hard id per family ("any" -> ``door_gym/HardAnyMechanism-v1``).
 HARD_IDS = _HARD_IDS
+GENTLE_ID = _GENTLE_ID
 
-__all__ = ["HardDoorEnv", "HardMechanismSampler", "hard_config", "hard_ranges", "HARD_SENSORS", "HARD_RESET",
+__all__ = ["HardDoorEnv", "GentleDoorEnv", "GENTLE_MECHANISM", "GENTLE_RESET", "GENTLE_MAX_FORCE", "GENTLE_ID", "HardMechanismSampler", "hard_config", "hard_ranges", "HARD_SENSORS", "HARD_RESET",
            "HARD_MECHANISM", "HARD_IDS"]

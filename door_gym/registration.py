@@ -10,6 +10,7 @@
 | ``door_gym/CabinetDoor-v1`` | cabinet door (small vertical hinge) | 300 |
 | ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
 | ``door_gym/Hard<Stem>-v1`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
+| ``door_gym/GentleAnyMechanism-v1`` | hard, heavier, wider misalignment, 70 N force limit (``door_gym.hard.GentleDoorEnv``; the residual-RL benchmark) | 400 |
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ FAMILY_TO_ID: dict[str, str] = {fam: f"door_gym/{stem}-{VERSION}" for stem, (fam
 #: family (or "any") -> hard id.
 HARD_IDS: dict[str, str] = {fam: f"door_gym/Hard{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
 
+#: The residual-RL benchmark distribution (door_gym.hard.GentleDoorEnv).
+GENTLE_ID = f"door_gym/GentleAnyMechanism-{VERSION}"
+
 
 def register_all() -> None:
     """Register every id once (idempotent)."""
@@ -40,3 +44,5 @@ def register_all() -> None:
                               (f"door_gym/Hard{stem}-{VERSION}", "door_gym.hard:HardDoorEnv")):
             if env_id not in registry:
                 register(id=env_id, entry_point=entry, max_episode_steps=steps, kwargs={"family": family})
+    if GENTLE_ID not in registry:
+        register(id=GENTLE_ID, entry_point="door_gym.hard:GentleDoorEnv", max_episode_steps=400, kwargs={"family": "any"})

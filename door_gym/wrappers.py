@@ -92,8 +92,10 @@ def load_entry_point(spec: str):
     return getattr(importlib.import_module(module), attr)
 
 
-def default_base_policy():
-    return load_entry_point(DEFAULT_BASE_POLICY)(controller="c2")
+def default_base_policy(env=None):
+    """The classical pipeline (c2); bound to ``env`` (its control period and force limit) if given."""
+    cls = load_entry_point(DEFAULT_BASE_POLICY)
+    return cls.for_env(env, controller="c2") if env is not None else cls(controller="c2")
 
 
 class _ObservationBuilder:
@@ -184,9 +186,12 @@ class ResidualWrapper(gym.Wrapper):
 
     def __init__(self, env: gym.Env, base_policy=None, scale: float | np.ndarray = 0.1,
                  include_base_action: bool = True, include_direction: bool = True, flat: bool = True,
-                 obs_scale=None) -> None:
+                 obs_scale=None, residual_penalty: float = 0.0) -> None:
         super().__init__(env)
-        self.base_policy = base_policy if base_policy is not None else default_base_policy()
+        if not (residual_penalty >= 0 and np.isfinite(residual_penalty)):
+            raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty!r}")
+        self.residual_penalty = float(residual_penalty)
+        self.base_policy = base_policy if base_policy is not None else default_base_policy(env)
         try:
             self._base_policy_blob = pickle.dumps(self.base_policy)
         except Exception:  # noqa: BLE001 - an unpicklable base policy only makes the wrapper unpicklable
@@ -266,6 +271,11 @@ class ResidualWrapper(gym.Wrapper):
         info["base_action"] = base.astype(np.float32)
         info["residual_action"] = residual.astype(np.float32)
         info["env_action"] = env_action
+        if self.residual_penalty:
+            # keeps the correction small unless it pays: - w * mean(a_agent^2), a_agent in [-1, 1]
+            penalty = self.residual_penalty * float(np.mean(np.square(np.asarray(action, dtype=np.float64))))
+            reward = float(reward) - penalty
+            info["residual_penalty"] = penalty
         if terminated:
             # No bootstrapping from a terminal observation: skip the base policy (its input may be
             # the env's zero observation after a physics failure).

@@ -1,23 +1,25 @@
-"""Residual SAC vs the classical base policy alone vs SAC from scratch on the hard task distribution.
+"""Residual SAC vs the classical base policy alone vs SAC from scratch, several training seeds each.
 
 Usage::
 
-    python -m scripts.residual_experiment                 # full run (fits ~60 min on 2 CPU cores)
-    python -m scripts.residual_experiment --steps 2000 --test-episodes 4 --eval-episodes 2 \\
-        --out /tmp/rx --doc /tmp/rx/residual_rl.md --plot /tmp/rx/curves.png   # smoke test
+    python -m scripts.residual_experiment                 # full run (see docs/residual_rl.md for its wall time)
+    python -m scripts.residual_experiment --steps 2000 --seeds 0 --test-episodes 4 --eval-episodes 2 \\
+        --out /tmp/rx --doc /tmp/rx/residual_rl.md --json /tmp/rx/residual_rl.json \\
+        --plot /tmp/rx/curves.png                         # smoke test
 
 What it does (all numbers in the report are computed here):
 
-1. measures the cost of an env step with the base policy and of a SAC gradient step, and, if the
-   planned budget would not fit in ``--fit-minutes``, lowers ``--steps`` (both agents get the same);
-2. evaluates the base policy (``ClassicalPolicy(controller="c2")``) on the ``--test-episodes``
-   seeded test episodes (seeds ``--test-seed`` ...) and on the periodic-evaluation episodes;
-3. trains residual SAC and SAC from scratch (``door_gym_lab.train_residual.train``, one after the
-   other, same env steps, same network, same update ratio) with periodic seeded evaluations;
-4. evaluates both final agents through ``door_gym_lab.train_residual.load_agent`` (raw env
+1. evaluates the base policy (``ClassicalPolicy.for_env(env, controller="c2")``: bound to the env's
+   control period and force limit) on the ``--test-episodes`` seeded test episodes (seeds
+   ``--test-seed`` ...) and on the periodic-evaluation episodes;
+2. trains residual SAC and SAC from scratch for every seed of ``--seeds``
+   (``door_gym_lab.train_residual.train``, same env steps, network and update ratio), ``--workers``
+   runs at a time, with periodic seeded evaluations;
+3. evaluates every final agent through ``door_gym_lab.train_residual.load_agent`` (raw env
    observations, as the evaluation runner does) on the same test episodes;
-5. plots the learning curves (``--plot``) and writes the results block of ``--doc`` (between
-   ``<!-- BEGIN RESULTS -->`` and ``<!-- END RESULTS -->``) and ``OUT/results.json``.
+4. plots the learning curves (``--plot``), writes the results block of ``--doc`` (between
+   ``<!-- BEGIN RESULTS -->`` and ``<!-- END RESULTS -->``), the headline numbers to ``--json`` and
+   everything to ``OUT/results.json``.
 """
 
 from __future__ import annotations
@@ -38,16 +40,17 @@ import numpy as np
 
 import door_gym  # noqa: F401
 from policies.classical import ClassicalPolicy
+from door_gym.registration import GENTLE_ID
 from door_gym_lab.train_residual import evaluate, load_agent, make_vec_env, train, wrap_env, resolve_config
 
 BEGIN, END = "<!-- BEGIN RESULTS -->", "<!-- END RESULTS -->"
 
 
 class _BasePolicyAgent:
-    """The base policy as a raw-observation agent (reset + predict)."""
+    """The base policy as a raw-observation agent (reset + predict), bound to ``env``."""
 
-    def __init__(self) -> None:
-        self.policy = ClassicalPolicy(controller="c2")
+    def __init__(self, env) -> None:
+        self.policy = ClassicalPolicy.for_env(env, controller="c2")
 
     def reset(self) -> None:
         self.policy.reset()
@@ -64,42 +67,6 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     c = (p + z * z / (2 * n)) / d
     h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
     return (max(0.0, c - h), min(1.0, c + h))
-
-
-def measure_costs(cfg: dict[str, Any], n_steps: int = 300, n_grad: int = 150) -> dict[str, float]:
-    """ms per env step (residual wrapper incl. base policy; from scratch) and per SAC gradient step."""
-    import torch as th
-
-    from door_gym_lab.train_residual import build_model
-
-    th.set_num_threads(int(cfg["threads"]))
-    out = {}
-    for name, residual in (("residual", True), ("scratch", False)):
-        c = resolve_config({**cfg, "residual": residual, "n_envs": 1})
-        env = wrap_env(gym.make(c.env_id, **c.env_kwargs), c)
-        env.reset(seed=0)
-        rng = np.random.default_rng(0)
-        t0 = time.perf_counter()
-        for i in range(n_steps):
-            a = np.zeros(10, np.float32) if residual else rng.uniform(-0.05, 0.05, 10).astype(np.float32)
-            _, _, te, tr, _ = env.step(a)
-            if te or tr:
-                env.reset(seed=i + 1)
-        out[f"env_step_ms_{name}"] = 1000 * (time.perf_counter() - t0) / n_steps
-    c = resolve_config({**cfg, "residual": True, "n_envs": 1, "learning_starts": 0, "progress": False})
-    venv = make_vec_env(c, None)
-    model = build_model(c, venv, None)
-    model.learn(max(c.batch_size, 200), progress_bar=False)  # fill the buffer a little
-    t0 = time.perf_counter()
-    model.train(gradient_steps=n_grad, batch_size=c.batch_size)
-    out["grad_step_ms"] = 1000 * (time.perf_counter() - t0) / n_grad
-    t0 = time.perf_counter()
-    obs = venv.reset()
-    for _ in range(200):
-        model.predict(obs, deterministic=False)
-    out["predict_ms"] = 1000 * (time.perf_counter() - t0) / 200
-    venv.close()
-    return out
 
 
 def moving_success(monitor_dir: Path, window: int = 50) -> tuple[np.ndarray, np.ndarray]:
@@ -129,10 +96,13 @@ def summarize(res: dict[str, Any]) -> dict[str, Any]:
     return {"success_rate": k / n, "k": k, "n": n, "ci95": wilson(k, n), "mean_return": res["mean_return"],
             "mean_length": float(np.mean(res["lengths"])),
             "per_family": {f: [int(sum(v)), len(v)] for f, v in sorted(fam.items())},
-            "failures": dict(Counter(res["failures"])), "successes": [bool(x) for x in res["successes"]]}
+            "failures": dict(Counter(res["failures"])), "successes": [bool(x) for x in res["successes"]],
+            "families": list(res["families"]), "peak_forces": [float(x) for x in res.get("peak_forces", [])]}
 
 
-def plot(curves: dict[str, Any], base_eval_rate: float, base_test_rate: float, path: Path, title: str) -> None:
+def plot(curves: dict[str, list[dict[str, Any]]], base_eval_rate: float, base_test_rate: float, path: Path,
+         title: str) -> None:
+    """Left: periodic evaluation success per training seed; right: training-episode moving average."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,10 +110,12 @@ def plot(curves: dict[str, Any], base_eval_rate: float, base_test_rate: float, p
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     colors = {"residual SAC": "tab:blue", "SAC from scratch": "tab:orange"}
-    for name, c in curves.items():
-        axes[0].plot(c["eval_t"], c["eval_success"], "o-", color=colors.get(name), label=name)
-        if len(c["train_t"]):
-            axes[1].plot(c["train_t"], c["train_ma"], color=colors.get(name), label=name)
+    for name, runs in curves.items():
+        for j, c in enumerate(runs):
+            lab = name if j == 0 else None
+            axes[0].plot(c["eval_t"], c["eval_success"], "o-", color=colors.get(name), alpha=0.75, label=lab, ms=3)
+            if len(c["train_t"]):
+                axes[1].plot(c["train_t"], c["train_ma"], color=colors.get(name), alpha=0.75, label=lab)
     for ax in axes:
         ax.axhline(base_eval_rate if ax is axes[0] else base_test_rate, color="k", ls="--",
                    label="base policy (c2)")
@@ -151,14 +123,51 @@ def plot(curves: dict[str, Any], base_eval_rate: float, base_test_rate: float, p
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success rate")
-    axes[0].set_title("periodic evaluation (fixed seeds, deterministic)")
-    axes[1].set_title("training episodes (moving average of 50)")
+    axes[0].set_title("periodic evaluation (fixed seeds), one line per training seed", fontsize=9)
+    axes[1].set_title("training episodes (moving average of 50)", fontsize=9)
     axes[0].legend(loc="best", fontsize=8)
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def seed_interval(values: list[float], level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, lo, hi): Student-t interval of the mean over training seeds (no width for one seed)."""
+    v = np.asarray(values, dtype=float)
+    m = float(v.mean())
+    if len(v) < 2:
+        return m, m, m
+    from scipy.stats import t
+
+    h = float(t.ppf(0.5 + level / 2, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
+    return m, max(0.0, m - h), min(1.0, m + h)
+
+
+def _train_and_test(job: dict[str, Any]) -> dict[str, Any]:
+    """One training run and its test evaluation (a process-pool job)."""
+    import torch as th
+
+    th.set_num_threads(1)
+    out = Path(job["out"])
+    t0 = time.perf_counter()
+    train(job["cfg"], out)
+    train_s = time.perf_counter() - t0
+    agent = load_agent(out / "model.zip")
+    env = gym.make(job["cfg"]["env_id"])
+    t0 = time.perf_counter()
+    summary = summarize(evaluate(agent, env, job["test_seeds"], raw=True))
+    env.close()
+    summary["train_wall_s"] = train_s
+    summary["test_wall_s"] = time.perf_counter() - t0
+    with open(out / "eval.csv") as fh:
+        ev = list(csv.DictReader(fh))
+    tt, ma = moving_success(out / "monitor")
+    summary["curve"] = {"eval_t": [float(r["timesteps"]) for r in ev],
+                        "eval_success": [float(r["success_rate"]) for r in ev],
+                        "train_t": [float(x) for x in tt], "train_ma": [float(x) for x in ma]}
+    return summary
 
 
 def fmt_rate(s: dict[str, Any]) -> str:
@@ -190,163 +199,215 @@ def write_doc(doc: Path, block: str) -> None:
     doc.write_text(pre + BEGIN + "\n" + block.strip() + "\n" + END + post)
 
 
+def _per_family(summaries: list[dict[str, Any]]) -> dict[str, list[int]]:
+    """family -> [successes, episodes] pooled over runs."""
+    out: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for sm in summaries:
+        for f, (k, n) in sm["per_family"].items():
+            out[f][0] += k
+            out[f][1] += n
+    return dict(out)
+
+
+def _force_stats(summaries: list[dict[str, Any]]) -> dict[str, str]:
+    """family -> "median / p95" of the per-episode peak |F| [N], pooled over runs."""
+    per: dict[str, list[float]] = defaultdict(list)
+    for sm in summaries:
+        for f, v in zip(sm["families"], sm["peak_forces"]):
+            if np.isfinite(v):
+                per[f].append(v)
+                per["all"].append(v)
+    return {f: f"{np.median(v):.0f} / {np.percentile(v, 95):.0f}" for f, v in per.items()}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m scripts.residual_experiment", description=__doc__.split("\n\n")[0])
-    p.add_argument("--env", default="door_gym/HardAnyMechanism-v1")
-    p.add_argument("--steps", type=int, default=100_000, help="env steps per agent (may be lowered to fit --fit-minutes)")
-    p.add_argument("--fit-minutes", type=float, default=48.0, help="wall-clock budget of the whole experiment")
-    p.add_argument("--test-episodes", type=int, default=50)
+    p.add_argument("--env", default=GENTLE_ID)
+    p.add_argument("--steps", type=int, default=40_000, help="env steps per training run")
+    p.add_argument("--seeds", default="0,1,2", help="training seeds (one run per agent and seed)")
+    p.add_argument("--workers", type=int, default=2, help="training runs at a time (processes)")
+    p.add_argument("--test-episodes", type=int, default=100)
     p.add_argument("--test-seed", type=int, default=10_000)
-    p.add_argument("--eval-episodes", type=int, default=12)
+    p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--eval-freq", type=int, default=10_000)
     p.add_argument("--eval-seed", type=int, default=100_000)
     p.add_argument("--scale", type=float, default=0.05)
+    p.add_argument("--residual-penalty", type=float, default=0.5, help="reward - w * mean(residual action^2)")
     p.add_argument("--net-arch", default="256,256")
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--train-freq", type=int, default=2)
     p.add_argument("--gradient-steps", type=int, default=1)
     p.add_argument("--critic-warmup", type=int, default=5000)
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results/residual/experiment")
     p.add_argument("--doc", default="docs/residual_rl.md")
+    p.add_argument("--json", default="docs/residual_rl.json")
     p.add_argument("--plot", default="docs/img/residual_learning_curves.png")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
+    seeds = [int(x) for x in a.seeds.split(",") if x.strip()]
+    if not seeds:
+        raise ValueError("--seeds: give at least one training seed, e.g. 0,1,2")
+    if a.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {a.workers}")
     t_start = time.perf_counter()
     version = code_version()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     common = dict(env_id=a.env, algo="sac", scale=a.scale, net_arch=[int(x) for x in a.net_arch.split(",")],
                   batch_size=a.batch_size, train_freq=a.train_freq, gradient_steps=a.gradient_steps,
-                  eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed, seed=a.seed,
-                  checkpoint_freq=max(a.steps // 4, 1000), progress=not a.no_progress, threads=1)
+                  eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed,
+                  checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps)
 
-    # 1. costs and budget
-    costs = measure_costs(common)
-    ratio = a.gradient_steps / a.train_freq
-    per_step_s = {k: (costs[f"env_step_ms_{k}"] + costs["predict_ms"] + ratio * costs["grad_step_ms"]) / 1000
-                  for k in ("residual", "scratch")}
-    ep_len_guess = 150
-    n_evals = a.steps // max(a.eval_freq, 1) + 2
-    eval_s = (n_evals * a.eval_episodes + a.test_episodes) * ep_len_guess * 2 * costs["env_step_ms_residual"] / 1000
-    budget_s = a.fit_minutes * 60 - (time.perf_counter() - t_start) - 3 * eval_s
-    steps = a.steps
-    est = steps * (per_step_s["residual"] + per_step_s["scratch"])
-    if est > budget_s:
-        steps = max(1000, int(budget_s / (per_step_s["residual"] + per_step_s["scratch"]) // 5000 * 5000) or 1000)
-        print(f"budget: {a.steps} steps would take ~{est / 60:.0f} min; lowered to {steps}", flush=True)
-    costs.update(est_train_min_per_agent={k: steps * v / 60 for k, v in per_step_s.items()})
-    print("costs", json.dumps(costs, indent=1), flush=True)
-
-    # 2. base policy
-    test_seeds = range(a.test_seed, a.test_seed + a.test_episodes)
+    # 1. base policy
+    test_seeds = list(range(a.test_seed, a.test_seed + a.test_episodes))
     eval_seeds = range(a.eval_seed, a.eval_seed + a.eval_episodes)
     raw_env = gym.make(a.env)
-    base = _BasePolicyAgent()
+    base = _BasePolicyAgent(raw_env)
     t0 = time.perf_counter()
     base_test = summarize(evaluate(base, raw_env, test_seeds, raw=True))
     base_eval = summarize(evaluate(base, raw_env, eval_seeds, raw=True))
+    raw_env.close()
     print(f"base policy: test {fmt_rate(base_test)}, eval {base_eval['success_rate']:.2f} "
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
-    # 3. training
-    runs = {"residual SAC": ("residual_sac", True), "SAC from scratch": ("scratch_sac", False)}
-    results: dict[str, Any] = {}
-    curves: dict[str, Any] = {}
-    for name, (sub, residual) in runs.items():
-        cfg = {**common, "residual": residual, "steps": steps,
-               "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual}
-        t0 = time.perf_counter()
-        train(cfg, out / sub)
-        train_s = time.perf_counter() - t0
-        # 4. test through load_agent (raw observations, as the evaluation runner)
-        agent = load_agent(out / sub / "model.zip")
-        t0 = time.perf_counter()
-        summary = summarize(evaluate(agent, raw_env, test_seeds, raw=True))
-        summary["train_wall_s"] = train_s
-        summary["test_wall_s"] = time.perf_counter() - t0
-        results[name] = summary
-        with open(out / sub / "eval.csv") as fh:
-            ev = list(csv.DictReader(fh))
-        tt, ma = moving_success(out / sub / "monitor")
-        curves[name] = {"eval_t": [float(r["timesteps"]) for r in ev],
-                        "eval_success": [float(r["success_rate"]) for r in ev], "train_t": tt, "train_ma": ma}
-        results[name]["eval_curve"] = {"timesteps": curves[name]["eval_t"], "success_rate": curves[name]["eval_success"]}
-        print(f"{name}: test {fmt_rate(summary)} (train {train_s / 60:.1f} min)", flush=True)
+    # 2.-3. training runs and their tests
+    agents = {"residual SAC": ("residual_sac", True), "SAC from scratch": ("scratch_sac", False)}
+    jobs = []
+    for name, (sub, residual) in agents.items():
+        for sd in seeds:
+            cfg = {**common, "residual": residual, "seed": sd, "residual_penalty": a.residual_penalty if residual else 0.0,
+                   "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual}
+            jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
+                         "test_seeds": test_seeds})
+    results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    import multiprocessing as mp
 
-    # 5. plot and report
+    from tqdm.auto import tqdm
+
+    t_train = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=min(a.workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+        futs = {ex.submit(_train_and_test, j): j for j in jobs}
+        bar = tqdm(total=len(jobs), desc="training runs", unit="run", file=sys.stderr, disable=a.no_progress)
+        for f in as_completed(futs):
+            j = futs[f]
+            sm = f.result()
+            results[j["name"]][seeds.index(j["seed"])] = sm
+            bar.update()
+            print(f"{j['name']} seed {j['seed']}: test {fmt_rate(sm)} (train {sm['train_wall_s'] / 60:.1f} min)",
+                  flush=True)
+        bar.close()
+    train_wall_min = (time.perf_counter() - t_train) / 60
+
+    # 4. plot, JSON and report
+    curves = {name: [sm["curve"] for sm in runs] for name, runs in results.items()}
     plot(curves, base_eval["success_rate"], base_test["success_rate"], Path(a.plot),
-         f"{a.env}: residual SAC vs base policy vs SAC from scratch ({steps} env steps each)")
+         f"{a.env}: residual SAC vs base policy vs SAC from scratch ({a.steps} env steps per run)")
     total_min = (time.perf_counter() - t_start) / 60
-    res_s, scr_s = results["residual SAC"], results["SAC from scratch"]
-    both = sum(x and y for x, y in zip(res_s["successes"], base_test["successes"]))
-    gained = sum(x and not y for x, y in zip(res_s["successes"], base_test["successes"]))
-    lost = sum(y and not x for x, y in zip(res_s["successes"], base_test["successes"]))
-    json.dump({"env": a.env, "steps": steps, "costs": costs, "base_policy": base_test, "base_policy_eval_seeds": base_eval,
-               "agents": results, "total_minutes": total_min, "args": vars(a)},
-              open(out / "results.json", "w"), indent=1, default=str)
+    res_runs, scr_runs = results["residual SAC"], results["SAC from scratch"]
+    res_rates = [sm["success_rate"] for sm in res_runs]
+    scr_rates = [sm["success_rate"] for sm in scr_runs]
+    res_m, res_lo, res_hi = seed_interval(res_rates)
+    scr_m, scr_lo, scr_hi = seed_interval(scr_rates)
+    base_fail = 1.0 - base_test["success_rate"]
+    res_fail = 1.0 - res_m
+    halved = res_fail <= 0.5 * base_fail
+    headline = {
+        "env_id": a.env, "test_episodes": a.test_episodes, "test_seeds": [a.test_seed, a.test_seed + a.test_episodes - 1],
+        "training_seeds": seeds, "steps_per_run": a.steps,
+        "base": {"success": base_test["success_rate"], "ci95_wilson": list(base_test["ci95"])},
+        "residual": {"success": res_rates, "success_mean": res_m, "ci95_seeds": [res_lo, res_hi]},
+        "scratch": {"success": scr_rates, "success_mean": scr_m, "ci95_seeds": [scr_lo, scr_hi]},
+        "failure_rate": {"base": base_fail, "residual_mean": res_fail},
+        "residual_halves_base_failures": bool(halved),
+        "total_minutes": total_min,
+    }
+    Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+    with open(a.json, "w") as fh:
+        json.dump(headline, fh, indent=1)
+        fh.write("\n")
+    with open(out / "results.json", "w") as fh:
+        json.dump({"headline": headline, "base_policy": base_test, "base_policy_eval_seeds": base_eval,
+                   "agents": results, "args": vars(a)}, fh, indent=1, default=str)
 
-    families = sorted(set(base_test["per_family"]) | set(res_s["per_family"]))
-    fam_rows = "\n".join(
-        f"| {f} | " + " | ".join(
-            "{}/{}".format(*s["per_family"].get(f, [0, 0])) for s in (base_test, res_s, scr_s)) + " |"
-        for f in families)
-    fail_rows = "\n".join(
-        f"| {k} | " + " | ".join(str(s["failures"].get(k, 0)) for s in (base_test, res_s, scr_s)) + " |"
-        for k in sorted(set(base_test["failures"]) | set(res_s["failures"]) | set(scr_s["failures"])))
-    delta = res_s["success_rate"] - base_test["success_rate"]
-    if gained + lost == 0:
-        verdict = "The residual agent succeeds on exactly the same test episodes as the base policy."
-    else:
-        verdict = (f"Paired over the same {base_test['n']} test episodes, the residual agent turns {gained} of the base "
-                   f"policy's failures into successes and {lost} of its successes into failures (net {delta:+.2f}).")
+    def seed_row(name: str, runs: list[dict[str, Any]], m: float, lo: float, hi: float) -> str:
+        per = ", ".join(f"{sm['success_rate']:.2f}" for sm in runs)
+        return (f"| {name} | **{m:.3f}** (95% t-interval over seeds {lo:.3f}-{hi:.3f}) | {per} | "
+                f"{np.mean([sm['mean_return'] for sm in runs]):.2f} | {np.mean([sm['mean_length'] for sm in runs]):.0f} |")
+
+    fam_b, fam_r, fam_s = base_test["per_family"], _per_family(res_runs), _per_family(scr_runs)
+    families = sorted(set(fam_b) | set(fam_r))
+    fam_rows = "\n".join(f"| {f} | " + " | ".join("{}/{}".format(*d.get(f, [0, 0])) for d in (fam_b, fam_r, fam_s)) + " |"
+                         for f in families)
+    frc_b, frc_r, frc_s = _force_stats([base_test]), _force_stats(res_runs), _force_stats(scr_runs)
+    frc_rows = "\n".join(f"| {f} | {frc_b.get(f, '-')} | {frc_r.get(f, '-')} | {frc_s.get(f, '-')} |"
+                         for f in families + ["all"])
+
+    def pooled_fail(runs):
+        c = Counter()
+        for sm in runs:
+            c.update(sm["failures"])
+        return c
+
+    fb, fr, fs = Counter(base_test["failures"]), pooled_fail(res_runs), pooled_fail(scr_runs)
+    fail_rows = "\n".join(f"| {k} | {fb.get(k, 0)} | {fr.get(k, 0)} | {fs.get(k, 0)} |" for k in sorted(set(fb) | set(fr) | set(fs)))
+    paired = []
+    for sd, sm in zip(seeds, res_runs):
+        gained = sum(x and not y for x, y in zip(sm["successes"], base_test["successes"]))
+        lost = sum(y and not x for x, y in zip(sm["successes"], base_test["successes"]))
+        paired.append(f"seed {sd}: +{gained} / -{lost}")
+    verdict = ("**Target met**: the residual agent's mean failure rate "
+               f"{res_fail:.3f} is at most half the base policy's {base_fail:.3f}." if halved else
+               f"**Target missed**: the residual agent's mean failure rate {res_fail:.3f} is not at most half the base "
+               f"policy's {base_fail:.3f} (half: {0.5 * base_fail:.3f}).")
     img = os.path.relpath(Path(a.plot).resolve(), Path(a.doc).resolve().parent)
+    n_tr = len(res_runs[0]["curve"]["eval_t"]) if res_runs else 0
     block = f"""
-Generated by `python -m scripts.residual_experiment` on {time.strftime('%Y-%m-%d %H:%M')} (total {total_min:.0f} min,
-2 CPU cores shared with other jobs; torch 1 thread; code: {version}). Task `{a.env}`; test: {a.test_episodes} seeded episodes
-(seeds {a.test_seed}-{a.test_seed + a.test_episodes - 1}), the same for every agent; periodic evaluation during
-training: {a.eval_episodes} other fixed seeds (from {a.eval_seed}) every {a.eval_freq} steps.
+Generated by `python -m scripts.residual_experiment` on {time.strftime('%Y-%m-%d %H:%M')} (total {total_min:.0f} min
+on 2 CPU cores, {a.workers} training runs at a time, torch 1 thread each; training and testing
+{train_wall_min:.0f} min; code: {version}). Task `{a.env}`; test: {a.test_episodes} seeded episodes (seeds
+{a.test_seed}-{a.test_seed + a.test_episodes - 1}), the same for every agent and seed; training seeds {', '.join(map(str, seeds))};
+periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {a.eval_seed}) every {a.eval_freq} steps
+({n_tr} points). Headline numbers also in `{a.json}`.
 
-**Budget.** Measured costs: env step with the residual wrapper (env + classical policy)
-{costs['env_step_ms_residual']:.2f} ms, env step alone {costs['env_step_ms_scratch']:.2f} ms, SAC predict
-{costs['predict_ms']:.2f} ms, SAC gradient step (MLP {a.net_arch}, batch {a.batch_size})
-{costs['grad_step_ms']:.2f} ms. Each agent: **{steps} env steps**, {a.gradient_steps} gradient step every
-{a.train_freq} env steps ({int(steps * ratio)} updates), SAC (lr 3e-4, gamma 0.99, entropy auto from 0.1),
-learning_starts 1000. Residual: scale {a.scale}, observation 41 + base action 10 + base direction 3,
-zero-initialized actor mean, initial std 0.1, critic warm-up {a.critic_warmup} gradient steps, collection with
-the (zero-mean) policy before learning_starts. From scratch: flat 41-value observation, the action goes to the
-env, uniform random actions for the first 1000 steps. Training time: residual
-{res_s['train_wall_s'] / 60:.1f} min, from scratch {scr_s['train_wall_s'] / 60:.1f} min.
+Each run: **{a.steps} env steps**, SAC (lr 3e-4, gamma 0.99, entropy auto from 0.1, MLP {a.net_arch}, batch
+{a.batch_size}, {a.gradient_steps} gradient step every {a.train_freq} env steps, learning_starts 1000). Residual:
+scale {a.scale}, reward penalty {a.residual_penalty} x mean(residual action^2), observation 41 + base action 10 + base direction 3, zero-initialised actor mean, initial std
+0.1, critic warm-up {a.critic_warmup} gradient steps on base-policy transitions; the base policy is
+`ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's 70 N limit). From scratch: flat 41-value
+observation, uniform random actions for the first 1000 steps.
 
-| agent | test success rate | mean return | mean length |
-|---|---|---|---|
-| base policy (classical c2) | {fmt_rate(base_test)} | {base_test['mean_return']:.2f} | {base_test['mean_length']:.0f} |
-| residual SAC (final model) | {fmt_rate(res_s)} | {res_s['mean_return']:.2f} | {res_s['mean_length']:.0f} |
-| SAC from scratch (final model) | {fmt_rate(scr_s)} | {scr_s['mean_return']:.2f} | {scr_s['mean_length']:.0f} |
+| agent | test success, mean over seeds | per seed | mean return | mean length |
+|---|---|---|---|---|
+| base policy (classical c2) | **{base_test['success_rate']:.3f}** (Wilson 95% {base_test['ci95'][0]:.3f}-{base_test['ci95'][1]:.3f}) | - | {base_test['mean_return']:.2f} | {base_test['mean_length']:.0f} |
+{seed_row('residual SAC (final model)', res_runs, res_m, res_lo, res_hi)}
+{seed_row('SAC from scratch (final model)', scr_runs, scr_m, scr_lo, scr_hi)}
 
-{verdict} Both succeed on {both} episodes.
+{verdict} Paired with the base policy on the same test episodes (episodes the residual agent gains / loses):
+{'; '.join(paired)}.
 
-Per family (successes / episodes):
+Per family (successes / episodes; residual and scratch pooled over the {len(seeds)} seeds):
 
 | family | base | residual SAC | SAC from scratch |
 |---|---|---|---|
 {fam_rows}
 
-Episode outcomes:
+Peak interaction force |F| per episode [N], median / p95 (the env's limit: 70 N):
+
+| family | base | residual SAC | SAC from scratch |
+|---|---|---|---|
+{frc_rows}
+
+Episode outcomes (pooled):
 
 | outcome | base | residual SAC | SAC from scratch |
 |---|---|---|---|
 {fail_rows}
 
 ![learning curves]({img})
-
-Periodic evaluation, success rate at each step (residual / scratch; base policy on these seeds
-{base_eval['success_rate']:.2f}):
-residual {', '.join(f"{int(t)}: {s:.2f}" for t, s in zip(curves['residual SAC']['eval_t'], curves['residual SAC']['eval_success']))};
-scratch {', '.join(f"{int(t)}: {s:.2f}" for t, s in zip(curves['SAC from scratch']['eval_t'], curves['SAC from scratch']['eval_success']))}.
 """
     write_doc(Path(a.doc), block)
-    print(f"wrote {a.doc}, {a.plot}, {out / 'results.json'} ({total_min:.1f} min)", flush=True)
+    print(f"wrote {a.doc}, {a.json}, {a.plot}, {out / 'results.json'} ({total_min:.1f} min)", flush=True)
     return 0
 
 

@@ -175,17 +175,25 @@ def zero_init_actor(model, init_std: float | None = None) -> None:
 def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
     """Wrap a raw door_gym env as the agent sees it (residual or from scratch)."""
     if cfg.residual:
-        return ResidualWrapper(env, base_policy=make_base_policy(cfg), scale=cfg.scale,
+        return ResidualWrapper(env, base_policy=make_base_policy(cfg, env), scale=cfg.scale,
                                include_base_action=cfg.include_base_action,
                                include_direction=cfg.include_direction, flat=True,
-                               obs_scale=cfg.obs_scale)
+                               obs_scale=cfg.obs_scale, residual_penalty=cfg.residual_penalty)
     return FlatObservation(env, obs_scale=cfg.obs_scale)
 
 
-def make_base_policy(cfg: TrainConfig):
+def make_base_policy(cfg: TrainConfig, env: gym.Env | None = None):
+    """The base policy bound to the task (its control period and force limit): to ``env``, or to a
+    throw-away instance of ``cfg.env_id`` when none is given (e.g. for a loaded agent)."""
     from policies.classical import ClassicalPolicy
 
-    return ClassicalPolicy(controller=cfg.base_controller)
+    if env is not None:
+        return ClassicalPolicy.for_env(env, controller=cfg.base_controller)
+    tmp = gym.make(cfg.env_id, **cfg.env_kwargs)
+    try:
+        return ClassicalPolicy.for_env(tmp, controller=cfg.base_controller)
+    finally:
+        tmp.close()
 
 
 def make_env_fn(cfg: TrainConfig, rank: int, monitor_dir: str | None) -> Callable[[], gym.Env]:
@@ -216,7 +224,7 @@ def evaluate(model_or_agent, env: gym.Env, seeds, deterministic: bool = True, ra
     """Run one episode per seed; ``model_or_agent.predict`` gets the wrapped observation, or the raw
     one with ``raw=True`` (then ``reset()`` is called per episode). Returns success rate, returns,
     lengths, families and failure reasons."""
-    successes, returns, lengths, families, failures = [], [], [], [], []
+    successes, returns, lengths, families, failures, peak_forces = [], [], [], [], [], []
     for s in seeds:
         obs, info = env.reset(seed=int(s))
         if raw and hasattr(model_or_agent, "reset"):
@@ -237,8 +245,10 @@ def evaluate(model_or_agent, env: gym.Env, seeds, deterministic: bool = True, ra
         lengths.append(n)
         families.append(info.get("family"))
         failures.append(info.get("failure_reason") or ("ok" if successes[-1] else "timeout"))
+        peak_forces.append(float(info.get("peak_force", np.nan)))
     return {"success_rate": float(np.mean(successes)), "successes": successes, "returns": returns,
-            "mean_return": float(np.mean(returns)), "lengths": lengths, "families": families, "failures": failures}
+            "mean_return": float(np.mean(returns)), "lengths": lengths, "families": families, "failures": failures,
+            "peak_forces": peak_forces}
 
 
 class SeededEvalCallback(BaseCallback):
@@ -368,6 +378,8 @@ class TrainConfig:
     """True: learn a correction on the base policy; False: RL from scratch."""
     scale: float = 0.05
     """Residual scale: env action = clip(base + scale * agent)."""
+    residual_penalty: float = 0.0
+    """Reward term - residual_penalty * mean(agent_action^2) (residual runs only)."""
     include_base_action: bool = True
     include_direction: bool = True
     obs_scale: Any = "default"

@@ -194,3 +194,62 @@ def test_train_config_is_a_validated_frozen_dataclass():
     cfg, out, resume, steps_given = parse_args(["--residual", "off", "--steps", "500", "--net-arch", "64,64"])
     assert cfg.steps == 500 and steps_given and cfg.net_arch == (64, 64) and not cfg.resolved().zero_init
     assert resume is None and "scratch" in out
+
+
+def test_gentle_benchmark_env_defaults_seeding_and_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    from door_gym.hard import GENTLE_MAX_FORCE, GENTLE_MECHANISM, GentleDoorEnv
+
+    env = gym.make(door_gym.GENTLE_ID)
+    u = env.unwrapped
+    assert isinstance(u, GentleDoorEnv)
+    assert u.config.safety.max_force == GENTLE_MAX_FORCE == 70.0
+    assert np.isclose(u.config.reset.misalignment[1], np.deg2rad(75))
+    assert u.hard_mechanism["mass_scale"] == GENTLE_MECHANISM["mass_scale"] == 3.0
+    assert u.config.sensors.wrench_delay_steps == 2  # the hard sensors stay
+    o1, _ = env.reset(seed=5)
+    o2, _ = env.reset(seed=5)
+    for k in o1:
+        np.testing.assert_array_equal(o1[k], o2[k])
+    # overrides still apply on top of the gentle defaults
+    assert gym.make(door_gym.GENTLE_ID, max_force=80.0).unwrapped.config.safety.max_force == 80.0
+    check_env(GentleDoorEnv(family="drawer"), skip_render_check=True)
+
+
+def test_default_base_policy_is_bound_to_the_env_force_limit():
+    env = gym.make(door_gym.GENTLE_ID)
+    w = ResidualWrapper(env)
+    assert w.base_policy.config.force.force_limit == 70.0
+    from door_gym_lab.train_residual import TrainConfig, make_base_policy
+
+    cfg = TrainConfig(env_id=door_gym.GENTLE_ID)
+    assert make_base_policy(cfg).config.force.force_limit == 70.0  # a throw-away env binds it
+
+
+def test_residual_penalty_is_subtracted_from_the_reward():
+    plain = ResidualWrapper(gym.make("door_gym/Drawer-v1"), scale=0.05)
+    pen = ResidualWrapper(gym.make("door_gym/Drawer-v1"), scale=0.05, residual_penalty=2.0)
+    plain.reset(seed=1)
+    pen.reset(seed=1)
+    a = np.full(10, 0.5, np.float32)
+    _, r0, *_ = plain.step(a)
+    _, r1, _, _, info = pen.step(a)
+    assert info["residual_penalty"] == pytest.approx(2.0 * 0.25)
+    assert r1 == pytest.approx(r0 - 0.5)
+    with pytest.raises(ValueError, match="residual_penalty"):
+        ResidualWrapper(gym.make("door_gym/Drawer-v1"), residual_penalty=-1.0)
+
+
+def test_experiment_seed_interval_and_summaries():
+    from door_gym_lab.residual_experiment import _force_stats, _per_family, seed_interval
+
+    m, lo, hi = seed_interval([0.9, 0.92, 0.94])
+    # Student t, 2 degrees of freedom: 4.303 * 0.02 / sqrt(3)
+    assert m == pytest.approx(0.92) and hi - m == pytest.approx(4.3027 * 0.02 / np.sqrt(3), rel=1e-3)
+    assert seed_interval([1.0, 0.0])[1:] == (0.0, 1.0)  # clipped to [0, 1]
+    assert seed_interval([0.5]) == (0.5, 0.5, 0.5)
+    runs = [{"per_family": {"drawer": [2, 3]}, "families": ["drawer"] * 3, "peak_forces": [10.0, 20.0, 30.0]},
+            {"per_family": {"drawer": [1, 1]}, "families": ["drawer"], "peak_forces": [float("nan")]}]
+    assert _per_family(runs) == {"drawer": [3, 4]}
+    assert _force_stats(runs)["drawer"] == "20 / 29"
