@@ -223,6 +223,9 @@ class EnvConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     mechanism_overrides: tuple[tuple[str, Any], ...] = ()
     """Fields of ``MechanismParams`` forced after sampling, e.g. (("spring_stiffness", 5.0),)."""
+    handle_type: str = "bar"
+    """``"bar"`` (a fixed grip bar), ``"lever"`` or ``"knob"`` (turned to release a latch; room and
+    cabinet doors only: ``door_gym.model.mechanisms.sample_turn_handle``)."""
 
     def __post_init__(self) -> None:
         from door_gym.model.mechanisms import FAMILIES
@@ -240,6 +243,15 @@ class EnvConfig:
             raise ValueError(f"randomization must be in [0, 1], got {self.randomization}")
         if self.grasp not in ("friction", "weld"):
             raise ValueError(f"grasp must be 'friction' or 'weld', got {self.grasp!r}")
+        from door_gym.model.mechanisms import HANDLE_TYPES, TURN_HANDLE_FAMILIES
+
+        if self.handle_type not in HANDLE_TYPES:
+            raise ValueError(f"handle_type must be one of {HANDLE_TYPES}, got {self.handle_type!r}")
+        if self.handle_type != "bar":
+            fams = (self.families or TURN_HANDLE_FAMILIES) if self.family == "any" else (self.family,)
+            bad = [f for f in fams if f not in TURN_HANDLE_FAMILIES]
+            if bad:
+                raise ValueError(f"handle_type {self.handle_type!r} needs families in {TURN_HANDLE_FAMILIES}, got {bad}")
 
     _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety")
 

@@ -13,8 +13,9 @@ import numpy as np
 from gymnasium import spaces
 
 from door_gym.config import EnvConfig
-from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, MechanismParams, is_success, nominal_params,
-                                       opening_fraction, sample_params, true_direction_world)
+from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams,
+                                       handle_state, is_success, nominal_params, opening_fraction, sample_params,
+                                       sample_turn_handle, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
@@ -131,14 +132,25 @@ class DoorEnv(gym.Env):
     touching the handle, 0-2), ``manipulability`` sqrt(det(J J^T)), ``is_success``,
     ``failure_reason`` (None or one of ``FAILURE_REASONS``), ``peak_force`` [N], ``peak_lateral_force``
     [N] (the force component across the true opening direction) and ``peak_handle_speed`` [m/s]
-    (maxima so far in the episode), ``reward_terms``, ``family``; at reset
+    (maxima so far in the episode), ``handle_angle`` [rad] and ``latched`` (lever/knob handles: the
+    handle's turn and whether the latch bolt still holds the panel; 0.0 and False for bars),
+    ``reward_terms``, ``family``; at reset
     also ``mechanism`` (the sampled parameters), ``misalignment`` [rad, signed as above],
     ``misalignment_side`` ("opening", "hinge" or "symmetric") and ``reset_tries``.
 
     ``env.unwrapped.dt`` is the control period; ``model`` and ``data`` are the current MuJoCo
     model and data (a nominal scene from construction on, rebuilt by every reset).
 
+    ## Handles
+    ``EnvConfig.handle_type``: ``"bar"`` (default), or on room and cabinet doors ``"lever"`` /
+    ``"knob"``: the handle turns on its own spring-returned hinge about the face normal and drives a
+    latch bolt that holds the panel closed (a real contact with a strike plate, 2 mm of play) until it
+    is turned past a randomized ``latch_angle`` (ids ``RoomDoorLever``, ``RoomDoorKnob``,
+    ``CabinetDoorKnob``; ``door_gym.model.mechanisms._add_turn_handle``).
+
     ## Version history
+    * v1 (later, same id): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
+      info (bars: unchanged behaviour, same random streams).
     * v1: success needs a controlled opening (grasp held, ``SafetyConfig`` force and speed limits,
       new failures ``excessive_force`` and ``excessive_speed``; ``peak_force``/``peak_handle_speed``
       in info); the misalignment sign is fixed to the mechanism (``misalignment_side`` in config and
@@ -175,7 +187,8 @@ class DoorEnv(gym.Env):
         self.render_mode = render_mode
         self._width, self._height = int(width), int(height)
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / config.sim.control_dt))}
-        self._families = (config.families or FAMILIES) if config.family == "any" else (config.family,)
+        all_families = FAMILIES if config.handle_type == "bar" else TURN_HANDLE_FAMILIES
+        self._families = (config.families or all_families) if config.family == "any" else (config.family,)
         self._action_scale = action_scale(config.robot)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(10,), dtype=np.float32)
         inf = np.inf
@@ -237,6 +250,8 @@ class DoorEnv(gym.Env):
         if cfg.mechanism_overrides:
             import dataclasses
             params = dataclasses.replace(params, **dict(cfg.mechanism_overrides))
+        if cfg.handle_type != "bar" and params.handle_type == "bar":
+            params = sample_turn_handle(params, cfg.handle_type, rng, cfg.randomization)
         off = cfg.reset.mechanism_offset
         mech_pos = np.array([rng.uniform(-off, off), rng.uniform(-off, off), 0.0])
         mech_yaw = float(rng.uniform(*cfg.reset.mechanism_yaw))
@@ -533,6 +548,7 @@ class DoorEnv(gym.Env):
         direction_ee = rg.T @ direction
         if contacts is None:
             contacts, _ = self._contacts()
+        angle, latched = handle_state(self.model, d, self.mechanism)
         if force_ee is not None:  # the force across the opening direction (what makes a grasp slip)
             lateral = force_ee - (force_ee @ direction_ee) * direction_ee
             self._peak_lateral_force = max(self._peak_lateral_force, math.sqrt(lateral @ lateral))
@@ -548,6 +564,8 @@ class DoorEnv(gym.Env):
             "peak_force": self._peak_force,
             "peak_lateral_force": self._peak_lateral_force,
             "peak_handle_speed": self._peak_speed,
+            "handle_angle": angle,
+            "latched": latched,
             "is_success": bool(success),
             "failure_reason": failure,
             "reward_terms": terms if terms is not None else {k: 0.0 for k in REWARD_TERMS},

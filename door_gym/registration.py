@@ -10,6 +10,7 @@
 | ``door_gym/CabinetDoor-v1`` | cabinet door (small vertical hinge) | 300 |
 | ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
 | ``door_gym/Hard<Stem>-v1`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
+| ``door_gym/RoomDoorLever-v1``, ``RoomDoorKnob-v1``, ``CabinetDoorKnob-v1`` | the hinged doors with a lever / knob that must be turned to release a latch | 400, 400, 300 |
 | ``door_gym/GentleAnyMechanism-v1`` | hard, heavier, wider misalignment, 70 N force limit (``door_gym.hard.GentleDoorEnv``; the residual-RL benchmark) | 400 |
 """
 
@@ -33,6 +34,13 @@ FAMILY_TO_ID: dict[str, str] = {fam: f"door_gym/{stem}-{VERSION}" for stem, (fam
 #: family (or "any") -> hard id.
 HARD_IDS: dict[str, str] = {fam: f"door_gym/Hard{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
 
+#: Handle variants: id stem -> (family, handle_type, max_episode_steps).
+HANDLE_IDS: dict[str, tuple[str, str, int]] = {
+    "RoomDoorLever": ("room_door", "lever", 400),
+    "RoomDoorKnob": ("room_door", "knob", 400),
+    "CabinetDoorKnob": ("cabinet_door", "knob", 300),
+}
+
 #: The residual-RL benchmark distribution (door_gym.hard.GentleDoorEnv).
 GENTLE_ID = f"door_gym/GentleAnyMechanism-{VERSION}"
 
@@ -44,5 +52,10 @@ def register_all() -> None:
                               (f"door_gym/Hard{stem}-{VERSION}", "door_gym.hard:HardDoorEnv")):
             if env_id not in registry:
                 register(id=env_id, entry_point=entry, max_episode_steps=steps, kwargs={"family": family})
+    for stem, (family, handle, steps) in HANDLE_IDS.items():
+        env_id = f"door_gym/{stem}-{VERSION}"
+        if env_id not in registry:
+            register(id=env_id, entry_point="door_gym.env:DoorEnv", max_episode_steps=steps,
+                     kwargs={"family": family, "handle_type": handle})
     if GENTLE_ID not in registry:
         register(id=GENTLE_ID, entry_point="door_gym.hard:GentleDoorEnv", max_episode_steps=400, kwargs={"family": "any"})

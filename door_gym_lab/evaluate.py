@@ -61,7 +61,7 @@ THESIS_FAMILIES: tuple[str, ...] = FAMILY_ORDER[:5]
 FAMILY_SYMBOL = {fam: f"m{i + 1}" for i, fam in enumerate(FAMILY_ORDER)}
 CONTROLLERS: tuple[str, ...] = ("c1", "c2", "c3", "c4")
 CONTROLLER_NAMES = {"c1": "fixed base", "c2": "LCQP", "c3": "QCCO", "c4": "SOCP", "oracle": "privileged oracle"}
-PHASE_CODES = {"probing": 0, "startup": 1, "regular": 2, "done": 3, "recovery": 4, "safe_stop": 5}
+PHASE_CODES = {"probing": 0, "startup": 1, "regular": 2, "done": 3, "recovery": 4, "safe_stop": 5, "unlatch": 6}
 """Per-iteration ``phase`` series codes; -1 = unknown (policies without diagnostics)."""
 ONLINE_PHASES = (1, 2, -1)
 """Iterations that enter the metrics: the online loop (startup + regular), or all of them for

@@ -191,6 +191,7 @@ class ClassicalPolicy:
         inp = make(
             PlannerInput,
             q=q, qdot=qdot, force_ee=np.array(obs["wrench_ee"][:3], dtype=float),
+            torque_ee=np.array(obs["wrench_ee"][3:], dtype=float),
             p_base_ee=p_base_ee, R_base_ee=r_base_ee, J_base_ee=kin.jacobian(), bias_torque=kin.bias_torque(),
             p_world_ee=p_world_ee, R_world_ee=r_world_ee,
         )

@@ -191,6 +191,42 @@ class AngularPlannerConfig:
 
 
 @dataclass(frozen=True)
+class UnlatchConfig:
+    """Turning a lever/knob before the pull, under torque sensing (v2; ``policies.unlatch``)."""
+
+    enabled: bool = False
+    turn_rate: float = 0.3
+    """[rad/s] rate of the turn about the turning axis."""
+    block_torque: float = 1.5
+    """[N m] torque about z_EE against the turn (above the phase's start) that means resisted."""
+    free_angle: float = math.radians(10.0)
+    """[rad] a handle that turned this far before resisting turns: resisted now = at its stop."""
+    max_angle: float = math.radians(100.0)
+    """[rad] stop turning here in any case (treated as released)."""
+    max_time: float = 8.0
+    """[s] give up (and pull anyway) after this long."""
+    force_damping: float = 400.0
+    """[N s/m] translational admittance: hand velocity = force change / this."""
+    axis_gain: float = 0.2
+    """[1/(N m)] per step: the turning axis tilts away from the torque across it, a += gain s tau_perp."""
+    max_speed: float = 0.06
+    """[m/s] bound on the admittance's hand speed."""
+    filter_gain: float = 0.5
+    """Exponential smoothing gain (per control step, in (0, 1]) on the wrench the phase decides on."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.filter_gain <= 1.0:
+            raise ValueError(f"UnlatchConfig.filter_gain must lie in (0, 1], got {self.filter_gain!r}")
+        for name in ("turn_rate", "block_torque", "free_angle", "max_angle", "max_time", "force_damping",
+                     "axis_gain", "max_speed"):
+            v = getattr(self, name)
+            if not (v > 0 and math.isfinite(v)):
+                raise ValueError(f"UnlatchConfig.{name} must be a finite number > 0, got {v!r}")
+        if self.free_angle >= self.max_angle:
+            raise ValueError(f"UnlatchConfig.free_angle must be below max_angle, got {self.free_angle} >= {self.max_angle}")
+
+
+@dataclass(frozen=True)
 class SplitterConfig:
     """Splitting of the EE velocity between arm and base, sec. 5.3."""
 
@@ -476,6 +512,7 @@ class ClassicalPolicyConfig:
     recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True))
     force: ForceRegulationConfig = field(default_factory=lambda: ForceRegulationConfig(enabled=True))
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
+    unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))
 
     def __post_init__(self) -> None:
         _positive(self, "control_dt")
@@ -539,7 +576,7 @@ class ClassicalPolicyConfig:
             control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
             initial=InitialEstimationConfig(), online=OnlineEstimationConfig(), profile=VelocityProfileConfig(),
             angular=AngularPlannerConfig(), splitter=SplitterConfig(), mechanism_type=MechanismTypeConfig(enabled=False),
-            recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False),
+            recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False), unlatch=UnlatchConfig(),
         )
 
     @classmethod

@@ -30,6 +30,7 @@ from .config import ClassicalPolicyConfig
 from .estimation import E0_EE, InitialDirectionProber, OnlineDirectionEstimator
 from .joint_qp import JointQPResult, JointVelocityQP, JointVelocitySLSQP
 from .mechanism_type import MechanismTypeClassifier
+from .unlatch import HandleUnlatcher
 from .recovery import BlockedPullRecovery
 from .splitting import SplitResult, make_splitter
 from .velocity_profile import VelocityProfile
@@ -62,6 +63,9 @@ class PlannerInput:
     """(3,) [m] EE position in the world (odometry) frame."""
     R_world_ee: np.ndarray
     """(3, 3) EE->world rotation."""
+    torque_ee: np.ndarray | None = None
+    """(3,) [N m] torque of the environment on the EE about the TCP, EE frame (None: not measured;
+    the unlatching phase is then skipped)."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +122,7 @@ class WholeBodyPlanner:
         self.joint_qp = qp_class(cfg.joint_qp, cfg.limits, cfg.control_dt)
         self.classifier = MechanismTypeClassifier(cfg.mechanism_type)
         self.recovery = BlockedPullRecovery(cfg.recovery, cfg.control_dt)
+        self.unlatcher = HandleUnlatcher(cfg.unlatch, cfg.control_dt)
         self._typing = cfg.mechanism_type.enabled
         self._hinge_feedforward = cfg.mechanism_type.enabled and cfg.mechanism_type.hinge_feedforward
         self._force = cfg.force if cfg.force.enabled else None
@@ -128,6 +133,8 @@ class WholeBodyPlanner:
     def reset(self) -> None:
         self.prober.reset()
         self.probing = self.config.initial.enabled
+        self.unlatching = self.config.unlatch.enabled
+        self.unlatcher.reset()
         self.k = 0
         self._k0 = 0  # iteration at which the online loop (re)started (after a recovery)
         self.estimator.reset(E0_EE)
@@ -151,6 +158,21 @@ class WholeBodyPlanner:
         R_base_ee = np.asarray(m.R_base_ee, dtype=float)
         J = np.asarray(m.J_base_ee, dtype=float)
         gravity_dir_ee = R_base_ee[2]  # = R_base_ee^T Z_BASE (a view: only read)
+
+        if self.unlatching:
+            if m.torque_ee is None:
+                self.unlatching = False
+            else:
+                t = clock()
+                cmd = self.unlatcher.step(m.force_ee, m.torque_ee, m.R_world_ee)
+                timings["unlatch"] = clock() - t
+                if not cmd.done:  # base fixed, the arm turns the hand
+                    v = R_base_ee @ cmd.velocity_ee
+                    qp = self._joint_qp(J, np.concatenate([v, R_base_ee @ cmd.omega_ee]), m, timings)
+                    e = self.estimator.estimate
+                    return self._output(qp, _ZERO3, "unlatch", e, R_base_ee, v, v, _ZERO3, cmd.omega_ee, 0.0,
+                                        "unlatch_" + cmd.stage, timings, t_start)
+                self.unlatching = False
 
         if self.probing:
             t = clock()

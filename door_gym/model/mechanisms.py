@@ -46,6 +46,10 @@ from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 # FAMILIES, SLIDE_FAMILIES and HINGE_FAMILIES are derived from FAMILY_SPECS (end of the layout
 # section): one FamilySpec per family holds its nominal values, ranges, sizing and layout.
 HANDLE_SHAPES = ("box", "cylinder", "capsule")
+HANDLE_TYPES = ("bar", "lever", "knob")
+TURN_HANDLE_FAMILIES = ("room_door", "cabinet_door")   # hinged panels with a vertical face
+KNOB_DEPTH = 0.035       # grip depth of a round knob along the face normal [m]
+TURN_LIMIT_MARGIN = 1.25  # a lever/knob turns this many latch angles before its stop
 
 GAP = 0.002            # clearance between moving and static parts [m]
 CABINET_WALL = 0.03    # drawer cabinet plate thickness [m]
@@ -89,6 +93,16 @@ class MechanismParams:
     mount:            cabinet_door only: "floor" | "wall".
     handle_shape:     "box" | "cylinder" | "capsule".
     handle_vertical:  bar axis vertical (vertical faces) / along y (lid) instead of horizontal / along x.
+    handle_type:      "bar" (fixed grip bar, default) | "lever" | "knob" (hinged families, vertical
+                      faces; see :func:`sample_turn_handle`).  lever: ``handle_position`` is the
+                      pivot, the lever (length ``handle_length``, radius ``handle_radius``) points
+                      toward the hinge and turns down about the face normal; knob: a round knob of
+                      radius ``handle_radius`` on a neck of length ``handle_standoff``, turns either
+                      way about the face normal.  Both carry a return spring and drive a latch bolt
+                      that holds the panel closed until the handle is turned past ``latch_angle``.
+    latch_angle:      turn [rad] of the lever/knob at which the latch bolt clears its strike.
+    handle_spring:    return spring of the lever/knob [N m/rad].
+    latch_throw:      how far the latch bolt reaches past the panel's free edge [m].
     """
 
     family: str
@@ -110,6 +124,10 @@ class MechanismParams:
     mount: str = "floor"
     handle_shape: str = "box"
     handle_vertical: bool = False
+    handle_type: str = "bar"
+    latch_angle: float = 0.6
+    handle_spring: float = 1.0
+    latch_throw: float = 0.012
 
     def __post_init__(self):
         if self.family not in FAMILIES:
@@ -168,6 +186,17 @@ class MechanismParams:
                              f"(supported: {FAMILY_SPECS[self.family].mounts})")
         if self.handle_shape not in HANDLE_SHAPES:
             raise ValueError(f"handle_shape: must be one of {HANDLE_SHAPES}, got {self.handle_shape!r}")
+        if self.handle_type not in HANDLE_TYPES:
+            raise ValueError(f"handle_type: must be one of {HANDLE_TYPES}, got {self.handle_type!r}")
+        if self.handle_type != "bar":
+            if self.family not in TURN_HANDLE_FAMILIES:
+                raise ValueError(f"handle_type: {self.handle_type!r} needs a hinged panel with a vertical face "
+                                 f"({TURN_HANDLE_FAMILIES}), got family {self.family!r}")
+            for name, lo, hi in (("latch_angle", 0.1, 1.5), ("handle_spring", 0.0, 20.0), ("latch_throw", 0.003, 0.03)):
+                val = float(getattr(self, name))
+                if not lo <= val <= hi:
+                    raise ValueError(f"{name}: must be in [{lo}, {hi}], got {val}")
+                object.__setattr__(self, name, val)
         _layout(self)  # geometric consistency; raises ValueError naming the field
 
     def replace(self, **changes) -> "MechanismParams":
@@ -323,6 +352,60 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
     vert = float(np.clip(vert, lo_v, hi_v))
     kw["handle_position"] = (lat, vert)
     return MechanismParams(**kw)
+
+
+#: Sampling ranges of the turned handles (``sample_turn_handle``): field -> (lo, hi).
+TURN_HANDLE_RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    # levers: 10-14 cm, turned 20-34 deg down to unlatch (a door lever's latch), 0.8-2 N m/rad spring
+    "lever": dict(handle_length=(0.10, 0.14), handle_radius=(0.008, 0.011), handle_standoff=(0.05, 0.065),
+                  latch_angle=(0.35, 0.6), handle_spring=(0.8, 2.0), latch_throw=(0.008, 0.015),
+                  edge_offset=(0.05, 0.08)),
+    # knobs: 44-56 mm across, turned 29-52 deg either way, 0.3-0.8 N m/rad spring
+    "knob": dict(handle_radius=(0.022, 0.028), handle_standoff=(0.045, 0.06), latch_angle=(0.5, 0.9),
+                 handle_spring=(0.3, 0.8), latch_throw=(0.008, 0.015), edge_offset=(0.05, 0.07)),
+}
+
+
+def sample_turn_handle(params: MechanismParams, handle_type: str, rng: np.random.Generator,
+                       randomization: float = 1.0) -> MechanismParams:
+    """``params`` with its bar replaced by a lever or a knob (dimensions, spring, latch angle and
+    throw drawn from :data:`TURN_HANDLE_RANGES`, scaled about their middles by ``randomization``).
+    The handle moves next to the panel's free edge (``edge_offset`` from it), at the sampled height.
+    Draws after the mechanism's own parameters, so the bar variants' random streams are unchanged."""
+    if handle_type not in TURN_HANDLE_RANGES:
+        raise ValueError(f"handle_type: must be one of {tuple(TURN_HANDLE_RANGES)}, got {handle_type!r}")
+    if params.family not in TURN_HANDLE_FAMILIES:
+        raise ValueError(f"handle_type: {handle_type!r} needs a family in {TURN_HANDLE_FAMILIES}, got {params.family!r}")
+    ranges = TURN_HANDLE_RANGES[handle_type]
+    u = rng.uniform(size=len(ranges))
+    vals = {k: 0.5 * (lo + hi) + float(randomization) * (lo + (hi - lo) * ui - 0.5 * (lo + hi))
+            for ui, (k, (lo, hi)) in zip(u, ranges.items())}
+    edge = vals.pop("edge_offset")
+    lat = params.panel_size[1] - edge
+    _, z_hi = _face_z_extent(params)
+    reach = vals.get("handle_length", 0.0) if handle_type == "lever" else vals["handle_radius"]
+    vert = min(params.handle_position[1], z_hi - vals["handle_radius"] - 0.03)
+    vert = max(vert, _panel_bottom(params) + reach + 0.03)
+    return params.replace(handle_type=handle_type, handle_position=(lat, vert), **vals)
+
+
+def _face_z_extent(p: MechanismParams) -> tuple[float, float]:
+    L = _Layout()
+    face_z = FAMILY_SPECS[p.family].layout(p, L)
+    return face_z
+
+
+def handle_state(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription") -> tuple[float, bool]:
+    """(handle angle [rad], latched) of a lever/knob mechanism; (0.0, False) for a fixed bar.
+    Latched: the bolt still reaches past the panel's edge (retracted by less than the throw) and the
+    panel is closed enough for it to meet the strike."""
+    if desc.handle_joint_name is None:
+        return 0.0, False
+    angle = float(data.qpos[model.jnt_qposadr[model.joint(desc.handle_joint_name).id]])
+    bolt = float(data.qpos[model.jnt_qposadr[model.joint(desc.bolt_joint_name).id]])
+    door = float(data.qpos[model.jnt_qposadr[model.joint(desc.joint_name).id]])
+    latched = bolt > -desc.params.latch_throw + 1e-4 and door < desc.latch_catch_opening
+    return angle, bool(latched)
 
 
 def _panel_bottom_kw(kw: dict) -> float:
@@ -537,7 +620,19 @@ def _layout(p: MechanismParams) -> _Layout:
     t, w, h, D, W, H, lat, vert, sgn, clear = _dims(p)
     face_z = FAMILY_SPECS[p.family].layout(p, L)
 
-    if face_z is not None:
+    if face_z is not None and p.handle_type != "bar":
+        L.normal = (1.0, 0.0, 0.0)
+        L.bar_axis = (0.0, 1.0, 0.0)
+        lat_needed = (p.handle_length + p.handle_radius) if p.handle_type == "lever" else p.handle_radius
+        _check(lat_needed - 1e-9 <= lat <= w - 0.03 + 1e-9, "handle_position",
+               f"lateral {lat:.3f} puts the {p.handle_type} off the panel (width {w:.3f})")
+        reach = p.handle_length if p.handle_type == "lever" else p.handle_radius
+        _check(face_z[0] + reach + 0.02 <= vert <= face_z[1] - p.handle_radius - 0.02, "handle_position",
+               f"height {vert:.3f} puts the {p.handle_type} off the panel (z {face_z[0]:.3f}..{face_z[1]:.3f})")
+        if p.handle_type == "knob":
+            _check(p.handle_standoff + p.handle_radius > KNOB_DEPTH / 2 + 0.01, "handle_standoff",
+                   "the knob's neck is too short")
+    elif face_z is not None:
         L.normal = (1.0, 0.0, 0.0)
         L.bar_axis = (0.0, 0.0, 1.0) if p.handle_vertical else (0.0, 1.0, 0.0)
         # the bar (with its thickness) must lie on the face
@@ -763,6 +858,9 @@ class MechanismDescription:
     success_position: float              # joint_range[1] * success_fraction
     handle_pos_root: tuple[float, float, float]   # closed handle site position in the root frame
     params: MechanismParams
+    handle_joint_name: str | None = None  # lever/knob: its own hinge (None: a fixed bar)
+    bolt_joint_name: str | None = None    # lever/knob: the latch bolt's slide (0 extended, < 0 retracted)
+    latch_catch_opening: float = 0.0      # panel angle [rad] below which an extended bolt still meets its strike
 
 
 def _quat_from_mat(cols) -> np.ndarray:
@@ -833,38 +931,43 @@ def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
     so = params.handle_standoff
     c = f + n * (so + r)
     q_site = _quat_from_mat([n, a, zax])
-    rp = 0.8 * r                                      # post half thickness
-    post_off = 0.4 * params.handle_length
-    vol_bar = (params.handle_length * (2 * r) ** 2) if params.handle_shape == "box" else \
-        params.handle_length * math.pi * r * r
-    vol_post = (so + r) * (2 * rp) ** 2
-    vol_tot = vol_bar + 2 * vol_post
-    bar_name = prefix + "handle_bar"
-    if params.handle_shape == "box":
-        g = body.add_geom(name=bar_name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=c, quat=q_site,
-                          size=[r, params.handle_length / 2, r])
+    extra: dict = {}
+    if params.handle_type == "bar":
+        rp = 0.8 * r                                      # post half thickness
+        post_off = 0.4 * params.handle_length
+        vol_bar = (params.handle_length * (2 * r) ** 2) if params.handle_shape == "box" else \
+            params.handle_length * math.pi * r * r
+        vol_post = (so + r) * (2 * rp) ** 2
+        vol_tot = vol_bar + 2 * vol_post
+        bar_name = prefix + "handle_bar"
+        if params.handle_shape == "box":
+            g = body.add_geom(name=bar_name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=c, quat=q_site,
+                              size=[r, params.handle_length / 2, r])
+        else:
+            gtype = mujoco.mjtGeom.mjGEOM_CYLINDER if params.handle_shape == "cylinder" else mujoco.mjtGeom.mjGEOM_CAPSULE
+            half = params.handle_length / 2 if params.handle_shape == "cylinder" else params.handle_length / 2 - r
+            g = body.add_geom(name=bar_name, type=gtype, pos=c, quat=_quat_from_mat([zax, n, a]),
+                              size=[r, half, 0.0])
+        g.mass = params.handle_mass * vol_bar / vol_tot
+        g.friction = list(HANDLE_FRICTION)
+        g.rgba = handle_rgba
+        g.contype, g.conaffinity = 1, 1
+        moving_names.append(bar_name)
+        for k, sgn in (("a", -1.0), ("b", 1.0)):
+            pc = f + a * (sgn * post_off) + n * ((so + r) / 2)
+            nm = prefix + f"handle_post_{k}"
+            gp = body.add_geom(name=nm, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pc, quat=q_site,
+                               size=[(so + r) / 2, rp, rp])
+            gp.mass = params.handle_mass * vol_post / vol_tot
+            gp.rgba = handle_rgba
+            gp.friction = list(HANDLE_FRICTION)
+            gp.contype, gp.conaffinity = 1, 1
+            moving_names.append(nm)
+        site_name = prefix + "handle"
+        body.add_site(name=site_name, pos=c, quat=q_site, size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
     else:
-        gtype = mujoco.mjtGeom.mjGEOM_CYLINDER if params.handle_shape == "cylinder" else mujoco.mjtGeom.mjGEOM_CAPSULE
-        half = params.handle_length / 2 if params.handle_shape == "cylinder" else params.handle_length / 2 - r
-        g = body.add_geom(name=bar_name, type=gtype, pos=c, quat=_quat_from_mat([zax, n, a]),
-                          size=[r, half, 0.0])
-    g.mass = params.handle_mass * vol_bar / vol_tot
-    g.friction = list(HANDLE_FRICTION)
-    g.rgba = handle_rgba
-    g.contype, g.conaffinity = 1, 1
-    moving_names.append(bar_name)
-    for k, sgn in (("a", -1.0), ("b", 1.0)):
-        pc = f + a * (sgn * post_off) + n * ((so + r) / 2)
-        nm = prefix + f"handle_post_{k}"
-        gp = body.add_geom(name=nm, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pc, quat=q_site,
-                           size=[(so + r) / 2, rp, rp])
-        gp.mass = params.handle_mass * vol_post / vol_tot
-        gp.rgba = handle_rgba
-        gp.friction = list(HANDLE_FRICTION)
-        gp.contype, gp.conaffinity = 1, 1
-        moving_names.append(nm)
-    site_name = prefix + "handle"
-    body.add_site(name=site_name, pos=c, quat=q_site, size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
+        bar_name, site_name, c, extra = _add_turn_handle(spec, root, body, params, L, bp, prefix, handle_rgba,
+                                                         moving_names, fixed_names)
 
     # the joint defines the motion: no contacts between the moving part and its own static structure
     spec.add_exclude(name=prefix + "exclude", bodyname1=prefix + "root", bodyname2=moving_name)
@@ -875,7 +978,95 @@ def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
         handle_geom_name=bar_name, fixed_body_names=(prefix + "root",), fixed_geom_names=tuple(fixed_names),
         moving_geom_names=tuple(moving_names), joint_range=tuple(params.joint_range),
         success_position=params.joint_range[1] * params.success_fraction,
-        handle_pos_root=tuple(float(v) for v in (c + bp)), params=params)
+        handle_pos_root=tuple(float(v) for v in (c + bp)), params=params, **extra)
+
+
+def _geom(body, name, gtype, pos, quat, size, mass, rgba, names: list, friction=HANDLE_FRICTION):
+    g = body.add_geom(name=name, type=gtype, pos=list(pos), quat=list(quat), size=list(size))
+    g.mass = mass
+    g.rgba = rgba
+    g.friction = list(friction)
+    g.contype, g.conaffinity = 1, 1
+    names.append(name)
+    return g
+
+
+def _add_turn_handle(spec, root, panel, params: MechanismParams, L: _Layout, bp, prefix: str, rgba,
+                     moving_names: list, fixed_names: list) -> tuple[str, str, dict]:
+    """A lever or knob on its own spring-returned hinge about the face normal, driving a latch bolt.
+
+    The bolt (a slide joint in the panel, at the free edge, at the handle's height) reaches
+    ``latch_throw`` past the panel's free edge, just behind a strike plate on the fixed structure:
+    while it is out, the panel can open only by the 2 mm play before bolt and strike touch (a real
+    contact). A joint equality couples it to the handle: bolt = -throw * theta / latch_angle (lever,
+    turns one way) or -throw * (theta / latch_angle)^2 (knob, either way), so the bolt clears the
+    strike once the handle is turned past ``latch_angle``. Returns (grip geom, site, site position,
+    description fields), with the site's position in the panel body's frame (closed)."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = _dims(params)
+    n = np.array(L.normal)
+    f = np.array(L.face_point) - bp
+    r, so, kind = params.handle_radius, params.handle_standoff, params.handle_type
+    cyl, box, capsule = mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE
+    q_n = _quat_from_mat([np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), n])  # local z along n
+    centre = f + n * clear                      # the grip sits in the hinge plane, as a bar's axis
+    hb = panel.add_body(name=prefix + "handle_" + kind, pos=list(centre))
+    turn_max = TURN_LIMIT_MARGIN * params.latch_angle
+    grip = prefix + "handle_bar"
+    if kind == "lever":
+        g = np.array([0.0, sgn, 0.0])           # from the pivot toward the hinge edge
+        axis = np.cross(g, [0.0, 0.0, -1.0])    # positive turn moves the grip down
+        lever_len = params.handle_length
+        _geom(hb, prefix + "handle_spindle", cyl, -n * clear / 2, q_n, [1.3 * r, clear / 2, 0.0],
+              0.3 * params.handle_mass, rgba, moving_names)
+        q_g = _quat_from_mat([n, np.cross(g, n), g])
+        _geom(hb, grip, capsule, g * lever_len / 2, q_g, [r, lever_len / 2, 0.0], 0.7 * params.handle_mass,
+              rgba, moving_names)
+        site_pos, bar_axis = g * (0.6 * lever_len), np.array([0.0, 1.0, 0.0])
+        jrange = [0.0, turn_max]
+        poly = [0.0, -params.latch_throw / params.latch_angle, 0.0, 0.0, 0.0]
+    else:
+        axis = n.copy()
+        neck = clear - KNOB_DEPTH / 2
+        _geom(hb, prefix + "handle_neck", cyl, -n * (KNOB_DEPTH / 2 + neck / 2), q_n, [0.4 * r, neck / 2, 0.0],
+              0.2 * params.handle_mass, rgba, moving_names)
+        _geom(hb, grip, cyl, np.zeros(3), q_n, [r, KNOB_DEPTH / 2, 0.0], 0.8 * params.handle_mass, rgba, moving_names)
+        site_pos, bar_axis = np.zeros(3), np.array([0.0, 0.0, 1.0])
+        jrange = [-turn_max, turn_max]
+        poly = [0.0, 0.0, -params.latch_throw / params.latch_angle ** 2, 0.0, 0.0]
+    if spec.compiler.degree:
+        jrange = [math.degrees(v) for v in jrange]
+    handle_joint = prefix + "handle_joint"
+    hb.add_joint(name=handle_joint, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis), pos=[0.0, 0.0, 0.0],
+                 range=jrange, limited=True, stiffness=params.handle_spring, springref=0.0, damping=0.02,
+                 armature=0.001, solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP))
+    site_name = prefix + "handle"
+    hb.add_site(name=site_name, pos=list(site_pos), quat=list(_quat_from_mat([n, bar_axis, np.cross(n, bar_axis)])),
+                size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
+
+    # latch bolt in the panel at the free edge (y sign -sgn), at the handle's height
+    s_l = -sgn
+    throw = params.latch_throw
+    edge = np.array([-t / 2, s_l * w / 2, vert]) - bp
+    bolt_len = throw + 0.02
+    bolt = panel.add_body(name=prefix + "latch_bolt", pos=list(edge))
+    bolt.add_joint(name=prefix + "latch_joint", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, s_l, 0.0],
+                   range=[-1.6 * throw, 0.0], limited=True, damping=0.5, armature=0.001,
+                   solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP))
+    _geom(bolt, prefix + "latch_bolt_geom", box, [0.0, s_l * (throw - bolt_len / 2), 0.0], [1, 0, 0, 0],
+          [0.25 * t, bolt_len / 2, 0.008], 0.05, [0.75, 0.7, 0.3, 1.0], moving_names, friction=(0.3, 0.005, 0.0001))
+    eq = spec.add_equality(name=prefix + "latch_coupling", type=mujoco.mjtEq.mjEQ_JOINT,
+                           name1=prefix + "latch_joint", name2=handle_joint)
+    eq.data[:5] = poly
+    eq.solref = [0.005, 1.0]
+    # strike plate on the fixed structure, in front of the bolt's end (2 mm play)
+    x0 = -0.25 * t + GAP
+    strike = _Box("latch_strike", (x0, min(s_l * (w / 2 + GAP), s_l * (w / 2 + throw + 0.01)), vert - 0.02),
+                  (x0 + 0.008, max(s_l * (w / 2 + GAP), s_l * (w / 2 + throw + 0.01)), vert + 0.02))
+    _box_geom(root, prefix + strike.name, strike, (0.0, 0.0, 0.0), None, [0.75, 0.7, 0.3, 1.0])
+    fixed_names.append(prefix + strike.name)
+    catch = (GAP + 0.008 + 0.25 * t) / max(w, 1e-6)
+    return grip, site_name, centre + site_pos, dict(handle_joint_name=handle_joint, bolt_joint_name=prefix + "latch_joint",
+                                 latch_catch_opening=float(catch))
 
 
 def build_mechanism_only_model(params: MechanismParams, pos=(0.0, 0.0, 0.0), yaw: float = 0.0,
