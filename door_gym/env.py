@@ -14,7 +14,7 @@ from gymnasium import spaces
 
 from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams,
-                                       handle_state, is_success, nominal_params, opening_fraction, sample_params,
+                                       handle_axis, handle_state, is_success, nominal_params, opening_fraction, sample_params,
                                        sample_turn_handle, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
@@ -134,6 +134,8 @@ class DoorEnv(gym.Env):
     [N] (the force component across the true opening direction) and ``peak_handle_speed`` [m/s]
     (maxima so far in the episode), ``handle_angle`` [rad] and ``latched`` (lever/knob handles: the
     handle's turn and whether the latch bolt still holds the panel; 0.0 and False for bars),
+    ``handle_axis_ee`` (its hinge axis, positive = unlatching) and ``handle_lever_ee`` (hinge ->
+    grasp point [m]), both in the grasp frame (zeros for bars),
     ``reward_terms``, ``family``; at reset
     also ``mechanism`` (the sampled parameters), ``misalignment`` [rad, signed as above],
     ``misalignment_side`` ("opening", "hinge" or "symmetric") and ``reset_tries``.
@@ -549,6 +551,10 @@ class DoorEnv(gym.Env):
         if contacts is None:
             contacts, _ = self._contacts()
         angle, latched = handle_state(self.model, d, self.mechanism)
+        h_axis, h_pivot = handle_axis(self.model, d, self.mechanism)
+        if self.mechanism.handle_joint_name is not None:
+            h_axis = rg.T @ h_axis
+            h_pivot = rg.T @ (d.site_xpos[idx.robot.grasp_site] - h_pivot)
         if force_ee is not None:  # the force across the opening direction (what makes a grasp slip)
             lateral = force_ee - (force_ee @ direction_ee) * direction_ee
             self._peak_lateral_force = max(self._peak_lateral_force, math.sqrt(lateral @ lateral))
@@ -566,6 +572,8 @@ class DoorEnv(gym.Env):
             "peak_handle_speed": self._peak_speed,
             "handle_angle": angle,
             "latched": latched,
+            "handle_axis_ee": h_axis,
+            "handle_lever_ee": h_pivot,
             "is_success": bool(success),
             "failure_reason": failure,
             "reward_terms": terms if terms is not None else {k: 0.0 for k in REWARD_TERMS},

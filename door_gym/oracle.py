@@ -1,6 +1,8 @@
 """A privileged oracle: an upper-bound baseline that reads the true direction from ``info``.
 
-It moves the handle along ``info["true_direction_ee"]`` at ``speed``, turns the hand with the
+A lever or knob that still latches (``info["latched"]``) is turned first, about its true hinge
+(``info["handle_axis_ee"]``/``handle_lever_ee``), past the latch. It then moves the
+handle along ``info["true_direction_ee"]`` at ``speed``, turns the hand with the
 handle (angular velocity from the change of the true direction), lets the base carry the hand
 (the base keeps the grasp frame at its initial position in the base frame and yaws with the
 handle) and uses the arm for the vertical part and for small corrections (damped least squares
@@ -41,6 +43,8 @@ class OraclePolicy:
         self.kin.update(q)
         p = self.kin.ee_pos
         r_be = self.kin.ee_rot
+        if info.get("latched"):
+            return self._turn_handle(info, r_be)
         if self._p0 is None:
             self._p0, self._q0 = p.copy(), q.copy()
         d_base = r_be @ np.asarray(info["true_direction_ee"], dtype=float)
@@ -68,4 +72,14 @@ class OraclePolicy:
         qdot = j_pinv @ twist + (np.eye(7) - j_pinv @ j) @ (self.null_gain * (self._q0 - q))
         base_cmd = np.array([v_base[0], v_base[1], wz])
         action = np.concatenate([qdot, base_cmd]) / self.scale
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def _turn_handle(self, info: dict, r_be: np.ndarray, rate: float = 0.25) -> np.ndarray:
+        """Arm twist that turns the grasp about the handle's hinge (base fixed)."""
+        omega = rate * (r_be @ np.asarray(info["handle_axis_ee"], dtype=float))
+        v = np.cross(omega, r_be @ np.asarray(info["handle_lever_ee"], dtype=float))
+        j = self.kin.jacobian()
+        j_pinv = j.T @ np.linalg.inv(j @ j.T + 1e-3 * np.eye(6))
+        qdot = j_pinv @ np.concatenate([v, omega])
+        action = np.concatenate([qdot, np.zeros(3)]) / self.scale
         return np.clip(action, -1.0, 1.0).astype(np.float32)

@@ -395,6 +395,14 @@ def _face_z_extent(p: MechanismParams) -> tuple[float, float]:
     return face_z
 
 
+def handle_axis(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription") -> tuple[np.ndarray, np.ndarray]:
+    """(axis, pivot) of a lever/knob's hinge in the world (positive turn = unlatching); zeros for a bar."""
+    if desc.handle_joint_name is None:
+        return np.zeros(3), np.zeros(3)
+    jid = model.joint(desc.handle_joint_name).id
+    return np.array(data.xaxis[jid], dtype=float), np.array(data.xanchor[jid], dtype=float)
+
+
 def handle_state(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription") -> tuple[float, bool]:
     """(handle angle [rad], latched) of a lever/knob mechanism; (0.0, False) for a fixed bar.
     Latched: the bolt still reaches past the panel's edge (retracted by less than the throw) and the
