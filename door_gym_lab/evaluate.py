@@ -8,6 +8,14 @@ Usage (see ``docs/evaluation.md``)::
     door-gym-eval --policy my_pkg.agents:make_agent --policy-kwargs '{"path": "model.zip"}'
     door-gym-eval --families drawer --controllers c2 --video videos   # + videos/c2_drawer.mp4
 
+``--backend ray`` (needs the "distributed" extra, ``pip install -e ".[distributed]"``) runs the
+episodes as Ray tasks instead of worker processes, on a local Ray (default) or a cluster
+(``--address auto``, ``--address HOST:6379``, ``--address ray://HOST:10001``); the records are the
+same (see ``door_gym_lab.ray_backend`` and docs/evaluation.md)::
+
+    python -m scripts.evaluate --backend ray --workers 2
+    python -m scripts.evaluate --backend ray --address auto --workers 64 --episodes 50
+
 ``--video DIR`` (needs the "video" extra, ``pip install -e ".[video]"``) records the first episode
 of every (policy, family) cell as ``DIR/<label>_<family>.mp4``, rendered offscreen in the worker
 that runs it (rendering only reads the simulation: the records are the same as without video).
@@ -20,7 +28,7 @@ Python API::
 
 Every episode's seed is derived from (base seed, family, episode index) only, so every controller
 (and every hyper-parameter variant) sees the same initial configurations, as in the thesis; the
-records do not depend on the number of worker processes (timing fields aside).
+records do not depend on the number of workers nor on the backend (timing fields aside).
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ import warnings
 import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from door_gym_lab import metrics as M
+from door_gym_lab import ray_backend
 from door_gym.env import FAILURE_REASONS as ENV_FAILURE_REASONS
 from door_gym.layout import OBS_SIZE, split_flat
 
@@ -592,10 +602,19 @@ def _run_task_safe(task: EpisodeTask):
 
 
 def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 2, progress: bool = True,
-              desc: str = "episodes") -> list[tuple[dict[str, Any], dict[str, np.ndarray]]]:
-    """Run episodes (identical tasks only once), in ``workers`` processes (forkserver, or spawn
-    where forkserver is unavailable; 1 = in this process); results come back in task order."""
+              desc: str = "episodes", backend: str = "process", address: str | None = None,
+              working_dir: str | None = None) -> list[tuple[dict[str, Any], dict[str, np.ndarray]]]:
+    """Run episodes (identical tasks only once); results come back in task order.
+
+    ``backend="process"``: in ``workers`` processes (forkserver, or spawn where forkserver is
+    unavailable; 1 = in this process). ``backend="ray"``: as Ray tasks, ``workers`` at a time, on a
+    local Ray with ``workers`` CPUs (``address=None``) or on the cluster at ``address``
+    (``working_dir``: the checkout to upload to it); see :mod:`door_gym_lab.ray_backend`."""
     from tqdm.auto import tqdm
+
+    ray_backend.check_backend(backend)
+    if backend == "ray":
+        ray_backend.require_ray()  # before the progress bar
 
     unique: dict[tuple, int] = {}
     order: list[int] = []
@@ -607,15 +626,27 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 2, progress: bool = T
             todo.append(t)
         order.append(unique[k])
     results: list[Any] = [None] * len(todo)
-    bar = tqdm(total=len(todo), desc=desc, unit="ep", file=sys.stderr, disable=not progress, dynamic_ncols=True)
-    try:
-        if workers <= 1 or len(todo) <= 1:
+    worker_fn = importlib.import_module("door_gym_lab.evaluate")._run_task_safe
+    with ExitStack() as stack:
+        session = None
+        if backend == "ray":  # started (or connected) before the progress bar, which then times episodes only
+            session = stack.enter_context(ray_backend.ray_session(address, num_cpus=workers, working_dir=working_dir))
+            ray_backend.check_workers(session)
+        bar = stack.enter_context(tqdm(total=len(todo), desc=desc, unit="ep", file=sys.stderr, disable=not progress,
+                                       dynamic_ncols=True))
+        if session is not None:
+            def done(i: int, result) -> None:
+                results[i] = result
+                bar.update()
+
+            # Same function as the process pool's; at most ``workers`` tasks in flight (1 CPU each).
+            ray_backend.map_unordered(session, worker_fn, todo, max_in_flight=workers, on_result=done)
+        elif workers <= 1 or len(todo) <= 1:
             for i, t in enumerate(todo):
                 results[i] = _run_task_safe(t)
                 bar.update()
         else:
             method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-            worker_fn = importlib.import_module("door_gym_lab.evaluate")._run_task_safe
             # The workers inherit this process's environment (BLAS thread settings included), so that
             # their floating-point results equal an in-process run's bit for bit.
             with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=mp.get_context(method)) as ex:
@@ -623,8 +654,6 @@ def run_tasks(tasks: Sequence[EpisodeTask], workers: int = 2, progress: bool = T
                 for f in as_completed(futures):
                     results[futures[f]] = f.result()
                     bar.update()
-    finally:
-        bar.close()
     out = []
     for t, i in zip(tasks, order):
         rec, ser = results[i]
@@ -801,6 +830,15 @@ class EvalConfig:
     """(width, height) of the video frames."""
     variant: str = ""
     """"" (standard ids) or "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``)."""
+    backend: str = "process"
+    """"process" (``workers`` processes; 1 = in this process) or "ray" (Ray tasks, ``workers`` at a
+    time; needs the "distributed" extra)."""
+    address: str | None = None
+    """backend "ray": None (a local Ray with ``workers`` CPUs, shut down at the end), "auto",
+    "HOST:6379" or "ray://HOST:10001" (an existing cluster)."""
+    ray_working_dir: str | None = None
+    """backend "ray" with ``address``: the checkout to upload to the cluster (``runtime_env``
+    working_dir) when its nodes do not have the project installed."""
 
     def policy_specs(self) -> list[PolicySpec]:
         over = dict(mixing=self.mixing, cutoff_scale=self.cutoff_scale, beta=self.beta, c1c2_ratio=self.c1c2_ratio)
@@ -853,6 +891,13 @@ class EvalResults:
     """The mp4 files written (``config.video``)."""
 
 
+def _workers_text(config: EvalConfig) -> str:
+    text = f"{config.workers} worker(s)"
+    if config.backend == "ray":
+        text += f" (Ray, {'local' if config.address is None else config.address})"
+    return text
+
+
 def run_evaluation(config: EvalConfig) -> EvalResults:
     """Run ``config``; write its files under ``config.out`` (unless None); return the results."""
     bad = [f for f in config.families if f not in FAMILY_ORDER]
@@ -860,12 +905,21 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
         raise ValueError(f"unknown families {bad}; expected some of {FAMILY_ORDER}")
     if config.workers < 1:
         raise ValueError(f"workers must be >= 1, got {config.workers}")
+    if config.backend not in ray_backend.BACKENDS:
+        raise ValueError(f"EvalConfig.backend must be one of {ray_backend.BACKENDS}, got {config.backend!r}")
+    if config.backend != "ray" and (config.address or config.ray_working_dir):
+        raise ValueError("EvalConfig.address and ray_working_dir need backend='ray'")
+    if config.ray_working_dir and not config.address:
+        raise ValueError("EvalConfig.ray_working_dir needs an address (a local Ray uses this checkout)")
+    if config.backend == "ray":
+        ray_backend.require_ray()  # before any episode runs
     if config.video:
         require_moviepy()  # before any episode runs
         parse_video_size(f"{config.video_size[0]}x{config.video_size[1]}")
     t0 = time.perf_counter()
     tasks = config.tasks()
-    results = run_tasks(tasks, config.workers, config.progress)
+    results = run_tasks(tasks, config.workers, config.progress, backend=config.backend, address=config.address,
+                        working_dir=config.ray_working_dir)
     videos = [Path(t.video) for t in tasks if t.video]
     missing = [str(v) for v in videos if not v.exists()]
     if missing:  # e.g. a failed reset (no episode), or a rendering problem (warned in the worker)
@@ -879,7 +933,7 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
     mis = "env's random draw" if config.misalignment_deg is None else f"{config.misalignment_deg} deg"
     note = (f"{len(records)} episodes, {config.episodes} per cell, base seed {config.seed}, policy preset {config.preset}, randomization "
             f"{config.randomization}, initial estimation {'on' if config.initial_estimation else 'off'}, grasp "
-            f"misalignment {mis}; {wall:.1f} s wall with {config.workers} worker(s).")
+            f"misalignment {mis}; {wall:.1f} s wall with {_workers_text(config)}.")
     summary = summary_markdown(agg, note=note)
     out = None
     if config.out:
@@ -933,7 +987,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controllers to run; default c1-c4 (none if --policy is given)")
     p.add_argument("--episodes", type=int, default=2, help="episodes per (controller, family)")
     p.add_argument("--seed", type=int, default=0, help="base seed (episode seeds derive from it, the family and the index)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (1 = in process)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes (1 = in process); with --backend ray: Ray tasks at a time (and a local Ray's CPUs)")
+    p.add_argument("--backend", choices=("process", "ray"), default="process",
+                   help=f"run the episodes in worker processes or as Ray tasks (ray needs: {ray_backend.RAY_INSTALL_HINT})")
+    p.add_argument("--address", default=None,
+                   help="--backend ray: an existing cluster ('auto', HOST:6379 or ray://HOST:10001); default a local Ray")
+    p.add_argument("--ray-working-dir", default=None, metavar="DIR",
+                   help="--backend ray with --address: upload this checkout to the cluster (runtime_env working_dir)")
     p.add_argument("--randomization", type=float, default=1.0, help="mechanism randomization scale in [0, 1]")
     p.add_argument("--initial-estimation", choices=("on", "off"), default="off", help="Algorithm 1 probing (sec. 7.1: off, e0 = [0,0,-1])")
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
@@ -978,6 +1039,7 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
         policy_label=args.policy_label, wrapper=args.wrapper, env_kwargs=json.loads(args.env_kwargs),
         max_steps=args.max_steps, out=args.out or None, save_series=not args.no_series, progress=not args.no_progress,
         plots=args.plots, video=args.video or None, video_size=tuple(args.video_size),
+        backend=args.backend, address=args.address or None, ray_working_dir=args.ray_working_dir or None,
     )
 
 
@@ -989,6 +1051,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             require_moviepy()
         except ImportError as err:
             raise SystemExit(f"error: {err}") from None
+    if config.backend == "ray":
+        try:
+            ray_backend.require_ray()
+        except ImportError as err:
+            raise SystemExit(f"error: {err}") from None
+    elif config.address or config.ray_working_dir:
+        raise SystemExit("error: --address and --ray-working-dir need --backend ray")
     res = run_evaluation(config)
     if args.all_tables:
         print(res.summary)
@@ -1005,7 +1074,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for r in errors[:5]:
         print(f"error in {r['run_id']}: {str(r['error']).splitlines()[0]}", file=sys.stderr)
     where = f"; files in {res.out}" if res.out else ""
-    print(f"{len(res.records)} episodes in {res.wall_s:.1f} s with {config.workers} worker(s){where}")
+    print(f"{len(res.records)} episodes in {res.wall_s:.1f} s with {_workers_text(config)}{where}")
     if config.video:
         print(f"{len(res.videos)} video(s) in {Path(config.video).resolve()}")
     return 0

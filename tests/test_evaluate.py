@@ -312,3 +312,31 @@ def test_video_cli_options_and_missing_moviepy(tmp_path, monkeypatch):
         E.main(["--families", "drawer", "--controllers", "c1", "--episodes", "1", "--out", "", "--video",
                 str(tmp_path / "v")])
     assert not (tmp_path / "v").exists()
+
+
+def test_backend_options_are_validated_and_missing_ray_is_a_clear_error(monkeypatch):
+    args = ["--backend", "ray", "--address", "ray://head:10001", "--ray-working-dir", ".", "--workers", "8"]
+    cfg = E.config_from_args(E.build_parser().parse_args(args))
+    assert (cfg.backend, cfg.address, cfg.ray_working_dir, cfg.workers) == ("ray", "ray://head:10001", ".", 8)
+    default = E.config_from_args(E.build_parser().parse_args([]))
+    assert (default.backend, default.address, default.ray_working_dir) == ("process", None, None)
+    with pytest.raises(SystemExit):
+        E.build_parser().parse_args(["--backend", "dask"])
+    small = dict(families=("drawer",), controllers=("c1",), episodes=1, out=None, progress=False)
+    with pytest.raises(ValueError, match="EvalConfig.backend"):
+        E.run_evaluation(E.EvalConfig(backend="dask", **small))
+    with pytest.raises(ValueError, match="backend"):
+        E.run_tasks(E.EvalConfig(**small).tasks(), backend="dask")
+    with pytest.raises(ValueError, match="address"):
+        E.run_evaluation(E.EvalConfig(address="auto", **small))  # process backend
+    with pytest.raises(ValueError, match="ray_working_dir needs an address"):
+        E.run_evaluation(E.EvalConfig(backend="ray", ray_working_dir=".", **small))
+    with pytest.raises(SystemExit, match="need --backend ray"):
+        E.main(["--families", "drawer", "--controllers", "c1", "--out", "", "--address", "auto"])
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ImportError, match=r'pip install -e "\.\[distributed\]"'):
+        E.run_evaluation(E.EvalConfig(backend="ray", **small))
+    with pytest.raises(ImportError, match="distributed"):
+        E.run_tasks(E.EvalConfig(**small).tasks(), backend="ray")
+    with pytest.raises(SystemExit, match="distributed"):
+        E.main(["--families", "drawer", "--controllers", "c1", "--episodes", "1", "--out", "", "--backend", "ray"])
