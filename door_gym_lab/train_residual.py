@@ -245,11 +245,15 @@ class SeededEvalCallback(BaseCallback):
     """Every ``eval_freq`` env steps (and at the start), evaluate the deterministic agent on a
     fixed list of seeded episodes; log ``eval/success_rate`` (from ``info["is_success"]``) and
     ``eval/mean_reward`` to TensorBoard, append to ``eval.csv``/``evaluations.npz`` and keep
-    ``best_model.zip`` (highest success rate, then return)."""
+    ``best_model.zip`` (highest success rate, then return). ``on_eval(row)``, if given, gets each
+    evaluation's row (timesteps, success_rate, mean_reward, mean_length, wall_s) after it is saved
+    (the Ray Tune sweep reports them)."""
 
-    def __init__(self, eval_env: gym.Env, seeds, eval_freq: int, out_dir: Path, verbose: int = 1) -> None:
+    def __init__(self, eval_env: gym.Env, seeds, eval_freq: int, out_dir: Path, verbose: int = 1,
+                 on_eval: Callable[[dict[str, float]], None] | None = None) -> None:
         super().__init__(verbose)
         self.eval_env, self.seeds, self.eval_freq, self.out_dir = eval_env, list(seeds), int(eval_freq), Path(out_dir)
+        self.on_eval = on_eval
         self.history: list[dict[str, Any]] = []
         self.best = (-np.inf, -np.inf)
         self._last = None
@@ -287,6 +291,8 @@ class SeededEvalCallback(BaseCallback):
         if self.verbose:
             print(f"[eval] t={self.num_timesteps} success={row['success_rate']:.2f} return={row['mean_reward']:.2f} "
                   f"({row['wall_s']:.0f} s)", flush=True)
+        if self.on_eval is not None:
+            self.on_eval(dict(row))
 
     def _on_training_start(self) -> None:
         if self._last is None:
@@ -501,8 +507,10 @@ def build_model(cfg: TrainConfig, env, tb_dir: str | None):
                critic_warmup=cfg.critic_warmup, policy_kwargs=pk, **common)
 
 
-def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None) -> Any:
-    """Train per ``cfg`` (a :class:`TrainConfig`, or a dict of its fields) into ``out``; returns the model."""
+def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None,
+          on_eval: Callable[[dict[str, float]], None] | None = None) -> Any:
+    """Train per ``cfg`` (a :class:`TrainConfig`, or a dict of its fields) into ``out``; returns the
+    model. ``on_eval(row)`` gets every periodic evaluation (see :class:`SeededEvalCallback`)."""
     cfg = resolve_config(cfg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -531,7 +539,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None) -
     remaining = int(cfg.steps) - int(model.num_timesteps)
     saver = CheckpointSaver(cfg.checkpoint_freq, out)
     callbacks = [SeededEvalCallback(eval_env, range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes),
-                                    cfg.eval_freq, out, verbose=1), saver]
+                                    cfg.eval_freq, out, verbose=1, on_eval=on_eval), saver]
     if cfg.progress:
         callbacks.append(TqdmProgress(cfg.steps))
     t0 = time.perf_counter()
