@@ -5,8 +5,9 @@ same ``_run_task_safe`` the process pool runs) and the residual-RL sweep (``door
 
 Where Ray runs (``address``):
 
-* ``None``: a local Ray started for the run, with ``num_cpus`` CPUs and no dashboard, shut down at
-  the end;
+* ``None``: a new local Ray started for the run (``ray.init(address="local")``: never a cluster
+  that ``RAY_ADDRESS`` or a ``ray start`` on this machine points at), with ``num_cpus`` CPUs and no
+  dashboard, shut down at the end;
 * ``"auto"``, ``"host:6379"`` (a node of the cluster) or ``"ray://host:10001"`` (Ray Client): an
   existing cluster, connected to for the run and disconnected from at the end (the cluster keeps
   running);
@@ -121,8 +122,8 @@ def ray_session(address: str | None = None, num_cpus: int | None = None, working
         return
     kwargs: dict[str, Any] = dict(runtime_env=runtime_env(address, working_dir, match_threads),
                                   log_to_driver=log_to_driver, logging_level=logging.WARNING, configure_logging=True)
-    if address is None:
-        kwargs.update(num_cpus=int(num_cpus) if num_cpus else None, include_dashboard=False)
+    if address is None:  # "local": a new Ray even where RAY_ADDRESS or a `ray start` cluster would be found
+        kwargs.update(address="local", num_cpus=int(num_cpus) if num_cpus else None, include_dashboard=False)
     else:
         kwargs.update(address=address)
     t0 = time.perf_counter()

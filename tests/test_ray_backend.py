@@ -38,6 +38,8 @@ def test_ray_backend_gives_the_process_pools_records(monkeypatch):
     check = R.check_workers
     monkeypatch.setattr(R, "check_workers", lambda session: probes.append(check(session)) or probes[-1])
 
+    # A local Ray of its own, even where RAY_ADDRESS points elsewhere (here: at nothing).
+    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:9")
     assert not ray.is_initialized()
     proc = E.run_tasks(tasks, workers=2, progress=False, backend="process")
     on_ray = E.run_tasks(tasks, workers=2, progress=False, backend="ray")
