@@ -11,7 +11,8 @@ wall-clock timings) and the same series bit for bit. Reported per backend: the w
 ``run_tasks`` (process: pool start-up included; ray: the worker probe and the workers' imports
 included, ``ray.init`` and ``ray.shutdown`` not), per episode, and the time spent inside the
 episodes (sum of the records' ``wall_s``); Ray's overhead per episode = (ray wall - process wall) /
-episodes; ``ray.init`` and ``ray.shutdown`` are timed separately. Writes ``ray_overhead.json`` and
+episodes, and the same for the time outside the episodes (wall - summed episode time / workers);
+``ray.init`` and ``ray.shutdown`` are timed separately. Writes ``ray_overhead.json`` and
 ``ray_overhead.md`` under ``--out``.
 """
 
@@ -62,33 +63,49 @@ def measure(workers: int, repeats: int) -> dict:
     runs: dict[str, list[dict]] = {"process": [], "ray": []}
     reference = None
     diffs: list[str] = []
-    for _ in range(repeats):
+    def on_process():
         t0 = time.perf_counter()
-        proc = run_tasks(tasks, workers, progress=False, backend="process")
-        runs["process"].append({"wall_s": time.perf_counter() - t0,
-                                "episode_s": float(sum(r.get("wall_s", 0.0) for r, _ in proc))})
+        res = run_tasks(tasks, workers, progress=False, backend="process")
+        runs["process"].append({"wall_s": time.perf_counter() - t0, "episode_s": _inside(res)})
+        return res
+
+    def on_ray():
         with ray_session(None, num_cpus=workers) as session:  # the caller's Ray for run_tasks: init timed apart
             t0 = time.perf_counter()
-            on_ray = run_tasks(tasks, workers, progress=False, backend="ray")
+            res = run_tasks(tasks, workers, progress=False, backend="ray")
             wall = time.perf_counter() - t0
             t_down = time.perf_counter()
-        shutdown_s = time.perf_counter() - t_down
-        runs["ray"].append({"wall_s": wall, "episode_s": float(sum(r.get("wall_s", 0.0) for r, _ in on_ray)),
-                            "init_s": session.init_s, "shutdown_s": shutdown_s})
-        reference = reference or proc
-        diffs += differences(reference, proc) + differences(reference, on_ray)
+        runs["ray"].append({"wall_s": wall, "episode_s": _inside(res), "init_s": session.init_s,
+                            "shutdown_s": time.perf_counter() - t_down})
+        return res
+
+    for i in range(repeats):  # alternating which goes first, against drifts of the machine's load
+        for run in ((on_process, on_ray) if i % 2 == 0 else (on_ray, on_process)):
+            res = run()
+            reference = reference or res
+            diffs += differences(reference, res)
 
     def summary(rows: list[dict]) -> dict:
+        for r in rows:  # wall time not spent in episodes on the workers: dispatch, start-up, imports, transfer
+            r["outside_s"] = r["wall_s"] - r["episode_s"] / workers
         out = {k: float(np.median([r[k] for r in rows])) for k in rows[0]}
         out["wall_per_episode_s"] = out["wall_s"] / n
         out["episode_per_episode_s"] = out["episode_s"] / n
+        out["outside_per_episode_s"] = out["outside_s"] / n
         return out
 
     proc_s, ray_s = summary(runs["process"]), summary(runs["ray"])
     return {"episodes": n, "workers": workers, "repeats": repeats, "identical_records": not diffs,
             "differences": diffs[:20], "process": proc_s, "ray": ray_s,
             "ray_overhead_per_episode_s": (ray_s["wall_s"] - proc_s["wall_s"]) / n,
-            "ray_wall_ratio": ray_s["wall_s"] / proc_s["wall_s"], "runs": runs}
+            "ray_outside_overhead_per_episode_s": (ray_s["outside_s"] - proc_s["outside_s"]) / n,
+            "ray_wall_ratio": ray_s["wall_s"] / proc_s["wall_s"],
+            "ray_end_to_end_per_episode_s": (ray_s["init_s"] + ray_s["wall_s"] + ray_s["shutdown_s"]) / n, "runs": runs}
+
+
+def _inside(results) -> float:
+    """Seconds spent inside the episodes (the records' ``wall_s``), summed."""
+    return float(sum(r.get("wall_s", 0.0) for r, _ in results))
 
 
 def markdown(res: dict, meta: dict) -> str:
@@ -103,16 +120,26 @@ def markdown(res: dict, meta: dict) -> str:
         f"{meta['load_average_1min_before_after'][0]:.1f} -> {meta['load_average_1min_before_after'][1]:.1f}, "
         f"`{meta['command']}`. Records identical: {'yes' if res['identical_records'] else 'NO'}.",
         "",
-        "| backend | wall [s] | wall per episode [ms] | inside episodes per episode [ms] | overhead per episode vs process [ms] |",
+        "| backend | wall [s] | wall per episode [ms] | inside an episode [ms] | outside episodes per episode [ms] |",
         "|---|---|---|---|---|",
-        f"| process | {p['wall_s']:.2f} | {ms(p['wall_per_episode_s'])} | {ms(p['episode_per_episode_s'])} | - |",
+        f"| process | {p['wall_s']:.2f} | {ms(p['wall_per_episode_s'])} | {ms(p['episode_per_episode_s'])} | "
+        f"{ms(p['outside_per_episode_s'])} |",
         f"| ray | {r['wall_s']:.2f} | {ms(r['wall_per_episode_s'])} | {ms(r['episode_per_episode_s'])} | "
-        f"{ms(res['ray_overhead_per_episode_s'])} |",
+        f"{ms(r['outside_per_episode_s'])} |",
+        "",
+        f"Ray's overhead per episode vs the process pool: {ms(res['ray_overhead_per_episode_s'])} ms of wall "
+        f"time, {ms(res['ray_outside_overhead_per_episode_s'])} ms outside the episodes (ray / process wall: "
+        f"{res['ray_wall_ratio']:.2f}).",
         "",
         f"Ray's start (`ray.init`, local, {res['workers']} CPUs): {r['init_s']:.2f} s; its shutdown: "
-        f"{r['shutdown_s']:.2f} s (neither in the wall times above). Wall = `run_tasks` (process: the pool's "
-        "start-up included; ray: the worker probe and the workers' imports included); inside episodes = "
-        "the records' `wall_s`, summed.",
+        f"{r['shutdown_s']:.2f} s (neither in the wall times above; with both, Ray's wall per episode is "
+        f"{ms(res['ray_end_to_end_per_episode_s'])} ms). Wall = `run_tasks` (process: the pool's "
+        "start-up included; ray: the worker probe and the workers' imports included); inside an episode = "
+        "the records' `wall_s`, averaged; outside episodes = (wall - the episodes' summed `wall_s` / "
+        "workers) / episodes: dispatch, start-up, imports and result transfer, less sensitive to the "
+        "machine's load on the simulation itself (the records are identical, so both backends compute "
+        "the same; on a shared machine their episodes can still get different shares of the CPUs: Ray "
+        "runs its workers at niceness 15, in processes of its own).",
     ]
     return "\n".join(lines) + "\n"
 
