@@ -109,8 +109,8 @@ def plot(curves: dict[str, list[dict[str, Any]]], base_eval_rate: float, base_te
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    colors = {"residual SAC": "tab:blue", "SAC from scratch": "tab:orange"}
-    for name, runs in curves.items():
+    for k, (name, runs) in enumerate(curves.items()):
+        colors = {name: ("tab:blue", "tab:orange")[k % 2]}
         for j, c in enumerate(runs):
             lab = name if j == 0 else None
             axes[0].plot(c["eval_t"], c["eval_success"], "o-", color=colors.get(name), alpha=0.75, label=lab, ms=3)
@@ -154,7 +154,7 @@ def _train_and_test(job: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     train(job["cfg"], out)
     train_s = time.perf_counter() - t0
-    agent = load_agent(out / "model.zip")
+    agent = load_agent(out / ("best_model.zip" if job["select"] == "best" else "model.zip"))
     env = gym.make(job["cfg"]["env_id"])
     t0 = time.perf_counter()
     summary = summarize(evaluate(agent, env, job["test_seeds"], raw=True))
@@ -231,6 +231,11 @@ def main(argv=None) -> int:
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--eval-freq", type=int, default=10_000)
     p.add_argument("--eval-seed", type=int, default=100_000)
+    p.add_argument("--algo", choices=("sac", "td3"), default="sac")
+    p.add_argument("--lr", type=float, default=3e-4, help="learning rate (actor and critic)")
+    p.add_argument("--select", choices=("best", "final"), default="best",
+                   help="test the best periodic-evaluation model (validation seeds, disjoint from the test seeds) "
+                        "or the final one")
     p.add_argument("--scale", type=float, default=0.05)
     p.add_argument("--residual-penalty", type=float, default=0.5, help="reward - w * mean(residual action^2)")
     p.add_argument("--net-arch", default="256,256")
@@ -253,7 +258,7 @@ def main(argv=None) -> int:
     version = code_version()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    common = dict(env_id=a.env, algo="sac", scale=a.scale, net_arch=[int(x) for x in a.net_arch.split(",")],
+    common = dict(env_id=a.env, algo=a.algo, learning_rate=a.lr, scale=a.scale, net_arch=[int(x) for x in a.net_arch.split(",")],
                   batch_size=a.batch_size, train_freq=a.train_freq, gradient_steps=a.gradient_steps,
                   eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed,
                   checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps)
@@ -271,14 +276,15 @@ def main(argv=None) -> int:
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
     # 2.-3. training runs and their tests
-    agents = {"residual SAC": ("residual_sac", True), "SAC from scratch": ("scratch_sac", False)}
+    A = a.algo.upper()
+    agents = {f"residual {A}": (f"residual_{a.algo}", True), f"{A} from scratch": (f"scratch_{a.algo}", False)}
     jobs = []
     for name, (sub, residual) in agents.items():
         for sd in seeds:
             cfg = {**common, "residual": residual, "seed": sd, "residual_penalty": a.residual_penalty if residual else 0.0,
                    "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual}
             jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
-                         "test_seeds": test_seeds})
+                         "test_seeds": test_seeds, "select": a.select})
     results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
     from concurrent.futures import ProcessPoolExecutor, as_completed
     import multiprocessing as mp
@@ -302,9 +308,9 @@ def main(argv=None) -> int:
     # 4. plot, JSON and report
     curves = {name: [sm["curve"] for sm in runs] for name, runs in results.items()}
     plot(curves, base_eval["success_rate"], base_test["success_rate"], Path(a.plot),
-         f"{a.env}: residual SAC vs base policy vs SAC from scratch ({a.steps} env steps per run)")
+         f"{a.env}: residual {A} vs base policy vs {A} from scratch ({a.steps} env steps per run)")
     total_min = (time.perf_counter() - t_start) / 60
-    res_runs, scr_runs = results["residual SAC"], results["SAC from scratch"]
+    res_runs, scr_runs = results[f"residual {A}"], results[f"{A} from scratch"]
     res_rates = [sm["success_rate"] for sm in res_runs]
     scr_rates = [sm["success_rate"] for sm in scr_runs]
     res_m, res_lo, res_hi = seed_interval(res_rates)
@@ -370,37 +376,38 @@ on 2 CPU cores, {a.workers} training runs at a time, torch 1 thread each; traini
 periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {a.eval_seed}) every {a.eval_freq} steps
 ({n_tr} points). Headline numbers also in `{a.json}`.
 
-Each run: **{a.steps} env steps**, SAC (lr 3e-4, gamma 0.99, entropy auto from 0.1, MLP {a.net_arch}, batch
+Each run: **{a.steps} env steps**, {A} (lr {a.lr:g}, gamma 0.99{', entropy auto from 0.1' if a.algo == 'sac' else ', Gaussian action noise 0.1'}, MLP {a.net_arch}, batch
 {a.batch_size}, {a.gradient_steps} gradient step every {a.train_freq} env steps, learning_starts 1000). Residual:
 scale {a.scale}, reward penalty {a.residual_penalty} x mean(residual action^2), observation 41 + base action 10 + base direction 3, zero-initialised actor mean, initial std
 0.1, critic warm-up {a.critic_warmup} gradient steps on base-policy transitions; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's 70 N limit). From scratch: flat 41-value
-observation, uniform random actions for the first 1000 steps.
+observation, uniform random actions for the first 1000 steps. Tested model: **{a.select}**
+({'the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; the zero-residual start counts, so a residual agent that never beats the base there is tested as the base' if a.select == 'best' else 'the final model'}).
 
 | agent | test success, mean over seeds | per seed | mean return | mean length |
 |---|---|---|---|---|
 | base policy (classical c2) | **{base_test['success_rate']:.3f}** (Wilson 95% {base_test['ci95'][0]:.3f}-{base_test['ci95'][1]:.3f}) | - | {base_test['mean_return']:.2f} | {base_test['mean_length']:.0f} |
-{seed_row('residual SAC (final model)', res_runs, res_m, res_lo, res_hi)}
-{seed_row('SAC from scratch (final model)', scr_runs, scr_m, scr_lo, scr_hi)}
+{seed_row(f'residual {A}', res_runs, res_m, res_lo, res_hi)}
+{seed_row(f'{A} from scratch', scr_runs, scr_m, scr_lo, scr_hi)}
 
 {verdict} Paired with the base policy on the same test episodes (episodes the residual agent gains / loses):
 {'; '.join(paired)}.
 
 Per family (successes / episodes; residual and scratch pooled over the {len(seeds)} seeds):
 
-| family | base | residual SAC | SAC from scratch |
+| family | base | residual {A} | {A} from scratch |
 |---|---|---|---|
 {fam_rows}
 
 Peak interaction force |F| per episode [N], median / p95 (the env's limit: 70 N):
 
-| family | base | residual SAC | SAC from scratch |
+| family | base | residual {A} | {A} from scratch |
 |---|---|---|---|
 {frc_rows}
 
 Episode outcomes (pooled):
 
-| outcome | base | residual SAC | SAC from scratch |
+| outcome | base | residual {A} | {A} from scratch |
 |---|---|---|---|
 {fail_rows}
 

@@ -207,6 +207,8 @@ class UnlatchConfig:
     """[s] give up (and pull anyway) after this long."""
     force_damping: float = 400.0
     """[N s/m] translational admittance: hand velocity = force change / this."""
+    max_tilt: float = math.radians(35.0)
+    """[rad] the turning axis stays within this cone about z_EE."""
     axis_gain: float = 0.2
     """[1/(N m)] per step: the turning axis tilts away from the torque across it, a += gain s tau_perp."""
     max_speed: float = 0.06
@@ -218,7 +220,7 @@ class UnlatchConfig:
         if not 0.0 < self.filter_gain <= 1.0:
             raise ValueError(f"UnlatchConfig.filter_gain must lie in (0, 1], got {self.filter_gain!r}")
         for name in ("turn_rate", "block_torque", "free_angle", "max_angle", "max_time", "force_damping",
-                     "axis_gain", "max_speed"):
+                     "axis_gain", "max_speed", "max_tilt"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"UnlatchConfig.{name} must be a finite number > 0, got {v!r}")

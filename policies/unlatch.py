@@ -70,6 +70,7 @@ class HandleUnlatcher:
         self._tried = 0
         self._wf = None                  # low-passed wrench change
         self.axis = np.array([0.0, 0.0, 1.0])  # turning axis, EE frame at the start
+        self._cos_tilt = math.cos(self.config.max_tilt)
 
     @property
     def done(self) -> bool:
@@ -101,7 +102,12 @@ class HandleUnlatcher:
             resisted = self.sense * along < -c.block_torque  # the handle pushes back
             across = tau0 - along * self.axis
             a = self.axis + c.axis_gain * self.sense * across
-            self.axis = a / float(np.linalg.norm(a))
+            a /= float(np.linalg.norm(a))
+            if a[2] < self._cos_tilt:  # stay in the cone about the approach axis
+                xy = math.hypot(a[0], a[1])
+                k = math.sin(c.max_tilt) / xy if xy > 0 else 0.0
+                a = np.array([a[0] * k, a[1] * k, self._cos_tilt])
+            self.axis = a
             if moved >= c.max_angle or (resisted and moved >= c.free_angle):
                 self.turned = angle
                 return self._finish("released")
