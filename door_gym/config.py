@@ -200,6 +200,78 @@ class SafetyConfig:
             raise ValueError(f"success_requires_grasp must be a bool, got {self.success_requires_grasp!r}")
 
 
+def _check_range(obj: Any, name: str, low: float = 0.0, strict: bool = True) -> None:
+    """``ValueError`` naming the field unless it is a (lo, hi) range with low < lo <= hi (or low <= lo)."""
+    lo, hi = getattr(obj, name)
+    if not (lo <= hi and (lo > low if strict else lo >= low)):
+        bound = f"> {low}" if strict else f">= {low}"
+        raise ValueError(f"{type(obj).__name__}.{name} must be a (low, high) range with {bound} low <= high, got {(lo, hi)}")
+
+
+@dataclass(frozen=True)
+class WallConfig:
+    """The wall a framed mechanism stands in (room door, sliding door; ``door_gym.model.walls``).
+
+    The wall plane is flush with the door frame's front face, from the floor to ``height``, with
+    the door opening left clear; every size is drawn per episode from ``env.np_random``. The
+    arm and the base collide with walls like with the floor; the base touching a wall is the
+    failure ``base_collision`` (as touching the mechanism). Off for the standard ids, on for
+    ``door_gym/RoomDoorWall-v1``, ``SlidingDoorWall-v1`` and ``RoomDoorHallway-v1``.
+    ``walls=True`` (a bool) is short for ``WallConfig(enabled=True)``.
+    """
+
+    enabled: bool = False
+    """Build the wall (families ``door_gym.model.walls.WALL_FAMILIES`` only)."""
+    extent: tuple[float, float] = (1.5, 2.0)
+    """Length of the wall beside the door frame [m], drawn for each side (without a hallway)."""
+    height: tuple[float, float] = (2.2, 2.6)
+    """Wall height above the floor [m] (at least the frame's height + 0.05 m)."""
+    thickness: tuple[float, float] = (0.1, 0.2)
+    """Wall thickness behind its front face [m]."""
+    placement_margin: float = 0.05
+    """At reset the base's footprint starts at least this far from every wall [m]."""
+
+    def __post_init__(self) -> None:
+        check_reals(self)
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"WallConfig.enabled must be a bool, got {self.enabled!r}")
+        for name in ("extent", "height", "thickness"):
+            _check_range(self, name)
+        if not 0.0 <= self.placement_margin <= 0.5:
+            raise ValueError(f"WallConfig.placement_margin must be in [0, 0.5] m, got {self.placement_margin}")
+
+
+@dataclass(frozen=True)
+class HallwayConfig:
+    """A hallway in front of a room door in a wall: two side walls parallel to the door's normal.
+
+    The robot stands in the hallway facing the door; the hallway's axis is offset from the door's
+    centre line by a draw that keeps the door frame inside it and leaves the base room beside the
+    handle (``door_gym.model.walls.sample_walls``). Default width 1.6-2.0 m: the base is 0.79 m
+    wide and the door opening (frame included) up to 1.09 m, and as the door opens the handle,
+    and with it the base, moves ~0.3 m toward the hinge; at 1.4 m the hinge-side wall leaves the
+    base a few cm (see docs/environment.md). ``hallway=True`` is short for
+    ``HallwayConfig(enabled=True)``; the hallway implies the door wall (``WallConfig``).
+    """
+
+    enabled: bool = False
+    """Build the hallway (families ``door_gym.model.walls.HALLWAY_FAMILIES``: the room door)."""
+    width: tuple[float, float] = (1.6, 2.0)
+    """Clear width between the side walls [m], drawn per episode; at least 1.2 m (the widest door frame)."""
+    length: tuple[float, float] = (3.0, 4.0)
+    """Length of the side walls from the door wall toward the robot [m], drawn per episode."""
+    wall_thickness: tuple[float, float] = (0.1, 0.15)
+    """Side wall thickness [m], drawn per episode."""
+
+    def __post_init__(self) -> None:
+        check_reals(self)
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"HallwayConfig.enabled must be a bool, got {self.enabled!r}")
+        _check_range(self, "width", 1.2, strict=False)
+        _check_range(self, "length", 2.0, strict=False)
+        _check_range(self, "wall_thickness")
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines an environment instance."""
@@ -221,6 +293,10 @@ class EnvConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    walls: WallConfig = field(default_factory=WallConfig)
+    """The wall around a room door's / sliding door's frame (a bool is short for ``enabled``)."""
+    hallway: HallwayConfig = field(default_factory=HallwayConfig)
+    """A hallway in front of a room door (a bool is short for ``enabled``; implies the wall)."""
     mechanism_overrides: tuple[tuple[str, Any], ...] = ()
     """Fields of ``MechanismParams`` forced after sampling, e.g. (("spring_stiffness", 5.0),)."""
 
@@ -240,8 +316,23 @@ class EnvConfig:
             raise ValueError(f"randomization must be in [0, 1], got {self.randomization}")
         if self.grasp not in ("friction", "weld"):
             raise ValueError(f"grasp must be 'friction' or 'weld', got {self.grasp!r}")
+        from door_gym.model.walls import HALLWAY_FAMILIES, WALL_FAMILIES
 
-    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety")
+        for name, cls in (("walls", WallConfig), ("hallway", HallwayConfig)):
+            value = getattr(self, name)
+            if isinstance(value, bool):  # walls=True is short for WallConfig(enabled=True)
+                object.__setattr__(self, name, cls(enabled=value))
+            elif not isinstance(value, cls):
+                raise ValueError(f"{name} must be a {cls.__name__} or a bool, got {value!r}")
+        if self.hallway.enabled and not self.walls.enabled:  # the hallway ends at the door's wall
+            object.__setattr__(self, "walls", dataclasses.replace(self.walls, enabled=True))
+        drawn = (self.families or FAMILIES) if self.family == "any" else (self.family,)
+        for name, allowed in (("walls", WALL_FAMILIES), ("hallway", HALLWAY_FAMILIES)):
+            bad = [f for f in drawn if f not in allowed]
+            if getattr(self, name).enabled and bad:
+                raise ValueError(f"{name}.enabled needs families in {allowed}, got {bad} (family={self.family!r})")
+
+    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety", "walls", "hallway")
 
     def with_overrides(self, **overrides: Any) -> "EnvConfig":
         """Return a copy with fields replaced by name, searching this class and its sections."""
@@ -259,6 +350,9 @@ class EnvConfig:
                 raise ValueError(f"configuration field {key!r} exists in several sections {owners}; "
                                  f"pass the section instead, e.g. {owners[0]}=dataclasses.replace(...)")
             per_section[owners[0]][key] = value
+        for s in ("walls", "hallway"):  # a bool section (walls=True) plus its fields (extent=...)
+            if isinstance(top.get(s), bool):
+                top[s] = dataclasses.replace(getattr(self, s), enabled=top[s])
         replaced = {s: dataclasses.replace(top.get(s, getattr(self, s)), **kv) for s, kv in per_section.items() if kv}
         if "mechanism_overrides" in top and isinstance(top["mechanism_overrides"], dict):
             top["mechanism_overrides"] = tuple(sorted(top["mechanism_overrides"].items()))

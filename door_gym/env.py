@@ -17,6 +17,7 @@ from door_gym.model.mechanisms import (FAMILIES, MechanismDescription, Mechanism
                                        opening_fraction, sample_params, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
+from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE, action_scale  # noqa: E402  (the observation contract)
@@ -200,6 +201,8 @@ class DoorEnv(gym.Env):
         # Like Gymnasium's MujocoEnv, ``model``/``data`` exist from construction (a nominal scene of the
         # first family); every reset builds a new scene with the sampled mechanism and replaces them.
         self.mechanism: MechanismDescription | None = None
+        #: this episode's walls (mechanism root frame; None without ``WallConfig.enabled``)
+        self.walls: WallLayout | None = None
         self.model, self.mechanism = build_scene(config.robot, nominal_params(self._families[0]), np.zeros(3), 0.0,
                                                  config.sim.timestep, config.sim.impratio)
         self.data = mujoco.MjData(self.model)
@@ -227,7 +230,19 @@ class DoorEnv(gym.Env):
         info["misalignment"] = self._placement.misalignment
         info["misalignment_side"] = self._placement.misalignment_side
         info["reset_tries"] = self._placement.tries
+        if self.walls is not None:
+            info["wall_map"] = self.wall_map()
         return obs, info
+
+    def wall_map(self) -> dict[str, np.ndarray]:
+        """The robot's map of the walls (what a configured map, or a 2-D laser scan at reset, gives):
+        ``{"segments": (N, 2, 2), "free_normals": (N, 2)}`` in the odometry frame (the base frame at
+        reset, the frame of ``obs["base_pose"]``) [m]: each wall face a scan at base height sees, as
+        two (x, y) end points, and the unit normal pointing from it into the free space. The door
+        frame is the mechanism's, not in the map. Needs walls (``WallConfig.enabled``) and a reset."""
+        if self.walls is None or not hasattr(self, "_base_pose0"):
+            raise RuntimeError("wall_map() needs walls (WallConfig.enabled) and a reset")
+        return segments_to_frame(self.walls, self._mech_pose[0], self._mech_pose[1], self._base_pose0)
 
     def _build_scene(self, options: dict[str, Any]) -> MechanismParams:
         """Draw the family, the mechanism (``mechanism_sampler``) and its world pose; compile the scene."""
@@ -240,7 +255,12 @@ class DoorEnv(gym.Env):
         off = cfg.reset.mechanism_offset
         mech_pos = np.array([rng.uniform(-off, off), rng.uniform(-off, off), 0.0])
         mech_yaw = float(rng.uniform(*cfg.reset.mechanism_yaw))
-        self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio)
+        # walls are drawn only when enabled: the standard ids' draws (and trajectories) are unchanged
+        self.walls = (sample_walls(params, cfg.walls, cfg.hallway, rng, cfg.robot.base_size[1] / 2)
+                      if cfg.walls.enabled else None)
+        self._mech_pose = (mech_pos, mech_yaw)
+        self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
+                                                 walls=self.walls)
         self._idx = SceneIndices.from_model(self.model, self.mechanism)
         self.data = mujoco.MjData(self.model)
         return params
@@ -444,7 +464,7 @@ class DoorEnv(gym.Env):
         return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def _contacts(self) -> tuple[int, bool]:
-        """(number of pads touching the handle's body, base touching the mechanism)."""
+        """(number of pads touching the handle's body, base touching the mechanism or a wall)."""
         d, idx = self.data, self._idx
         if d.ncon == 0:
             return 0, False
@@ -454,7 +474,8 @@ class DoorEnv(gym.Env):
         h1, h2 = idx.geom_is_handle[g1], idx.geom_is_handle[g2]
         left = bool(((g1 == pad_left) & h2).any() or ((g2 == pad_left) & h1).any())
         right = bool(((g1 == pad_right) & h2).any() or ((g2 == pad_right) & h1).any())
-        base_hit = bool(((idx.geom_is_base[g1] & idx.geom_is_mech[g2]) | (idx.geom_is_base[g2] & idx.geom_is_mech[g1])).any())
+        blocks = idx.geom_blocks_base
+        base_hit = bool(((idx.geom_is_base[g1] & blocks[g2]) | (idx.geom_is_base[g2] & blocks[g1])).any())
         return int(left) + int(right), base_hit
 
     def _wrench_ee_true(self) -> np.ndarray:
@@ -564,6 +585,9 @@ class DoorEnv(gym.Env):
         cam.distance = 2.8
         cam.azimuth = float(np.degrees(np.arctan2(diff[1], diff[0]))) - 35.0
         cam.elevation = -25.0
+        if self.walls is not None and self.walls.hallway_width is not None:  # look over the side walls
+            cam.distance, cam.elevation = 3.2, -62.0
+            cam.azimuth += 25.0
         return cam
 
     def render(self):

@@ -2,7 +2,8 @@
 
 This stands in for the thesis's "navigate" and "grasp" skills (sec. 2.3): sample a base pose
 (distance, lateral offset, yaw) and a grasp misalignment, solve the grasp IK (arm joints only),
-check feasibility (joint limits with margin, no collision, manipulability floor), close the
+check feasibility (joint limits with margin, no collision, manipulability floor, the base at least
+``WallConfig.placement_margin`` from every wall), close the
 fingers and let the contact settle. Infeasible samples are redrawn, at most
 ``ResetConfig.max_tries`` times.
 
@@ -190,6 +191,15 @@ def _robot_env_contact(data: mujoco.MjData, idx: SceneIndices) -> bool:
     return bool(np.any(cross & (dist < 0.0)))
 
 
+def _base_near_wall(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, base_pose, margin: float) -> bool:
+    """Whether any base geom at world ``base_pose`` (x, y, yaw) lies closer than ``margin`` [m] to a wall."""
+    data.qpos[idx.robot.base_qpos] = base_pose
+    mujoco.mj_kinematics(model, data)
+    limit = margin + 0.01
+    return any(mujoco.mj_geomDistance(model, data, int(g), int(w), limit, None) < margin
+               for g in idx.robot.base_geoms for w in idx.wall_geoms)
+
+
 def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, mech: MechanismDescription,
                 config: EnvConfig, rng: np.random.Generator, misalignment: float | None = None) -> Placement:
     """Sample placements until one is feasible; leaves ``data`` settled with the handle grasped."""
@@ -222,6 +232,10 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         base_xy = p_h[:2] + dist * normal[:2] + lateral * side[:2]
         base_yaw = float(np.arctan2(-normal[1], -normal[0]) + yaw_off)
         seeds = _IK_SEEDS + tuple(rng.uniform(lo, hi) for _ in range(2))
+        if idx.wall_geoms.size and _base_near_wall(model, data, idx, (base_xy[0], base_xy[1], base_yaw),
+                                                   config.walls.placement_margin):
+            last_reason = f"base within {config.walls.placement_margin} m of a wall"
+            continue
         found = None
         for flip in (flip_first, not flip_first):
             target_rot = grasp_rotation(r_ref, phi, flip, side_dir)

@@ -1,4 +1,4 @@
-"""Scene assembly: floor + light + the mobile Panda + one mechanism, compiled into an ``MjModel``.
+"""Scene assembly: floor + light + the mobile Panda + one mechanism (+ optional walls), compiled into an ``MjModel``.
 
 Ids used at every step are looked up here once (:class:`SceneIndices`).
 """
@@ -12,6 +12,7 @@ import numpy as np
 
 from door_gym.model.mechanisms import MechanismDescription, MechanismParams, add_mechanism
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV, RobotConfig, RobotIndices, add_robot, configure_options
+from door_gym.model.walls import WALL_BODY, WallLayout, add_walls
 
 WELD_NAME = "grasp_weld"
 
@@ -32,6 +33,9 @@ class SceneIndices:
     geom_is_robot: np.ndarray  # (ngeom,) bool
     geom_is_pad: np.ndarray  # (ngeom,) bool
     geom_is_handle: np.ndarray  # (ngeom,) bool: geoms of the body that carries the handle
+    geom_is_wall: np.ndarray  # (ngeom,) bool: wall geoms (body ``walls``; none without walls)
+    geom_blocks_base: np.ndarray  # (ngeom,) bool: mechanism or wall: the base touching one fails
+    wall_geoms: np.ndarray  # ids of the colliding wall geoms
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, mech: MechanismDescription) -> "SceneIndices":
@@ -61,12 +65,15 @@ class SceneIndices:
         is_pad = np.zeros(model.ngeom, dtype=bool)
         is_pad[robot.pad_geoms] = True
         is_handle = np.array([under(int(b), handle_body) for b in gb])
+        wall_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, WALL_BODY)
+        is_wall = (gb == wall_body) & (model.geom_contype != 0) if wall_body >= 0 else np.zeros(model.ngeom, dtype=bool)
         return cls(
             robot=robot, mech_joint=jid, mech_qpos=int(model.jnt_qposadr[jid]), mech_dof=int(model.jnt_dofadr[jid]),
             handle_site=model.site(mech.handle_site_name).id, handle_body=handle_body,
             weld_eq=model.equality(WELD_NAME).id,
             geom_is_mech=is_mech, geom_is_base=is_base, geom_is_robot=is_robot, geom_is_pad=is_pad,
-            geom_is_handle=is_handle,
+            geom_is_handle=is_handle, geom_is_wall=is_wall, geom_blocks_base=is_mech | is_wall,
+            wall_geoms=np.flatnonzero(is_wall),
         )
 
 
@@ -77,8 +84,10 @@ def build_scene(
     mech_yaw: float,
     timestep: float = 0.002,
     impratio: float = 10.0,
+    walls: WallLayout | None = None,
 ) -> tuple[mujoco.MjModel, MechanismDescription]:
-    """Compile the scene. The robot's base starts at the world origin; the env places it."""
+    """Compile the scene. The robot's base starts at the world origin; the env places it.
+    ``walls`` (root frame of the mechanism) are posed like the mechanism."""
     spec = mujoco.MjSpec()
     spec.modelname = f"door_gym_{mech_params.family}"
     configure_options(spec, timestep, impratio)
@@ -91,6 +100,8 @@ def build_scene(
     spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.7, 0.7, 0.7])
     add_robot(spec, robot_config)
     mech = add_mechanism(spec, mech_params, np.asarray(mech_pos, dtype=float), float(mech_yaw))
+    if walls is not None:
+        add_walls(spec, walls, mech_pos, float(mech_yaw))
     spec.add_equality(
         name=WELD_NAME, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
         name1="hand", name2=mech.handle_body_name, active=False,
