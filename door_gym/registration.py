@@ -11,6 +11,12 @@
 | ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
 | ``door_gym/Hard<Stem>-v1`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
 | ``door_gym/GentleAnyMechanism-v1`` | hard, heavier, wider misalignment, 70 N force limit (``door_gym.hard.GentleDoorEnv``; the residual-RL benchmark) | 400 |
+| ``door_gym/RoomDoorWall-v1`` | room door in a wall (``walls=True``, ``WallConfig``) | 400 |
+| ``door_gym/SlidingDoorWall-v1`` | sliding door on a track against a wall (``walls=True``) | 300 |
+| ``door_gym/RoomDoorHallway-v1`` | room door in a wall at the end of a hallway (``hallway=True``, ``HallwayConfig``) | 400 |
+
+The wall ids' reset ``info`` carries ``wall_map`` (the walls in the odometry frame, see
+``DoorEnv.wall_map``); every other id is unchanged by the walls (``walls=False``, the default).
 """
 
 from __future__ import annotations
@@ -36,6 +42,13 @@ HARD_IDS: dict[str, str] = {fam: f"door_gym/Hard{stem}-{VERSION}" for stem, (fam
 #: The residual-RL benchmark distribution (door_gym.hard.GentleDoorEnv).
 GENTLE_ID = f"door_gym/GentleAnyMechanism-{VERSION}"
 
+#: The ids with walls (issue 12): id -> (family, max_episode_steps, the env kwargs that turn walls on).
+WALL_IDS: dict[str, tuple[str, int, dict]] = {
+    f"door_gym/RoomDoorWall-{VERSION}": ("room_door", 400, {"walls": True}),
+    f"door_gym/SlidingDoorWall-{VERSION}": ("sliding_door", 300, {"walls": True}),
+    f"door_gym/RoomDoorHallway-{VERSION}": ("room_door", 400, {"walls": True, "hallway": True}),
+}
+
 
 def register_all() -> None:
     """Register every id once (idempotent)."""
@@ -46,3 +59,7 @@ def register_all() -> None:
                 register(id=env_id, entry_point=entry, max_episode_steps=steps, kwargs={"family": family})
     if GENTLE_ID not in registry:
         register(id=GENTLE_ID, entry_point="door_gym.hard:GentleDoorEnv", max_episode_steps=400, kwargs={"family": "any"})
+    for env_id, (family, steps, kwargs) in WALL_IDS.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point="door_gym.env:DoorEnv", max_episode_steps=steps,
+                     kwargs={"family": family, **kwargs})
