@@ -212,7 +212,7 @@ def _check_range(obj: Any, name: str, low: float = 0.0, strict: bool = True) -> 
 class WallConfig:
     """The wall a framed mechanism stands in (room door, sliding door; ``door_gym.model.walls``).
 
-    The wall plane is flush with the door frame's front face, from the floor to ``height``, with
+    The wall plane is flush with the door frame's front face, from the floor to ``wall_height``, with
     the door opening left clear; every size is drawn per episode from ``env.np_random``. The
     arm and the base collide with walls like with the floor; the base touching a wall is the
     failure ``base_collision`` (as touching the mechanism). Off for the standard ids, on for
@@ -222,11 +222,11 @@ class WallConfig:
 
     enabled: bool = False
     """Build the wall (families ``door_gym.model.walls.WALL_FAMILIES`` only)."""
-    extent: tuple[float, float] = (1.5, 2.0)
+    wall_extent: tuple[float, float] = (1.5, 2.0)
     """Length of the wall beside the door frame [m], drawn for each side (without a hallway)."""
-    height: tuple[float, float] = (2.2, 2.6)
+    wall_height: tuple[float, float] = (2.2, 2.6)
     """Wall height above the floor [m] (at least the frame's height + 0.05 m)."""
-    thickness: tuple[float, float] = (0.1, 0.2)
+    wall_thickness: tuple[float, float] = (0.1, 0.2)
     """Wall thickness behind its front face [m]."""
     placement_margin: float = 0.05
     """At reset the base's footprint starts at least this far from every wall [m]."""
@@ -235,7 +235,7 @@ class WallConfig:
         check_reals(self)
         if not isinstance(self.enabled, bool):
             raise ValueError(f"WallConfig.enabled must be a bool, got {self.enabled!r}")
-        for name in ("extent", "height", "thickness"):
+        for name in ("wall_extent", "wall_height", "wall_thickness"):
             _check_range(self, name)
         if not 0.0 <= self.placement_margin <= 0.5:
             raise ValueError(f"WallConfig.placement_margin must be in [0, 0.5] m, got {self.placement_margin}")
@@ -250,26 +250,27 @@ class HallwayConfig:
     handle (``door_gym.model.walls.sample_walls``). Default width 1.6-2.0 m: the base is 0.79 m
     wide and the door opening (frame included) up to 1.09 m, and as the door opens the handle,
     and with it the base, moves ~0.3 m toward the hinge; at 1.4 m the hinge-side wall leaves the
-    base a few cm (see docs/environment.md). ``hallway=True`` is short for
+    base a few cm (see docs/environment.md). Field names are unique across all sections (``gym.make(...,
+    hallway_width=(1.4, 1.6))``). ``hallway=True`` is short for
     ``HallwayConfig(enabled=True)``; the hallway implies the door wall (``WallConfig``).
     """
 
     enabled: bool = False
     """Build the hallway (families ``door_gym.model.walls.HALLWAY_FAMILIES``: the room door)."""
-    width: tuple[float, float] = (1.6, 2.0)
+    hallway_width: tuple[float, float] = (1.6, 2.0)
     """Clear width between the side walls [m], drawn per episode; at least 1.2 m (the widest door frame)."""
-    length: tuple[float, float] = (3.0, 4.0)
+    hallway_length: tuple[float, float] = (3.0, 4.0)
     """Length of the side walls from the door wall toward the robot [m], drawn per episode."""
-    wall_thickness: tuple[float, float] = (0.1, 0.15)
+    side_wall_thickness: tuple[float, float] = (0.1, 0.15)
     """Side wall thickness [m], drawn per episode."""
 
     def __post_init__(self) -> None:
         check_reals(self)
         if not isinstance(self.enabled, bool):
             raise ValueError(f"HallwayConfig.enabled must be a bool, got {self.enabled!r}")
-        _check_range(self, "width", 1.2, strict=False)
-        _check_range(self, "length", 2.0, strict=False)
-        _check_range(self, "wall_thickness")
+        _check_range(self, "hallway_width", 1.2, strict=False)
+        _check_range(self, "hallway_length", 2.0, strict=False)
+        _check_range(self, "side_wall_thickness")
 
 
 @dataclass(frozen=True)

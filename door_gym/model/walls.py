@@ -4,14 +4,14 @@ Geometry in the mechanism's root frame (see :mod:`door_gym.model.mechanisms`: +x
 toward the robot, z up, the closed panel's front face at x = 0):
 
 * **Door wall** (``WallConfig``): a wall plane around the door frame, its front face flush with the
-  frame's front face (x = -t - GAP, the 2 mm gap behind the overlay panel), ``thickness`` deep
-  behind it, from the floor to ``height``: one box to each side of the frame (``extent`` long each,
+  frame's front face (x = -t - GAP, the 2 mm gap behind the overlay panel), ``wall_thickness`` deep
+  behind it, from the floor to ``wall_height``: one box to each side of the frame (``wall_extent`` long each,
   drawn per side) and one above the lintel. The opening inside the frame is left clear; hinged
   panels only sweep toward +x (the offset hinge) and the sliding panel runs in front of the wall,
   so the panel never touches it.
 * **Track** (sliding door): a rail above the panel's travel, in front of the wall (visual only).
 * **Hallway** (``HallwayConfig``, room door): two side walls parallel to the door's normal, their
-  inner faces ``width`` apart, ``length`` long from the door wall toward the robot; the door wall
+  inner faces ``hallway_width`` apart, ``hallway_length`` long from the door wall toward the robot; the door wall
   then spans the hallway's end. The hallway's axis is offset from the door's centre line by a
   draw that keeps the door frame inside the hallway and leaves room beside the handle for the
   robot's base (:func:`sample_walls`).
@@ -113,9 +113,9 @@ def sample_walls(params: MechanismParams, walls: "WallConfig", hallway: "Hallway
         raise ValueError(f"hallway: {family} cannot stand at the end of a hallway (supported: {HALLWAY_FAMILIES})")
     x_front, _, y_lo, y_hi, z_top = _frame_extent(params)
     u = rng.uniform(size=4)
-    ext_l, ext_r = _uniform(u[0], walls.extent), _uniform(u[1], walls.extent)
-    height = max(_uniform(u[2], walls.height), z_top + 0.05)
-    thick = _uniform(u[3], walls.thickness)
+    ext_l, ext_r = _uniform(u[0], walls.wall_extent), _uniform(u[1], walls.wall_extent)
+    height = max(_uniform(u[2], walls.wall_height), z_top + 0.05)
+    thick = _uniform(u[3], walls.wall_thickness)
     x_back = x_front - thick
     boxes: list[WallBox] = []
     segments: list[tuple[tuple[float, float], tuple[float, float]]] = []
@@ -123,9 +123,9 @@ def sample_walls(params: MechanismParams, walls: "WallConfig", hallway: "Hallway
     width = offset = None
     if hallway.enabled:
         v = rng.uniform(size=4)
-        width = _uniform(v[0], hallway.width)
-        length = _uniform(v[1], hallway.length)
-        side_t = _uniform(v[2], hallway.wall_thickness)
+        width = _uniform(v[0], hallway.hallway_width)
+        length = _uniform(v[1], hallway.hallway_length)
+        side_t = _uniform(v[2], hallway.side_wall_thickness)
         offset = _hallway_offset(v[3], width, y_lo, y_hi, _layout(params).face_point[1],
                                  base_half_width + walls.placement_margin + HALLWAY_PLACEMENT_SLACK)
         left, right = offset - width / 2, offset + width / 2  # inner faces
