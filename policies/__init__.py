@@ -10,6 +10,7 @@ from .config import (
     RobotLimits,
     SplitterConfig,
     VelocityProfileConfig,
+    WallAvoidanceConfig,
 )
 from .estimation import (
     E0_EE,
@@ -39,12 +40,14 @@ from .splitting import (
     qcco_objective,
 )
 from .velocity_profile import VelocityProfile
+from .walls import Constraint, WallConstraints, half_planes
 
 from .classical import ClassicalPolicy, unflatten_observation
 
 __all__ = [
     "AngularPlannerConfig", "ClassicalPolicyConfig", "InitialEstimationConfig", "JointQPConfig",
-    "OnlineEstimationConfig", "RobotLimits", "SplitterConfig", "VelocityProfileConfig",
+    "OnlineEstimationConfig", "RobotLimits", "SplitterConfig", "VelocityProfileConfig", "WallAvoidanceConfig",
+    "Constraint", "WallConstraints", "half_planes",
     "E0_EE", "ButterworthFilter", "InitialDirectionProber", "OnlineDirectionEstimator", "ProberOutput",
     "butterworth_coefficients", "candidate_directions", "initial_direction_from_probes", "pca_direction",
     "projection", "VelocityProfile", "misalignment_angle", "plan_angular_velocity",

@@ -26,6 +26,7 @@ from door_gym.model.robot import RobotConfig
 from ._records import make
 from .config import ClassicalPolicyConfig, SplitterConfig
 from .planner import PlannerInput, PlannerOutput, WholeBodyPlanner
+from .walls import WallConstraints
 
 
 
@@ -53,6 +54,9 @@ class ClassicalPolicy:
             (``env.unwrapped.dt``) must equal ``config.control_dt`` (a mismatch is a ``ValueError``;
             :meth:`for_env` adopts the env's instead), and the force regulation takes the env's
             interaction force limit (``SafetyConfig.max_force``).
+
+    Walls: :meth:`set_wall_map` gives the split the env's map (``info["wall_map"]`` at reset);
+    the base then keeps ``config.walls.margin`` from every wall (``policies.walls``).
 
     ``predict`` never raises on bad *values*: a non-finite, saturated or frozen wrench or joint
     reading, or an exception inside the pipeline, gives a zero action (safe stop, held until
@@ -100,6 +104,22 @@ class ClassicalPolicy:
             self._kinematics.append(RobotKinematics(self.robot))
             self._diagnostics.append(None)
             self._monitors.append(SensorMonitor(self.config.sensors, self.config.limits))
+
+    def set_wall_map(self, wall_map: Any, env_index: int = 0) -> None:
+        """The walls around the robot for the base/arm split (``policies.walls``): the env's
+        ``info["wall_map"]`` at reset (``{"segments": (N, 2, 2), "free_normals": (N, 2)}`` in the
+        odometry frame, the frame of ``obs["base_pose"]``), for env ``env_index`` when batched;
+        None (or an empty map) clears it. Kept across ``reset`` and ``episode_start``: set it
+        (or clear it) after every env reset. Ignored with ``config.walls.enabled`` False."""
+        if isinstance(env_index, bool) or not isinstance(env_index, (int, np.integer)) or env_index < 0:
+            raise ValueError(f"env_index must be an int >= 0, got {env_index!r}")
+        self._ensure(int(env_index) + 1)
+        walls = None
+        if wall_map is not None and self.config.walls.enabled:
+            walls = WallConstraints(wall_map, tuple(self.robot.base_size[:2]), self.config.walls)
+            if len(walls) == 0:
+                walls = None
+        self._planners[int(env_index)].set_walls(walls)
 
     def reset(self) -> None:
         """Reset every internal state (phase, filters, buffers, a latched safe stop): call at episode start."""
@@ -192,7 +212,7 @@ class ClassicalPolicy:
             PlannerInput,
             q=q, qdot=qdot, force_ee=np.array(obs["wrench_ee"][:3], dtype=float),
             p_base_ee=p_base_ee, R_base_ee=r_base_ee, J_base_ee=kin.jacobian(), bias_torque=kin.bias_torque(),
-            p_world_ee=p_world_ee, R_world_ee=r_world_ee,
+            p_world_ee=p_world_ee, R_world_ee=r_world_ee, base_pose=np.array([x, y, yaw]),
         )
         return inp, (c, s)
 

@@ -439,6 +439,32 @@ class SensorFaultConfig:
             raise ValueError(f"SensorFaultConfig.frozen_steps must be an int >= 2, got {self.frozen_steps!r}")
 
 
+@dataclass(frozen=True)
+class WallAvoidanceConfig:
+    """Walls in the base/arm split (``policies.walls``; issue 12). Used only once a map is given
+    (``ClassicalPolicy.set_wall_map``); without one the split is the thesis's, bit for bit."""
+
+    enabled: bool = True
+    """Use a wall map given with ``set_wall_map`` (False: ignore it)."""
+    margin: float = 0.05
+    """[m] the base's footprint keeps this far from every wall (after ``horizon``)."""
+    horizon: float = 0.5
+    """[s] the base's velocity is held this long in the check n . (p_corner + v_base T) <= d - margin:
+    toward a wall the base may move at most (slack / horizon) m/s, so it slows down as it nears."""
+    min_lambda: float = 0.05
+    """[-] below this |lambda| the wall rows would act on v_des itself (v_base = v_des - lambda Delta):
+    they are left out and the base velocity's component toward the wall is clipped instead."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"WallAvoidanceConfig.enabled must be a bool, got {self.enabled!r}")
+        if not (isinstance(self.margin, (int, float)) and math.isfinite(self.margin) and 0.0 <= self.margin <= 0.5):
+            raise ValueError(f"WallAvoidanceConfig.margin must be in [0, 0.5] m, got {self.margin!r}")
+        _positive(self, "horizon", "min_lambda")
+        if self.min_lambda >= 1.0:
+            raise ValueError(f"WallAvoidanceConfig.min_lambda must be < 1 (|lambda| < 1), got {self.min_lambda!r}")
+
+
 #: v2 defaults of the sub-configurations (physical units; see the module docstring and docs/policy.md).
 V2_INITIAL = InitialEstimationConfig(probe_time=0.15, settle_time=0.25)
 V2_ONLINE = OnlineEstimationConfig(haptic_rate=2.0, haptic_force_ref=10.0, cutoff_hz=1.0)
@@ -476,6 +502,7 @@ class ClassicalPolicyConfig:
     recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True))
     force: ForceRegulationConfig = field(default_factory=lambda: ForceRegulationConfig(enabled=True))
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
+    walls: WallAvoidanceConfig = field(default_factory=WallAvoidanceConfig)
 
     def __post_init__(self) -> None:
         _positive(self, "control_dt")

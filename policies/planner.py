@@ -62,6 +62,9 @@ class PlannerInput:
     """(3,) [m] EE position in the world (odometry) frame."""
     R_world_ee: np.ndarray
     """(3, 3) EE->world rotation."""
+    base_pose: np.ndarray | None = None
+    """(3,) odometry (x [m], y [m], yaw [rad]) of the base: the split's wall rows need it (walls
+    set with ``WholeBodyPlanner.set_walls``); None: walls are not considered."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +136,11 @@ class WholeBodyPlanner:
         self.estimator.reset(E0_EE)
         self.classifier.reset()
         self.recovery.reset()
+
+    def set_walls(self, walls) -> None:
+        """The episode's walls for the split (:class:`policies.walls.WallConstraints`, None: no
+        walls); kept across ``reset`` (the map belongs to the environment)."""
+        self.splitter.walls = walls
 
     @property
     def initial_direction_ee(self) -> np.ndarray | None:
@@ -232,7 +240,7 @@ class WholeBodyPlanner:
                              R_world_ee[:, 1])
         timings["angular"] = clock() - t
 
-        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed)
+        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed, base_pose=m.base_pose)
         timings["splitter"] = split.solve_time_s
 
         v_total = np.concatenate((split.v_arm_base, R_base_ee @ omega_ee))

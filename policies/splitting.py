@@ -11,6 +11,12 @@ v_arm = [lam D1, lam D2, v_des_z] (eq. 5.10) and v_base = [v_des_x - lam D1, v_d
 
 Failure never raises: ``SplitResult.status`` says what happened and the split falls back to the
 safe fixed-base split (all to the arm, base zero), which the joint QP still bounds.
+
+Walls (issue 12, :mod:`policies.walls`): with ``VelocitySplitter.walls`` set and the base pose
+given to :meth:`VelocitySplitter.split`, every wall adds one linear row G Delta <= h to the
+splitter's own problem (c2: beside the polygon rows; c3: an SLSQP constraint; c4: a nonnegative
+cone), and the resulting base velocity is clipped as a final guard (``WallConstraints.clip``;
+the arm then takes v_des - v_base). Without walls nothing changes (same code path, same numbers).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import scipy.sparse
 from ._records import lazy_piqp as _piqp
 from ._records import make
 from .config import ClassicalPolicyConfig, RobotLimits, SplitterConfig
+from .walls import Constraint, WallConstraints
 
 LAMBDA_EPS = 1e-4
 """|lambda| below this is replaced by +-LAMBDA_EPS when forming hat v_mid = w / lambda."""
@@ -97,7 +104,9 @@ class SplitResult:
     lam: float
     """lambda of eq. 5.9."""
     status: str
-    """"solved", "fixed_base", "zero_speed" or "fallback_<reason>" (safe split used)."""
+    """"solved", "fixed_base", "zero_speed" or "fallback_<reason>" (safe split used); with walls
+    "_walls_relaxed" is appended when the wall rows made the problem infeasible (solved without them)
+    and "_wall_clipped" when the final guard cut the base velocity toward a wall."""
     solve_time_s: float
     """Wall time of the whole split [s]."""
 
@@ -120,6 +129,8 @@ class VelocitySplitter:
         self._q_mid_list = np.asarray(self.q_mid, dtype=float).tolist()
         self._qdot_max_list = self.qdot_max.tolist()
         self._qdot_min_list = [-v for v in self._qdot_max_list]
+        #: the walls of the episode (:class:`policies.walls.WallConstraints`), None: no walls
+        self.walls: WallConstraints | None = None
 
     def split(
         self,
@@ -128,25 +139,21 @@ class VelocitySplitter:
         J_lin_base: np.ndarray,
         q: np.ndarray,
         speed: float,
+        base_pose: np.ndarray | None = None,
     ) -> SplitResult:
         """Split v_des (3,) [m/s, base frame].
 
         p_base_ee (3,) [m] EE position in the base frame; J_lin_base (3, 7) arm linear Jacobian
-        in the base frame; q (7,) [rad]; speed |v|(k) [m/s] sets the bound beta |v|(k) (5.15)."""
+        in the base frame; q (7,) [rad]; speed |v|(k) [m/s] sets the bound beta |v|(k) (5.15);
+        base_pose (3,) odometry (x [m], y [m], yaw [rad]): needed for ``walls`` (ignored without)."""
+        if self.walls is not None and base_pose is not None:
+            return self._split_walls(v_des_base, p_base_ee, J_lin_base, q, speed, base_pose)
         start = time.perf_counter()
         cfg = self.config
         v_des = np.asarray(v_des_base, dtype=float)
         px, py = np.asarray(p_base_ee, dtype=float)[:2].tolist()
         lam = adaptive_scaling(math.hypot(px, py), cfg.r_lim, cfg.lambda_rate)  # 5.8-5.9
-        q_l = np.asarray(q, dtype=float).tolist()
-        if len(q_l) != len(self._q_mid_list):
-            raise ValueError(f"q must have {len(self._q_mid_list)} values, got {len(q_l)}")
-        qdot_mid = _mid_range_list(self._q_mid_list, q_l, self.control_dt, cfg.gamma, self._qdot_min_list,
-                                   self._qdot_max_list)  # eq. 5.12-5.13
-        mid_x, mid_y = (np.asarray(J_lin_base, dtype=float) @ np.array(qdot_mid))[:2].tolist()  # = lam * hat v_mid (eq. 5.16)
-        lam_safe = lam if abs(lam) >= LAMBDA_EPS else (LAMBDA_EPS if lam >= 0 else -LAMBDA_EPS)
-        v_hat_mid = np.array([mid_x / lam_safe, mid_y / lam_safe])
-        radius = cfg.beta * max(0.0, float(speed))
+        v_hat_mid, radius = self._mid_and_radius(J_lin_base, q, lam, speed)
         try:
             delta, status = self._solve(v_des[:2].copy(), v_hat_mid, lam, radius)
         except Exception as exc:  # a solver must never take the control loop down
@@ -157,6 +164,57 @@ class VelocitySplitter:
             status = status if status.startswith("fallback") else f"fallback_{status}"
             return self._result(v_des, np.zeros(2), lam, status, start, all_to_arm=True)
         return self._result(v_des, delta, lam, status, start)
+
+    def _split_walls(self, v_des_base, p_base_ee, J_lin_base, q, speed, base_pose) -> SplitResult:
+        """``split`` with the wall rows in the problem and the final clip (module docstring)."""
+        start = time.perf_counter()
+        walls = self.walls
+        self.walls = None  # the plain pre-processing and solve, then the walls on top
+        try:
+            nb, u = walls.bounds(base_pose)
+            plain = None
+            cfg = self.config
+            v_des = np.asarray(v_des_base, dtype=float)
+            px, py = np.asarray(p_base_ee, dtype=float)[:2].tolist()
+            lam = adaptive_scaling(math.hypot(px, py), cfg.r_lim, cfg.lambda_rate)  # 5.8-5.9
+            con = walls.delta_constraint(nb, u, v_des[:2], lam)
+            if con is not None:
+                v_hat_mid, radius = self._mid_and_radius(J_lin_base, q, lam, speed)
+                try:
+                    delta, status = self._solve(v_des[:2].copy(), v_hat_mid, lam, radius, constraint=con)
+                except Exception as exc:  # noqa: BLE001 - a solver must never take the control loop down
+                    delta, status = None, f"fallback_exception:{type(exc).__name__}"
+                if delta is not None and all(map(math.isfinite, np.asarray(delta, dtype=float).ravel().tolist())):
+                    plain = self._result(v_des, np.asarray(delta, dtype=float), lam, status, start)
+            if plain is None:  # no rows (|lambda| small), or infeasible with them: the plain split
+                plain = self.split(v_des_base, p_base_ee, J_lin_base, q, speed)
+                if con is not None and plain.ok:
+                    plain = make(SplitResult, **{**plain.__dict__, "status": plain.status + "_walls_relaxed"})
+        finally:
+            self.walls = walls
+        vb = plain.v_base_base
+        clipped = walls.clip(nb, u, vb[:2])  # the final guard (the fallback for |lambda| ~ 0)
+        status, v_arm, v_base = plain.status, plain.v_arm_base, vb
+        change = abs(clipped[0] - vb[0]) + abs(clipped[1] - vb[1])
+        if change > 0.0:
+            v_base = np.array([clipped[0], clipped[1], 0.0])
+            v_arm = np.array([v_des[0] - clipped[0], v_des[1] - clipped[1], v_des[2]])  # the arm takes the rest (eq. 5.7)
+            if change > 1e-6:
+                status += "_wall_clipped"
+        return make(SplitResult, v_arm_base=v_arm, v_base_base=v_base, delta=plain.delta, lam=plain.lam,
+                    status=status, solve_time_s=time.perf_counter() - start)
+
+    def _mid_and_radius(self, J_lin_base, q, lam: float, speed: float) -> tuple[np.ndarray, float]:
+        """hat v_mid (eq. 5.12-5.13, 5.16) and the bound beta |v| (5.15)."""
+        cfg = self.config
+        q_l = np.asarray(q, dtype=float).tolist()
+        if len(q_l) != len(self._q_mid_list):
+            raise ValueError(f"q must have {len(self._q_mid_list)} values, got {len(q_l)}")
+        qdot_mid = _mid_range_list(self._q_mid_list, q_l, self.control_dt, cfg.gamma, self._qdot_min_list,
+                                   self._qdot_max_list)  # eq. 5.12-5.13
+        mid_x, mid_y = (np.asarray(J_lin_base, dtype=float) @ np.array(qdot_mid))[:2].tolist()  # = lam * hat v_mid (eq. 5.16)
+        lam_safe = lam if abs(lam) >= LAMBDA_EPS else (LAMBDA_EPS if lam >= 0 else -LAMBDA_EPS)
+        return np.array([mid_x / lam_safe, mid_y / lam_safe]), cfg.beta * max(0.0, float(speed))
 
     def _result(self, v_des: np.ndarray, delta: np.ndarray, lam: float, status: str, start: float, all_to_arm: bool = False) -> SplitResult:
         if all_to_arm:  # safe split: the arm takes v_des, the base stays still
@@ -172,7 +230,9 @@ class VelocitySplitter:
         return make(SplitResult, v_arm_base=v_arm, v_base_base=v_base, delta=delta, lam=lam, status=status,
                     solve_time_s=time.perf_counter() - start)
 
-    def _solve(self, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, radius: float) -> tuple[np.ndarray | None, str]:
+    def _solve(self, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, radius: float,
+               constraint: Constraint | None = None) -> tuple[np.ndarray | None, str]:
+        """Delta and a status; ``constraint``: extra rows G Delta <= h (the walls)."""
         raise NotImplementedError
 
 
@@ -181,8 +241,8 @@ class FixedBaseSplitter(VelocitySplitter):
 
     name = "c1"
 
-    def split(self, v_des_base, p_base_ee, J_lin_base, q, speed) -> SplitResult:  # type: ignore[override]
-        v_des = np.asarray(v_des_base, dtype=float)
+    def split(self, v_des_base, p_base_ee, J_lin_base, q, speed, base_pose=None) -> SplitResult:  # type: ignore[override]
+        v_des = np.asarray(v_des_base, dtype=float)  # the base never moves: walls need nothing
         return make(SplitResult, v_arm_base=v_des.copy(), v_base_base=np.zeros(3), delta=np.zeros(2), lam=0.0,
                     status="fixed_base", solve_time_s=0.0)
 
@@ -210,11 +270,13 @@ class LCQPSplitter(VelocitySplitter):
         self._h = np.empty(len(self.normals))
         self._lower = np.full(len(self.normals), -np.inf)
 
-    def _solve(self, v_hat_des, v_hat_mid, lam, radius):
+    def _solve(self, v_hat_des, v_hat_mid, lam, radius, constraint=None):
         if radius <= 0.0:
             return np.zeros(2), "zero_speed"
         c = self.config
         g = c.c2 + c.c1 * lam**2  # eq. 5.33
+        if constraint is not None:
+            return self._solve_rows(v_hat_des, v_hat_mid, lam, radius, g, constraint)
         if self.backend == "slsqp":
             a = c.c1 * lam * v_hat_des + c.c2 * v_hat_mid  # eq. 5.34
             h = np.full(len(self.normals), radius)  # eq. 5.38
@@ -251,6 +313,31 @@ class LCQPSplitter(VelocitySplitter):
             return None, f"piqp_{status.name}"
         return self._solver.result.x.copy(), "solved"  # (x is a read-only view into the solver)
 
+    def _solve_rows(self, v_hat_des, v_hat_mid, lam, radius, g, constraint: Constraint):
+        """The LCQP with extra rows (walls): polygon rows and ``constraint.G`` stacked, a fresh
+        solve each step (the rows change with the pose; the plain problem's solver is untouched)."""
+        c = self.config
+        a = c.c1 * lam * np.asarray(v_hat_des, dtype=float) + c.c2 * np.asarray(v_hat_mid, dtype=float)  # eq. 5.34
+        G = np.vstack([self.normals, constraint.G])
+        h = np.concatenate([np.full(len(self.normals), radius), constraint.h])
+        if self.backend == "slsqp":
+            res = scipy.optimize.minimize(
+                lambda x: 0.5 * g * x @ x - a @ x, np.zeros(2), jac=lambda x: g * x - a, method="SLSQP",
+                constraints=[{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G}],
+                options={"ftol": 1e-12, "maxiter": 200},
+            )
+            ok = res.success and np.all(G @ res.x <= h + 1e-9)
+            return (res.x, "solved") if ok else (None, f"slsqp_{res.status}")
+        piqp = _piqp()
+        solver = piqp.DenseSolver()
+        solver.settings.verbose = False
+        solver.setup(np.asfortranarray(g * np.eye(2)), -a, None, None, np.asfortranarray(G),
+                     np.full(len(h), -np.inf), h, None, None)
+        status = solver.solve()
+        if status != piqp.Status.PIQP_SOLVED:
+            return None, f"piqp_{status.name}"
+        return solver.result.x.copy(), "solved"
+
 
 
 
@@ -263,7 +350,7 @@ class QCCOSplitter(VelocitySplitter):
 
     name = "c3"
 
-    def _solve(self, v_hat_des, v_hat_mid, lam, radius):
+    def _solve(self, v_hat_des, v_hat_mid, lam, radius, constraint=None):
         if radius <= 0.0:
             return np.zeros(2), "zero_speed"
         c1, c2 = self.config.c1, self.config.c2
@@ -279,13 +366,18 @@ class QCCOSplitter(VelocitySplitter):
         norm_mid = np.linalg.norm(v_hat_mid)
         x0 = v_hat_mid if norm_mid <= radius else v_hat_mid * (radius / norm_mid)
         scale = radius**2
+        constraints = [{"type": "ineq", "fun": lambda x: (scale - x @ x) / scale, "jac": lambda x: -2.0 * x / scale}]
+        if constraint is not None:  # the walls' rows G Delta <= h
+            G, h = constraint.G, constraint.h
+            constraints.append({"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G})
         res = scipy.optimize.minimize(
-            fun, x0, jac=jac, method="SLSQP",
-            constraints=[{"type": "ineq", "fun": lambda x: (scale - x @ x) / scale, "jac": lambda x: -2.0 * x / scale}],
+            fun, x0, jac=jac, method="SLSQP", constraints=constraints,
             options={"ftol": 1e-12, "maxiter": 200},
         )
         if not res.success and not (res.status == 8 and np.linalg.norm(res.x) <= radius * (1 + 1e-6)):
             return None, f"slsqp_{res.status}"  # status 8: positive directional derivative at a kink
+        if constraint is not None and not np.all(constraint.G @ res.x <= constraint.h + 1e-9):
+            return None, "slsqp_walls_infeasible"
         return res.x, "solved"
 
 
@@ -334,9 +426,11 @@ class SOCPSplitter(VelocitySplitter):
         )
         self._ok_statuses = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 
-    def _solve(self, v_hat_des, v_hat_mid, lam, radius):
+    def _solve(self, v_hat_des, v_hat_mid, lam, radius, constraint=None):
         if radius <= 0.0:
             return np.zeros(2), "zero_speed"
+        if constraint is not None:
+            return self._solve_rows(v_hat_des, v_hat_mid, lam, radius, constraint)
         data, h = self._G_data, self._h
         data[2] = data[5] = -lam  # eq. 5.27
         (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
@@ -352,6 +446,32 @@ class SOCPSplitter(VelocitySplitter):
             raise
         if solution.status not in self._ok_statuses:
             self._solver = None  # set up afresh next time
+            return None, f"clarabel_{solution.status}"
+        x = solution.x
+        return np.array([x[2], x[3]]), "solved"
+
+    def _solve_rows(self, v_hat_des, v_hat_mid, lam, radius, constraint: Constraint):
+        """The SOCP with a nonnegative cone of extra rows (walls): h_w - [0, 0, G_w] x >= 0; a fresh
+        solver each step (the plain problem's solver is untouched)."""
+        import clarabel
+
+        c = self.config
+        (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
+        m = len(constraint.h)
+        G = np.zeros((9 + m, 4))
+        G[self._G_INDICES, np.repeat(np.arange(4), np.diff(self._G_INDPTR))] = -1.0  # the pattern above
+        G[1, 2] = G[2, 3] = -lam  # eq. 5.27
+        G[9:, 2:] = constraint.G
+        h = np.zeros(9 + m)
+        h[1], h[2], h[4], h[5], h[6] = -d0, -d1, -m0, -m1, radius  # eq. 5.27-5.29
+        h[9:] = constraint.h
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        solver = clarabel.DefaultSolver(scipy.sparse.csc_matrix((4, 4)), np.array([c.c1, c.c2, 0.0, 0.0]),
+                                        scipy.sparse.csc_matrix(G), h,
+                                        [clarabel.SecondOrderConeT(3)] * 3 + [clarabel.NonnegativeConeT(m)], settings)
+        solution = solver.solve()
+        if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
             return None, f"clarabel_{solution.status}"
         x = solution.x
         return np.array([x[2], x[3]]), "solved"
