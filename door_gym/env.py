@@ -543,6 +543,22 @@ class DoorEnv(gym.Env):
         obs["ee_quat_base"][0] = 1.0
         return np.concatenate([obs[k] for k, _ in OBS_KEYS]) if self.config.flat_obs else obs
 
+    def base_wall_clearance(self) -> tuple[float, bool]:
+        """(smallest signed distance [m] between the base's geoms and the walls, capped at 1 m;
+        whether a base geom touches a wall now, from MuJoCo's contacts) for evaluation; (inf,
+        False) without walls. Not used by the env itself."""
+        idx, m, d = self._idx, self.model, self.data
+        if idx is None or not idx.wall_geoms.size:
+            return math.inf, False
+        dist = min(mujoco.mj_geomDistance(m, d, int(g), int(w), 1.0, None)
+                   for g in idx.robot.base_geoms for w in idx.wall_geoms)
+        touch = False
+        if d.ncon:
+            g1, g2 = d.contact.geom[:, 0], d.contact.geom[:, 1]
+            wall, base = idx.geom_is_wall, idx.geom_is_base
+            touch = bool(((base[g1] & wall[g2]) | (base[g2] & wall[g1])).any())
+        return float(dist), touch
+
     def manipulability(self) -> float:
         """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3, ``reset.arm_manipulability``)."""
         return arm_manipulability(self.model, self.data, self._idx, self._jac_buf)

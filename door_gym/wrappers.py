@@ -259,6 +259,8 @@ class ResidualWrapper(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         if hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
+        if hasattr(self.base_policy, "set_wall_map"):  # the walls' map of the ids with walls (else None)
+            self.base_policy.set_wall_map(info.get("wall_map"))
         self._run_base(obs, episode_start=True)
         return self._observation(obs), info
 
@@ -325,6 +327,11 @@ class ResidualAgent:
     def reset(self) -> None:
         if self.base_policy is not None and hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
+
+    def set_wall_map(self, wall_map, env_index: int = 0) -> None:
+        """Hand the env's ``info["wall_map"]`` to the base policy (nothing from scratch)."""
+        if self.base_policy is not None and hasattr(self.base_policy, "set_wall_map"):
+            self.base_policy.set_wall_map(wall_map, env_index)
 
     @property
     def diagnostics(self):

@@ -94,6 +94,27 @@ def episode_seed(base_seed: int, family: str, episode: int) -> int:
     return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
+#: Task variants: "" the standard ids, "Hard" ``door_gym/Hard<Stem>-v1``, "Wall" and "Hallway" the
+#: ids with walls ``door_gym/<Stem>Wall-v1`` / ``<Stem>Hallway-v1`` (``door_gym.WALL_IDS``: room
+#: door and sliding door in a wall, room door at the end of a hallway).
+VARIANTS: tuple[str, ...] = ("", "Hard", "Wall", "Hallway")
+
+
+def variant_env_id(family: str, variant: str = "") -> str:
+    """The registered id of ``family`` in ``variant`` (``ValueError`` where there is none)."""
+    from door_gym.registration import FAMILY_TO_ID, WALL_IDS
+
+    if variant not in VARIANTS:
+        raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    base = FAMILY_TO_ID[family]
+    if variant in ("", "Hard"):
+        return base.replace("door_gym/", "door_gym/" + variant)
+    env_id = base.replace(f"-{base.rpartition('-')[2]}", f"{variant}-{base.rpartition('-')[2]}")
+    if env_id not in WALL_IDS:
+        raise ValueError(f"{family} has no {variant!r} variant; the wall ids are {sorted(WALL_IDS)}")
+    return env_id
+
+
 def _load_callable(path: str) -> Callable:
     """``"package.module:attr"`` (or ``"package.module.attr"``) -> the object."""
     if ":" in path:
@@ -217,7 +238,8 @@ class EpisodeTask:
     video_size: tuple[int, int] = (480, 360)
     """(width, height) of the video frames."""
     variant: str = ""
-    """Prefix of the registered id: "" (the standard ``door_gym/<Stem>-v1``) or "Hard"."""
+    """Which registered id (:func:`variant_env_id`): "" (the standard ``door_gym/<Stem>-v1``), "Hard",
+    "Wall" or "Hallway"."""
 
     @property
     def run_id(self) -> str:
@@ -398,7 +420,6 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     import gymnasium as gym
 
     import door_gym  # noqa: F401  (registers the ids)
-    from door_gym import FAMILY_TO_ID
 
     spec = task.policy
     record: dict[str, Any] = {
@@ -413,7 +434,7 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     policy, mode, n_startup = _make_policy(spec)
 
     def make_env():
-        e = gym.make(FAMILY_TO_ID[task.family].replace("door_gym/", "door_gym/" + task.variant), **kwargs)
+        e = gym.make(variant_env_id(task.family, task.variant), **kwargs)
         if task.video:  # innermost: frames of every env step, whatever the policy's wrappers do
             e = _record_video(e, task.video)
         if spec.wrapper:
@@ -448,6 +469,10 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     record["misalignment_deg"] = float(np.degrees(info.get("misalignment", np.nan)))
     if hasattr(policy, "reset"):
         policy.reset()
+    if hasattr(policy, "set_wall_map"):  # the robot's map of the walls (None without walls)
+        policy.set_wall_map(info.get("wall_map"))
+    walls = getattr(env.unwrapped, "walls", None) is not None
+    wall_contact_steps, min_wall_clearance = 0, math.inf
 
     cols: dict[str, list] = {k: [] for k in ("true_dir", "est_dir", "manipulability", "dt_plan", "dt_wall", "v_arm",
                                              "v_base", "phase", "qp_fail", "split_fallback", "opening", "ee_pos", "yaw")}
@@ -483,6 +508,10 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
         first = False
         diag = getattr(policy, "diagnostics", None)
         obs, _, terminated, truncated, info = env.step(action)
+        if walls:
+            clearance, touch = env.unwrapped.base_wall_clearance()
+            wall_contact_steps += touch
+            min_wall_clearance = min(min_wall_clearance, clearance)
         if diag is None:
             diag = info.get("policy_diagnostics")  # convention for wrappers that run a policy inside
         last_info = info
@@ -576,6 +605,8 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
         peak_lateral_force=float(last_info.get("peak_lateral_force", np.nan)),
         peak_handle_speed=float(last_info.get("peak_handle_speed", np.nan)),
     )
+    if walls:  # control steps with a base-wall contact (MuJoCo's contacts) and the closest approach [m]
+        record.update(base_wall_contact_steps=int(wall_contact_steps), min_base_wall_clearance=float(min_wall_clearance))
     return record, (series if task.save_series else {})
 
 
@@ -642,7 +673,15 @@ def aggregate_cell(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     and over all runs; runs whose reset failed (infeasible placement) are not runs."""
     runs = [r for r in records if r.get("failure_reason") != "reset_failed"]
     succ = [r for r in runs if r.get("success")]
-    return {
+    walls = {}
+    if any("base_wall_contact_steps" in r for r in runs):  # ids with walls only
+        walls = {
+            "base_wall_contact_runs": sum(1 for r in runs if r.get("base_wall_contact_steps", 0) > 0),
+            "base_wall_contact_success_runs": sum(1 for r in succ if r.get("base_wall_contact_steps", 0) > 0),
+            "min_base_wall_clearance": min((r["min_base_wall_clearance"] for r in runs if "min_base_wall_clearance" in r),
+                                           default=float("nan")),
+        }
+    return {**walls,
         "n_runs": len(runs),
         "n_success": len(succ),
         "n_fail": M.n_fail(r.get("success", False) for r in runs),
@@ -723,6 +762,11 @@ def family_table(agg_label: Mapping[str, Any], which: str = "successful") -> str
     rows.append(["failures"] + [_reasons(cells[f]["fail_reasons"]) for f in fams])
     rows.append(["success rate"] + [fmt(cells[f]["success_rate"], "success_rate") for f in fams])
     rows.append(["mean opening"] + [fmt(cells[f]["mean_opening"], "mean_opening") for f in fams])
+    if any("base_wall_contact_runs" in cells[f] for f in fams):  # ids with walls
+        rows.append(["runs with base-wall contact (of them successful)"]
+                    + [f"{cells[f].get('base_wall_contact_runs', '-')} ({cells[f].get('base_wall_contact_success_runs', '-')})"
+                       for f in fams])
+        rows.append(["min base-wall clearance [m]"] + [fmt(cells[f].get("min_base_wall_clearance")) for f in fams])
     return markdown_table(header, rows)
 
 
@@ -800,7 +844,8 @@ class EvalConfig:
     video_size: tuple[int, int] = (480, 360)
     """(width, height) of the video frames."""
     variant: str = ""
-    """"" (standard ids) or "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``)."""
+    """"" (standard ids), "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``), "Wall" or "Hallway"
+    (``door_gym/<Stem>Wall-v1``, ``<Stem>Hallway-v1``; see :func:`variant_env_id`)."""
 
     def policy_specs(self) -> list[PolicySpec]:
         over = dict(mixing=self.mixing, cutoff_scale=self.cutoff_scale, beta=self.beta, c1c2_ratio=self.c1c2_ratio)
@@ -860,6 +905,8 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
         raise ValueError(f"unknown families {bad}; expected some of {FAMILY_ORDER}")
     if config.workers < 1:
         raise ValueError(f"workers must be >= 1, got {config.workers}")
+    for fam in config.families:
+        variant_env_id(fam, config.variant)  # ValueError before any episode runs
     if config.video:
         require_moviepy()  # before any episode runs
         parse_video_size(f"{config.video_size[0]}x{config.video_size[1]}")
@@ -938,7 +985,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--initial-estimation", choices=("on", "off"), default="off", help="Algorithm 1 probing (sec. 7.1: off, e0 = [0,0,-1])")
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
     p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default (v2), thesis, tuned, real_robot")
-    p.add_argument("--variant", default="", choices=("", "Hard"), help="task variant: standard ids or door_gym/Hard<Stem>-v1")
+    p.add_argument("--variant", default="", choices=VARIANTS,
+                   help="task variant: standard ids, door_gym/Hard<Stem>-v1, <Stem>Wall-v1 or <Stem>Hallway-v1")
     p.add_argument("--mixing", type=float, default=None, help="m of eq. 4.19 (policy default 0.5)")
     p.add_argument("--cutoff-scale", type=float, default=None, help="f_c / f0 (policy default 1)")
     p.add_argument("--beta", type=float, default=None, help="beta of eq. 5.15 (policy default 0.5)")
