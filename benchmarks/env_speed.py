@@ -1,6 +1,8 @@
 """Env speed benchmark: env steps/s (random actions, oracle) beside the raw physics ceiling, reset time.
 
-Usage: ``python -m benchmarks.env_speed [--steps 3000] [--resets 100] [--out benchmarks/results]``.
+Usage: ``python -m benchmarks.env_speed [--steps 3000] [--resets 100] [--out benchmarks/results]``;
+``--ids door_gym/RoomDoorWall-v1,door_gym/RoomDoorHallway-v1`` measures registered ids instead of the
+families (``DoorEnv(family=...)``), e.g. the ids with walls.
 Everything is measured in one run, so the ratios are meaningful on a noisy machine. The ceiling is
 the same compiled model stepped with ``mj_step(model, data, nstep=n_substeps)`` only.
 """
@@ -21,8 +23,14 @@ from door_gym.env import DoorEnv
 from door_gym.oracle import OraclePolicy
 
 
-def bench_family(family: str, steps: int, resets: int, seed: int = 0) -> dict:
-    env = DoorEnv(family=family)
+def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: str | None = None) -> dict:
+    """One row: ``DoorEnv(family=family)``, or the registered ``env_id`` (then ``family`` is its name)."""
+    if env_id is not None:
+        import gymnasium as gym
+
+        env = gym.make(env_id).unwrapped
+    else:
+        env = DoorEnv(family=family)
     rng = np.random.default_rng(seed)
     # Reset time.
     reset_times = []
@@ -98,11 +106,13 @@ def main(argv=None) -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--resets", type=int, default=100)
     parser.add_argument("--families", default=",".join(door_gym.FAMILIES))
+    parser.add_argument("--ids", default="", help="comma-separated registered ids to measure instead of --families")
     parser.add_argument("--out", default="benchmarks/results")
     args = parser.parse_args(argv)
     rows = []
-    for fam in args.families.split(","):
-        row = bench_family(fam, args.steps, args.resets)
+    names = args.ids.split(",") if args.ids else args.families.split(",")
+    for fam in names:
+        row = bench_family(fam, args.steps, args.resets, env_id=fam if args.ids else None)
         rows.append(row)
         print(f"{fam:13s} random {row['random_steps_per_s']:7.0f}/s  oracle env {row['oracle_env_steps_per_s']:7.0f}/s"
               f"  raw {row['raw_ceiling_steps_per_s']:7.0f}/s  ratio {row['step_cost_vs_ceiling']:.2f}"
