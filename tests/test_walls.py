@@ -246,3 +246,33 @@ def test_arm_touching_a_wall_is_not_a_failure():
     arm_on_wall = ((robot[g[:, 0]] & ~base[g[:, 0]] & wall[g[:, 1]]) | (robot[g[:, 1]] & ~base[g[:, 1]] & wall[g[:, 0]])).any()
     assert arm_on_wall
     assert not term and info["failure_reason"] is None
+
+
+# --------------------------------------------------------------------------- the policy with the map
+def test_the_evaluation_runner_gives_the_policy_the_map_and_the_base_keeps_off_the_walls():
+    """A narrow hallway (1.4-1.5 m; seed 8: the base follows the handle toward the hinge-side wall).
+    Without the map the classical policy drives the base's corner onto the wall; with it (passed by
+    the evaluation runner at reset) the base stays about its margin away."""
+    import json
+
+    from door_gym_lab.evaluate import EpisodeTask, classical_spec, run_episode
+    from policies import ClassicalPolicy
+
+    kwargs = {"hallway_width": [1.4, 1.5]}
+    env = gym.make(HALLWAY, **kwargs)
+    obs, info = env.reset(seed=8)
+    pol = ClassicalPolicy.for_env(env, controller="c2")  # no set_wall_map: blind to the walls
+    pol.reset()
+    closest = np.inf
+    for _ in range(200):
+        obs, r, term, trunc, info = env.step(pol.predict(obs)[0])
+        closest = min(closest, env.unwrapped.base_wall_clearance()[0])
+        if term or trunc:
+            break
+    assert closest < 0.01
+    task = EpisodeTask(classical_spec("c2"), "room_door", 0, 8, env_kwargs=json.dumps(kwargs), max_steps=200,
+                       save_series=False, variant="Hallway")
+    record, _ = run_episode(task)
+    margin = pol.config.walls.margin
+    assert record["base_wall_contact_steps"] == 0
+    assert record["min_base_wall_clearance"] > margin - 0.01, record["min_base_wall_clearance"]
