@@ -247,17 +247,19 @@ class HallwayConfig:
 
     The robot stands in the hallway facing the door; the hallway's axis is offset from the door's
     centre line by a draw that keeps the door frame inside it and leaves the base room beside the
-    handle (``door_gym.model.walls.sample_walls``). Default width 1.6-2.0 m: the base is 0.79 m
-    wide and the door opening (frame included) up to 1.09 m, and as the door opens the handle,
-    and with it the base, moves ~0.3 m toward the hinge; at 1.4 m the hinge-side wall leaves the
-    base a few cm (see docs/environment.md). Field names are unique across all sections (``gym.make(...,
-    hallway_width=(1.4, 1.6))``). ``hallway=True`` is short for
-    ``HallwayConfig(enabled=True)``; the hallway implies the door wall (``WallConfig``).
+    handle (``door_gym.model.walls.sample_walls``). Default width 1.4-2.0 m (the issue's range): the
+    door frame takes up to 1.09 m, and the base (0.79 m wide) follows the handle ~0.3 m toward the
+    hinge as the door opens, so with the policy's 0.05 m margin on both sides ~1.2-1.3 m is the
+    least in which the base can follow; 1.4 m leaves some room (1.2 m is rejected: narrower than
+    the widest frame plus clearance). docs/environment.md has the measured success at 1.4-1.5 m.
+    Field names are unique across all sections (``gym.make(..., hallway_width=(1.4, 1.6))``).
+    ``hallway=True`` is short for ``HallwayConfig(enabled=True)``; the hallway implies the door
+    wall (``WallConfig``).
     """
 
     enabled: bool = False
     """Build the hallway (families ``door_gym.model.walls.HALLWAY_FAMILIES``: the room door)."""
-    hallway_width: tuple[float, float] = (1.6, 2.0)
+    hallway_width: tuple[float, float] = (1.4, 2.0)
     """Clear width between the side walls [m], drawn per episode; at least 1.2 m (the widest door frame)."""
     hallway_length: tuple[float, float] = (3.0, 4.0)
     """Length of the side walls from the door wall toward the robot [m], drawn per episode."""
