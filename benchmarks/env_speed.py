@@ -122,12 +122,13 @@ def main(argv=None) -> None:
     meta = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
             "mujoco": mujoco.__version__, "date": time.strftime("%Y-%m-%d %H:%M")}
     (out / "env_speed.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
-    lines = ["| family | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env | reset median [ms] | reset p95 [ms] |",
+    lines = [f"| {'id' if args.ids else 'family'} | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env | reset median [ms] | reset p95 [ms] |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['family']} | {r['random_steps_per_s']:.0f} | {r['oracle_env_steps_per_s']:.0f} | "
                      f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.1f} | {r['reset_ms_p95']:.1f} |")
-    (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, `python -m benchmarks.env_speed`\n\n" + "\n".join(lines) + "\n")
+    command = "python -m benchmarks.env_speed" + (f" --ids {args.ids} --out {args.out}" if args.ids else "")
+    (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, `{command}`\n\n" + "\n".join(lines) + "\n")
     print(f"wrote {out / 'env_speed.json'} and {out / 'env_speed.md'}")
 
 
