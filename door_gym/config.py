@@ -247,11 +247,11 @@ class HallwayConfig:
 
     The robot stands in the hallway facing the door; the hallway's axis is offset from the door's
     centre line by a draw that keeps the door frame inside it and leaves the base room beside the
-    handle (``door_gym.model.walls.sample_walls``). Default width 1.4-2.0 m (the issue's range): the
-    door frame takes up to 1.09 m, and the base (0.79 m wide) follows the handle ~0.3 m toward the
-    hinge as the door opens, so with the policy's 0.05 m margin on both sides ~1.2-1.3 m is the
-    least in which the base can follow; 1.4 m leaves some room (1.2 m is rejected: narrower than
-    the widest frame plus clearance). docs/environment.md has the measured success at 1.4-1.5 m.
+    handle (``door_gym.model.walls.sample_walls``). Default width 1.4-2.0 m (the issue's range):
+    the widest door frame takes 1.09 m (below 1.2 m is rejected), and the base (0.79 m wide)
+    follows the handle toward the hinge as the door opens (0.15-0.3 m in our runs), so the base,
+    its travel and the policy's 0.05 m margin on both sides take 1.05-1.2 m; docs/environment.md
+    has the measured success at 1.4-1.5 m.
     Field names are unique across all sections (``gym.make(..., hallway_width=(1.4, 1.6))``).
     ``hallway=True`` is short for ``HallwayConfig(enabled=True)``; the hallway implies the door
     wall (``WallConfig``).

@@ -112,7 +112,7 @@ class DoorEnv(gym.Env):
     see ``door_gym.model.mechanisms``) while both finger pads still touch the handle
     (``SafetyConfig.success_requires_grasp``) and no limit was exceeded. Failures, checked in this
     order: ``grasp_lost`` (slip beyond ``max_slip`` or no pad contact for
-    ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism),
+    ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism or a wall),
     ``excessive_force`` (wrist force |F| above ``SafetyConfig.max_force``, 100 N),
     ``excessive_speed`` (handle speed above ``SafetyConfig.max_handle_speed``, 0.5 m/s) and
     ``physics_unstable``. Slamming a mechanism open therefore fails.
@@ -139,7 +139,20 @@ class DoorEnv(gym.Env):
     ``env.unwrapped.dt`` is the control period; ``model`` and ``data`` are the current MuJoCo
     model and data (a nominal scene from construction on, rebuilt by every reset).
 
+    ## Walls (``WallConfig``, ``HallwayConfig``; the ids ``RoomDoorWall-v1``, ``SlidingDoorWall-v1``,
+    ``RoomDoorHallway-v1``)
+    A room door or sliding door can stand in a wall around its frame, a room door also at the end
+    of a hallway (``door_gym.model.walls``; sizes drawn per episode). The arm and the base collide
+    with walls; the base touching one is ``base_collision``. The reset's info then also holds
+    ``wall_map``: the robot's map (a configured map, as from a 2-D laser scan at reset), not
+    privileged: ``{"segments": (N, 2, 2), "free_normals": (N, 2)}`` in the odometry frame (the frame
+    of ``base_pose``), see :meth:`wall_map`.
+
     ## Version history
+    * v1, issue 12 (the existing ids unchanged, bit for bit): walls and frames (``WallConfig``) and a
+      hallway (``HallwayConfig``), both off by default; new ids ``RoomDoorWall-v1``,
+      ``SlidingDoorWall-v1``, ``RoomDoorHallway-v1``; ``base_collision`` includes walls;
+      ``info["wall_map"]`` at reset where there are walls; ``wall_map()``, ``base_wall_clearance()``.
     * v1: success needs a controlled opening (grasp held, ``SafetyConfig`` force and speed limits,
       new failures ``excessive_force`` and ``excessive_speed``; ``peak_force``/``peak_handle_speed``
       in info); the misalignment sign is fixed to the mechanism (``misalignment_side`` in config and
