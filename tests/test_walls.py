@@ -276,3 +276,33 @@ def test_the_evaluation_runner_gives_the_policy_the_map_and_the_base_keeps_off_t
     margin = pol.config.walls.margin
     assert record["base_wall_contact_steps"] == 0
     assert record["min_base_wall_clearance"] > margin - 0.01, record["min_base_wall_clearance"]
+
+
+def test_wall_map_method_pickle_and_the_residual_wrapper():
+    import pickle
+
+    from door_gym.wrappers import ResidualWrapper
+
+    env = gym.make(HALLWAY)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.wall_map()
+    with pytest.raises(RuntimeError, match="walls"):
+        DoorEnv(family="room_door").wall_map()
+    obs, info = env.reset(seed=4)
+    _same(env.unwrapped.wall_map(), info["wall_map"])
+    for _ in range(3):
+        env.unwrapped.step(np.full(10, 0.01))
+    clone = pickle.loads(pickle.dumps(env.unwrapped))  # the episode's walls travel with the env
+    for _ in range(5):
+        o1, r1, *_ = env.unwrapped.step(np.full(10, -0.02))
+        o2, r2, *_ = clone.step(np.full(10, -0.02))
+        _same(o1, o2)
+        assert r1 == r2
+    wrapped = ResidualWrapper(gym.make(HALLWAY))
+    wrapped.reset(seed=4)
+    walls = wrapped.base_policy._planners[0].splitter.walls
+    assert walls is not None and len(walls) == len(info["wall_map"]["segments"])
+    wrapped = ResidualWrapper(gym.make("door_gym/RoomDoor-v1"))  # no walls: the map is cleared
+    wrapped.base_policy.set_wall_map(info["wall_map"])
+    wrapped.reset(seed=4)
+    assert wrapped.base_policy._planners[0].splitter.walls is None
