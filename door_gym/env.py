@@ -18,6 +18,7 @@ from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, Mechanism
                                        sample_turn_handle, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
+from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE, action_scale  # noqa: E402  (the observation contract)
@@ -112,7 +113,7 @@ class DoorEnv(gym.Env):
     see ``door_gym.model.mechanisms``) while both finger pads still touch the handle
     (``SafetyConfig.success_requires_grasp``) and no limit was exceeded. Failures, checked in this
     order: ``grasp_lost`` (slip beyond ``max_slip`` or no pad contact for
-    ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism),
+    ``max_contact_loss_steps``), ``base_collision`` (base touches the mechanism or a wall),
     ``excessive_force`` (wrist force |F| above ``SafetyConfig.max_force``, 100 N),
     ``excessive_speed`` (handle speed above ``SafetyConfig.max_handle_speed``, 0.5 m/s) and
     ``physics_unstable``. Slamming a mechanism open therefore fails.
@@ -150,9 +151,22 @@ class DoorEnv(gym.Env):
     is turned past a randomized ``latch_angle`` (ids ``RoomDoorLever``, ``RoomDoorKnob``,
     ``CabinetDoorKnob``; ``door_gym.model.mechanisms._add_turn_handle``).
 
+    ## Walls (``WallConfig``, ``HallwayConfig``; the ids ``RoomDoorWall-v1``, ``SlidingDoorWall-v1``,
+    ``RoomDoorHallway-v1``)
+    A room door or sliding door can stand in a wall around its frame, a room door also at the end
+    of a hallway (``door_gym.model.walls``; sizes drawn per episode). The arm and the base collide
+    with walls; the base touching one is ``base_collision``. The reset's info then also holds
+    ``wall_map``: the robot's map (a configured map, as from a 2-D laser scan at reset), not
+    privileged: ``{"segments": (N, 2, 2), "free_normals": (N, 2)}`` in the odometry frame (the frame
+    of ``base_pose``), see :meth:`wall_map`.
+
     ## Version history
-    * v1 (later, same id): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
+    * v1, issue 12 (the bar ids unchanged): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
       info (bars: unchanged behaviour, same random streams).
+    * v1, issue 12 (the existing ids unchanged, bit for bit): walls and frames (``WallConfig``) and a
+      hallway (``HallwayConfig``), both off by default; new ids ``RoomDoorWall-v1``,
+      ``SlidingDoorWall-v1``, ``RoomDoorHallway-v1``; ``base_collision`` includes walls;
+      ``info["wall_map"]`` at reset where there are walls; ``wall_map()``, ``base_wall_clearance()``.
     * v1: success needs a controlled opening (grasp held, ``SafetyConfig`` force and speed limits,
       new failures ``excessive_force`` and ``excessive_speed``; ``peak_force``/``peak_handle_speed``
       in info); the misalignment sign is fixed to the mechanism (``misalignment_side`` in config and
@@ -215,6 +229,8 @@ class DoorEnv(gym.Env):
         # Like Gymnasium's MujocoEnv, ``model``/``data`` exist from construction (a nominal scene of the
         # first family); every reset builds a new scene with the sampled mechanism and replaces them.
         self.mechanism: MechanismDescription | None = None
+        #: this episode's walls (mechanism root frame; None without ``WallConfig.enabled``)
+        self.walls: WallLayout | None = None
         self.model, self.mechanism = build_scene(config.robot, nominal_params(self._families[0]), np.zeros(3), 0.0,
                                                  config.sim.timestep, config.sim.impratio)
         self.data = mujoco.MjData(self.model)
@@ -242,7 +258,19 @@ class DoorEnv(gym.Env):
         info["misalignment"] = self._placement.misalignment
         info["misalignment_side"] = self._placement.misalignment_side
         info["reset_tries"] = self._placement.tries
+        if self.walls is not None:
+            info["wall_map"] = self.wall_map()
         return obs, info
+
+    def wall_map(self) -> dict[str, np.ndarray]:
+        """The robot's map of the walls (what a configured map, or a 2-D laser scan at reset, gives):
+        ``{"segments": (N, 2, 2), "free_normals": (N, 2)}`` in the odometry frame (the base frame at
+        reset, the frame of ``obs["base_pose"]``) [m]: each wall face a scan at base height sees, as
+        two (x, y) end points, and the unit normal pointing from it into the free space. The door
+        frame is the mechanism's, not in the map. Needs walls (``WallConfig.enabled``) and a reset."""
+        if self.walls is None or not hasattr(self, "_base_pose0"):
+            raise RuntimeError("wall_map() needs walls (WallConfig.enabled) and a reset")
+        return segments_to_frame(self.walls, self._mech_pose[0], self._mech_pose[1], self._base_pose0)
 
     def _build_scene(self, options: dict[str, Any]) -> MechanismParams:
         """Draw the family, the mechanism (``mechanism_sampler``) and its world pose; compile the scene."""
@@ -257,7 +285,12 @@ class DoorEnv(gym.Env):
         off = cfg.reset.mechanism_offset
         mech_pos = np.array([rng.uniform(-off, off), rng.uniform(-off, off), 0.0])
         mech_yaw = float(rng.uniform(*cfg.reset.mechanism_yaw))
-        self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio)
+        # walls are drawn only when enabled: the standard ids' draws (and trajectories) are unchanged
+        self.walls = (sample_walls(params, cfg.walls, cfg.hallway, rng, cfg.robot.base_size[1] / 2)
+                      if cfg.walls.enabled else None)
+        self._mech_pose = (mech_pos, mech_yaw)
+        self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
+                                                 walls=self.walls)
         self._idx = SceneIndices.from_model(self.model, self.mechanism)
         self.data = mujoco.MjData(self.model)
         return params
@@ -461,7 +494,7 @@ class DoorEnv(gym.Env):
         return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def _contacts(self) -> tuple[int, bool]:
-        """(number of pads touching the handle's body, base touching the mechanism)."""
+        """(number of pads touching the handle's body, base touching the mechanism or a wall)."""
         d, idx = self.data, self._idx
         if d.ncon == 0:
             return 0, False
@@ -471,7 +504,8 @@ class DoorEnv(gym.Env):
         h1, h2 = idx.geom_is_handle[g1], idx.geom_is_handle[g2]
         left = bool(((g1 == pad_left) & h2).any() or ((g2 == pad_left) & h1).any())
         right = bool(((g1 == pad_right) & h2).any() or ((g2 == pad_right) & h1).any())
-        base_hit = bool(((idx.geom_is_base[g1] & idx.geom_is_mech[g2]) | (idx.geom_is_base[g2] & idx.geom_is_mech[g1])).any())
+        blocks = idx.geom_blocks_base
+        base_hit = bool(((idx.geom_is_base[g1] & blocks[g2]) | (idx.geom_is_base[g2] & blocks[g1])).any())
         return int(left) + int(right), base_hit
 
     def _wrench_ee_true(self) -> np.ndarray:
@@ -539,6 +573,22 @@ class DoorEnv(gym.Env):
         obs["ee_quat_base"][0] = 1.0
         return np.concatenate([obs[k] for k, _ in OBS_KEYS]) if self.config.flat_obs else obs
 
+    def base_wall_clearance(self) -> tuple[float, bool]:
+        """(smallest signed distance [m] between the base's geoms and the walls, capped at 1 m;
+        whether a base geom touches a wall now, from MuJoCo's contacts) for evaluation; (inf,
+        False) without walls. Not used by the env itself."""
+        idx, m, d = self._idx, self.model, self.data
+        if idx is None or not idx.wall_geoms.size:
+            return math.inf, False
+        dist = min(mujoco.mj_geomDistance(m, d, int(g), int(w), 1.0, None)
+                   for g in idx.robot.base_geoms for w in idx.wall_geoms)
+        touch = False
+        if d.ncon:
+            g1, g2 = d.contact.geom[:, 0], d.contact.geom[:, 1]
+            wall, base = idx.geom_is_wall, idx.geom_is_base
+            touch = bool(((base[g1] & wall[g2]) | (base[g2] & wall[g1])).any())
+        return float(dist), touch
+
     def manipulability(self) -> float:
         """sqrt(det(J J^T)) of the arm's 6x7 grasp-frame Jacobian (eq. 7.3, ``reset.arm_manipulability``)."""
         return arm_manipulability(self.model, self.data, self._idx, self._jac_buf)
@@ -590,6 +640,9 @@ class DoorEnv(gym.Env):
         cam.distance = 2.8
         cam.azimuth = float(np.degrees(np.arctan2(diff[1], diff[0]))) - 35.0
         cam.elevation = -25.0
+        if self.walls is not None and self.walls.hallway_width is not None:  # look over the side walls
+            cam.distance, cam.elevation = 3.2, -62.0
+            cam.azimuth += 25.0
         return cam
 
     def render(self):

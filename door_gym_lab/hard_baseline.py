@@ -5,9 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 
-def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1"), episodes: int = 50,
+def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1",
+                                 "door_gym/GentleAnyMechanism-v1"), episodes: int = 50,
                         seed: int = 10_000, controller: str = "c2") -> dict[str, dict[str, Any]]:
-    """Success of ``ClassicalPolicy(controller)`` on seeded episodes (seeds ``seed`` ...) per env id:
+    """Success of ``ClassicalPolicy.for_env(env, controller=controller)`` (bound to each env's force limit) on seeded episodes (seeds ``seed`` ...) per env id:
     {"success_rate", "per_family": {family: [successes, episodes]}, "outcomes": {reason: count}}."""
     import gymnasium as gym
 
@@ -16,7 +17,7 @@ def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMe
     out = {}
     for env_id in env_ids:
         env = gym.make(env_id)
-        pol = ClassicalPolicy(controller=controller)
+        pol = ClassicalPolicy.for_env(env, controller=controller)
         fam: dict[str, list[int]] = {}
         outcomes: dict[str, int] = {}
         wins = 0
@@ -46,7 +47,8 @@ if __name__ == "__main__":  # python -m door_gym_lab.hard_baseline [episodes]: b
     res = measure_base_policy(episodes=n)
     ids = list(res)
     fams = sorted({f for r in res.values() for f in r["per_family"]})
-    print(f"ClassicalPolicy(c2), {n} seeded episodes (seeds 10000-{10000 + n - 1}), same seeds for both ids\n")
+    print(f"ClassicalPolicy.for_env(env, controller='c2'), {n} seeded episodes (seeds 10000-{10000 + n - 1}), "
+          f"the same seeds for every id\n")
     print("| family | " + " | ".join(f"`{i}`" for i in ids) + " |")
     print("|---|" + "---|" * len(ids))
     for f in fams:

@@ -66,6 +66,9 @@ class PlannerInput:
     torque_ee: np.ndarray | None = None
     """(3,) [N m] torque of the environment on the EE about the TCP, EE frame (None: not measured;
     the unlatching phase is then skipped)."""
+    base_pose: np.ndarray | None = None
+    """(3,) odometry (x [m], y [m], yaw [rad]) of the base: the split's wall rows need it (walls
+    set with ``WholeBodyPlanner.set_walls``); None: walls are not considered."""
 
 
 @dataclass(frozen=True)
@@ -140,6 +143,11 @@ class WholeBodyPlanner:
         self.estimator.reset(E0_EE)
         self.classifier.reset()
         self.recovery.reset()
+
+    def set_walls(self, walls) -> None:
+        """The episode's walls for the split (:class:`policies.walls.WallConstraints`, None: no
+        walls); kept across ``reset`` (the map belongs to the environment)."""
+        self.splitter.walls = walls
 
     @property
     def initial_direction_ee(self) -> np.ndarray | None:
@@ -254,7 +262,7 @@ class WholeBodyPlanner:
                              R_world_ee[:, 1])
         timings["angular"] = clock() - t
 
-        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed)
+        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed, base_pose=m.base_pose)
         timings["splitter"] = split.solve_time_s
 
         v_total = np.concatenate((split.v_arm_base, R_base_ee @ omega_ee))
