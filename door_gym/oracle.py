@@ -1,5 +1,8 @@
 """A privileged oracle: an upper-bound baseline that reads the true direction from ``info``.
 
+With walls (``info["wall_map"]`` at reset) the base's velocity toward each wall is clipped so that
+every corner of its footprint stays ``wall_margin`` clear (within a 0.5 s horizon).
+
 A lever or knob that still latches (``info["latched"]``) is turned first, about its true hinge
 (``info["handle_axis_ee"]``/``handle_lever_ee``), past the latch. It then moves the
 handle along ``info["true_direction_ee"]`` at ``speed``, turns the hand with the
@@ -23,22 +26,28 @@ class OraclePolicy:
 
     def __init__(self, speed: float = 0.1, ramp_steps: int = 10, control_dt: float = 0.05,
                  robot: RobotConfig = RobotConfig(), base_gain: float = 2.0, arm_gain: float = 1.0,
-                 null_gain: float = 0.5, use_base: bool = True) -> None:
+                 null_gain: float = 0.5, use_base: bool = True, wall_margin: float = 0.08) -> None:
         if speed <= 0 or control_dt <= 0:
             raise ValueError("speed and control_dt must be positive")
         self.speed, self.ramp_steps, self.dt = speed, ramp_steps, control_dt
         self.base_gain, self.arm_gain, self.null_gain, self.use_base = base_gain, arm_gain, null_gain, use_base
         self.kin = RobotKinematics(robot)
+        self.wall_margin = float(wall_margin)
+        self._half = 0.5 * np.array(robot.base_size[:2], dtype=float)
         self.scale = action_scale(robot)
         self.reset()
 
     def reset(self) -> None:
+        self._walls = None
         self._k = 0
         self._p0 = None
         self._q0 = None
         self._prev_dir_base = None
 
     def act(self, obs: dict, info: dict) -> np.ndarray:
+        if "wall_map" in info:
+            self._walls = (np.asarray(info["wall_map"]["segments"], dtype=float)[:, 0],
+                           np.asarray(info["wall_map"]["free_normals"], dtype=float))
         q = np.asarray(obs["arm_qpos"], dtype=float)
         self.kin.update(q)
         p = self.kin.ee_pos
@@ -70,9 +79,26 @@ class OraclePolicy:
         lam = 1e-3
         j_pinv = j.T @ np.linalg.inv(j @ j.T + lam * np.eye(6))
         qdot = j_pinv @ twist + (np.eye(7) - j_pinv @ j) @ (self.null_gain * (self._q0 - q))
+        if self._walls is not None:
+            v_base = self._clip_to_walls(np.asarray(obs["base_pose"], dtype=float), np.asarray(v_base, dtype=float))
         base_cmd = np.array([v_base[0], v_base[1], wz])
         action = np.concatenate([qdot, base_cmd]) / self.scale
         return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+    def _clip_to_walls(self, pose: np.ndarray, v_base: np.ndarray, horizon: float = 0.5) -> np.ndarray:
+        """The base velocity (base frame) with its part toward any wall cut so that no footprint corner
+        comes closer than ``wall_margin`` within ``horizon`` [s] (odometry-frame map)."""
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        rot = np.array([[c, -s], [s, c]])
+        v = rot @ v_base[:2]
+        corners = pose[:2] + (rot @ (self._half * np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]])).T).T
+        points, normals = self._walls
+        for p0, n in zip(points, normals):
+            gap = float(np.min((corners - p0) @ n)) - self.wall_margin   # clearance of the closest corner
+            least = -max(gap, 0.0) / horizon                             # slowest allowed approach
+            if float(n @ v) < least:
+                v = v + (least - float(n @ v)) * n
+        return rot.T @ v
 
     def _turn_handle(self, info: dict, r_be: np.ndarray, rate: float = 0.25) -> np.ndarray:
         """Arm twist that turns the grasp about the handle's hinge (base fixed)."""

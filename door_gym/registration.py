@@ -11,6 +11,7 @@
 | ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
 | ``door_gym/Hard<Stem>-v1`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
 | ``door_gym/RoomDoorLever-v1``, ``RoomDoorKnob-v1``, ``CabinetDoorKnob-v1`` | the hinged doors with a lever / knob that must be turned to release a latch | 400, 400, 300 |
+| ``door_gym/AnyVariant-v1`` | one of the handle and wall variants per episode (``door_gym.variants``) | 400 |
 | ``door_gym/GentleAnyMechanism-v1`` | hard, heavier, wider misalignment, 70 N force limit (``door_gym.hard.GentleDoorEnv``; the residual-RL benchmark) | 400 |
 | ``door_gym/RoomDoorWall-v1`` | room door in a wall (``walls=True``, ``WallConfig``) | 400 |
 | ``door_gym/SlidingDoorWall-v1`` | sliding door on a track against a wall (``walls=True``) | 300 |
@@ -57,6 +58,9 @@ WALL_IDS: dict[str, tuple[str, int, dict]] = {
     f"door_gym/RoomDoorHallway-{VERSION}": ("room_door", 400, {"walls": True, "hallway": True}),
 }
 
+#: One of the handle and wall variants drawn per episode (door_gym.variants.AnyVariantDoorEnv).
+ANY_VARIANT_ID = f"door_gym/AnyVariant-{VERSION}"
+
 
 def register_all() -> None:
     """Register every id once (idempotent)."""
@@ -76,3 +80,5 @@ def register_all() -> None:
         if env_id not in registry:
             register(id=env_id, entry_point="door_gym.env:DoorEnv", max_episode_steps=steps,
                      kwargs={"family": family, **kwargs})
+    if ANY_VARIANT_ID not in registry:
+        register(id=ANY_VARIANT_ID, entry_point="door_gym.variants:AnyVariantDoorEnv", max_episode_steps=400)

@@ -199,6 +199,14 @@ class UnlatchConfig:
     """[rad/s] rate of the turn about the turning axis."""
     block_torque: float = 1.5
     """[N m] torque about z_EE against the turn (above the phase's start) that means resisted."""
+    early_torque: float = 0.6
+    """[N m] before ``free_angle`` a handle resists its turn by less than early_torque +
+    max_stiffness * turn (measured: <= 0.5 N m over the first 10 deg; a light slider's bar twisted
+    in the grip: ~1.1 N m at 4 deg)."""
+    max_stiffness: float = 2.0
+    """[N m/rad] see ``early_torque``."""
+    settle_time: float = 0.25
+    """[s] of turning before the total-torque test applies (the axis adapts first)."""
     free_angle: float = math.radians(10.0)
     """[rad] a handle that turned this far before resisting turns: resisted now = at its stop."""
     max_angle: float = math.radians(100.0)
@@ -220,7 +228,7 @@ class UnlatchConfig:
         if not 0.0 < self.filter_gain <= 1.0:
             raise ValueError(f"UnlatchConfig.filter_gain must lie in (0, 1], got {self.filter_gain!r}")
         for name in ("turn_rate", "block_torque", "free_angle", "max_angle", "max_time", "force_damping",
-                     "axis_gain", "max_speed", "max_tilt"):
+                     "axis_gain", "max_speed", "max_tilt", "max_stiffness", "settle_time", "early_torque"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"UnlatchConfig.{name} must be a finite number > 0, got {v!r}")
@@ -443,12 +451,29 @@ class ForceRegulationConfig:
     """Fraction of ``force_limit`` at which the pull speed reaches ``min_factor``."""
     min_factor: float = 0.0
     """Smallest speed factor."""
+    yield_gain: float = 0.0
+    """[m/s per N] beyond the stop force the hand also gives way along the measured force,
+    v += yield_gain (|F| - stop) F/|F| (0: off); bounded by ``max_yield_speed``."""
+    max_yield_speed: float = 0.05
+    """[m/s] bound on the give-way speed."""
 
     def __post_init__(self) -> None:
-        _positive(self, "force_limit", "slow_fraction", "stop_fraction")
+        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_yield_speed")
         if not self.slow_fraction < self.stop_fraction <= 1.0:
             raise ValueError("ForceRegulationConfig needs slow_fraction < stop_fraction <= 1")
         _in_closed_unit(self, "min_factor")
+        if not (self.yield_gain >= 0 and math.isfinite(self.yield_gain)):
+            raise ValueError(f"ForceRegulationConfig.yield_gain must be a finite number >= 0, got {self.yield_gain!r}")
+
+    def yield_velocity(self, force_ee) -> np.ndarray | None:
+        """The give-way velocity (3,) [m/s] in the force's frame, or None below the stop force."""
+        fx, fy, fz = (float(v) for v in force_ee)
+        n = math.sqrt(fx * fx + fy * fy + fz * fz)
+        excess = n - self.stop_fraction * self.force_limit
+        if self.yield_gain <= 0.0 or excess <= 0.0:
+            return None
+        speed = min(self.max_yield_speed, self.yield_gain * excess)
+        return np.array([fx, fy, fz]) * (speed / n)
 
     def factor(self, force_norm: float) -> float:
         slow, stop = self.slow_fraction * self.force_limit, self.stop_fraction * self.force_limit
@@ -538,7 +563,7 @@ class ClassicalPolicyConfig:
     limits: RobotLimits = field(default_factory=RobotLimits)
     mechanism_type: MechanismTypeConfig = field(default_factory=lambda: MechanismTypeConfig(enabled=True))
     recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True))
-    force: ForceRegulationConfig = field(default_factory=lambda: ForceRegulationConfig(enabled=True))
+    force: ForceRegulationConfig = field(default_factory=lambda: ForceRegulationConfig(enabled=True, yield_gain=0.005))
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
     unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))
     walls: WallAvoidanceConfig = field(default_factory=WallAvoidanceConfig)

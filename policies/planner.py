@@ -234,6 +234,10 @@ class WholeBodyPlanner:
             speed *= factor
         e_base = R_base_ee @ e
         v_des = speed * e_base
+        if self._force is not None:
+            give = self._force.yield_velocity(m.force_ee)
+            if give is not None:  # beyond the stop force: give way along the force
+                v_des = v_des + R_base_ee @ give
         timings["profile"] = clock() - t
 
         t = clock()

@@ -9,7 +9,11 @@ torque points along the blocked axis), a <- unit(a + gain s tau_perp), so it set
 handle's own axis. The torque about a tells what happened:
 
 * it rises (above ``block_torque``) before the hand has turned ``free_angle``: nothing turns this
-  way (a fixed bar, or a lever's rest stop) -> turn back to the start and try the other sense;
+  way (a fixed bar, or a lever's rest stop) -> turn back to the start and try the other sense; so
+  does a torque about a above ``early_torque + max_stiffness * turn`` once the axis has had
+  ``settle_time`` to adapt and before ``free_angle`` (a bar twisted in the grip: a light slider's
+  bar turns a little with the mechanism, but against ~1 N m from the start, where a handle's return
+  spring gives <= 0.5 N m over its first 10 deg);
   blocked both ways -> a fixed handle: done, nothing changed;
 * the hand turned past ``free_angle`` and the torque rises again: the handle reached its end stop
   (past its latch angle) -> done, holding it turned for the pull; so is a turn of ``max_angle``.
@@ -68,6 +72,7 @@ class HandleUnlatcher:
         self._cmd = 0.0                  # integrated commanded turn [rad]
         self._t = 0.0
         self._tried = 0
+        self._turn_t = 0.0               # time turning in the current sense [s]
         self._wf = None                  # low-passed wrench change
         self.axis = np.array([0.0, 0.0, 1.0])  # turning axis, EE frame at the start
         self._cos_tilt = math.cos(self.config.max_tilt)
@@ -99,7 +104,11 @@ class HandleUnlatcher:
         along = float(tau0 @ self.axis)
         if self.stage == "turn":
             moved = self.sense * angle
+            self._turn_t += self.dt
             resisted = self.sense * along < -c.block_torque  # the handle pushes back
+            # ... or, once the axis has settled, twists back harder than any return spring would
+            if self._turn_t > c.settle_time and moved < c.free_angle:
+                resisted |= self.sense * along < -(c.early_torque + c.max_stiffness * max(moved, 0.0))
             across = tau0 - along * self.axis
             a = self.axis + c.axis_gain * self.sense * across
             a /= float(np.linalg.norm(a))
@@ -120,7 +129,7 @@ class HandleUnlatcher:
             if self.sense * self._cmd <= 0.0:
                 if self._tried >= 2:
                     return self._finish("fixed")
-                self.sense, self.stage, self._cmd = -self.sense, "turn", 0.0
+                self.sense, self.stage, self._cmd, self._turn_t = -self.sense, "turn", 0.0, 0.0
                 wz = self.sense * c.turn_rate
             else:
                 wz = -self.sense * min(c.turn_rate, abs(self._cmd) / self.dt)

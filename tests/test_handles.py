@@ -176,3 +176,58 @@ def test_classical_policy_skips_unlatching_on_a_bar():
         n += 1
         assert n < 20
     assert policy._planners[0].unlatcher.result == "fixed"
+
+
+def test_any_variant_id_draws_each_variant_reproducibly():
+    from gymnasium.utils.env_checker import check_env
+
+    from door_gym.variants import AnyVariantDoorEnv, variant_overrides
+
+    env = gym.make("door_gym/AnyVariant-v1")
+    seen = set()
+    for s in range(12):
+        obs, info = env.reset(seed=s)
+        seen.add(info["variant"])
+        cfg = env.unwrapped.config
+        assert info["family"] == cfg.family == variant_overrides()[info["variant"]]["family"]
+        assert ("wall_map" in info) == cfg.walls.enabled
+        assert info["latched"] == (cfg.handle_type != "bar")
+    assert len(seen) >= 4
+    a, ia = env.reset(seed=5)
+    b, ib = env.reset(seed=5)
+    assert ia["variant"] == ib["variant"] and all(np.array_equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="variants"):
+        AnyVariantDoorEnv(variants=("door_gym/Drawer-v1",))
+    check_env(AnyVariantDoorEnv(variants=("door_gym/RoomDoorKnob-v1", "door_gym/RoomDoorHallway-v1")),
+              skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", HANDLE_IDS + ["door_gym/AnyVariant-v1"])
+def test_handle_ids_random_actions_no_nan_no_warning_and_bad_input(env_id):
+    env = gym.make(env_id, max_force=np.inf, max_handle_speed=np.inf).unwrapped
+    rng = np.random.default_rng(2)
+    env.reset(seed=2)
+    for _ in range(300):
+        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 10))
+        assert np.isfinite(r) and all(np.all(np.isfinite(v)) for v in obs.values())
+        assert info["failure_reason"] != "physics_unstable"
+        assert all(w.number == 0 for w in env.data.warning), [w.number for w in env.data.warning]
+        if term or trunc:
+            env.reset(seed=int(rng.integers(1 << 30)))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan] + [0.0] * 9))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(9))
+
+
+@pytest.mark.parametrize("env_id", ["door_gym/RoomDoorWall-v1", "door_gym/SlidingDoorWall-v1",
+                                    "door_gym/RoomDoorHallway-v1"])
+def test_oracle_opens_the_wall_variants(env_id):
+    env = gym.make(env_id, randomization=0.0)
+    obs, info = env.reset(seed=0)
+    oracle = OraclePolicy()
+    for _ in range(env.spec.max_episode_steps):
+        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
+        if term or trunc:
+            break
+    assert info["is_success"], info["failure_reason"]
