@@ -205,8 +205,8 @@ class UnlatchConfig:
     in the grip: ~1.1 N m at 4 deg)."""
     max_stiffness: float = 2.0
     """[N m/rad] see ``early_torque``."""
-    settle_time: float = 0.25
-    """[s] of turning before the total-torque test applies (the axis adapts first)."""
+    settle_time: float = 0.2
+    """[s] of turning in a sense before the early test applies (the axis adapts first)."""
     free_angle: float = math.radians(10.0)
     """[rad] a handle that turned this far before resisting turns: resisted now = at its stop."""
     max_angle: float = math.radians(100.0)

@@ -132,7 +132,7 @@ class HandleUnlatcher:
                 self.sense, self.stage, self._cmd, self._turn_t = -self.sense, "turn", 0.0, 0.0
                 wz = self.sense * c.turn_rate
             else:
-                wz = -self.sense * min(c.turn_rate, abs(self._cmd) / self.dt)
+                wz = -self.sense * min(2.0 * c.turn_rate, abs(self._cmd) / self.dt)  # back along its own path
         self._cmd += wz * self.dt
         # admittance: follow the handle's force, bounded
         v = df / c.force_damping
