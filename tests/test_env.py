@@ -12,35 +12,9 @@ from door_gym.env import DoorEnv
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import PANDA_QDOT_MAX
 from door_gym.oracle import OraclePolicy
+from env_helpers import assert_same, rollout
 
 FAMILIES = door_gym.FAMILIES
-
-
-def rollout(env, seed, n=30, action_seed=0):
-    obs, info = env.reset(seed=seed)
-    rng = np.random.default_rng(action_seed)
-    out = [(obs, 0.0, info)]
-    for _ in range(n):
-        obs, r, term, trunc, info = env.step(rng.uniform(-0.05, 0.05, 10))
-        out.append((obs, r, info))
-        if term or trunc:
-            break
-    return out
-
-
-def assert_same(a, b):
-    if isinstance(a, dict):
-        assert a.keys() == b.keys()
-        for k in a:
-            assert_same(a[k], b[k])
-    elif isinstance(a, np.ndarray):
-        np.testing.assert_array_equal(a, b)
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b)
-        for x, y in zip(a, b):
-            assert_same(x, y)
-    else:
-        assert a == b
 
 
 def test_gymnasium_check_env():

@@ -12,6 +12,7 @@ from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import (TURN_HANDLE_FAMILIES, build_mechanism_only_model, handle_state, nominal_params,
                                        sample_params, sample_turn_handle)
 from door_gym.oracle import OraclePolicy
+from env_helpers import check_random_action_health
 from policies import ClassicalPolicy
 from policies.config import UnlatchConfig
 from policies.unlatch import HandleUnlatcher
@@ -89,8 +90,12 @@ def test_bar_mechanisms_report_no_handle():
     assert not np.any(info["handle_axis_ee"])
 
 
-@pytest.mark.parametrize("env_id", HANDLE_IDS)
-def test_oracle_unlatches_and_opens(env_id):
+WALL_VARIANT_IDS = ["door_gym/RoomDoorWall-v1", "door_gym/SlidingDoorWall-v1", "door_gym/RoomDoorHallway-v1"]
+
+
+@pytest.mark.parametrize("env_id", HANDLE_IDS + WALL_VARIANT_IDS)
+def test_oracle_opens_every_variant(env_id):
+    """It turns a latched handle about its true hinge first; it keeps the base clear of the walls."""
     env = gym.make(env_id, randomization=0.0)
     obs, info = env.reset(seed=0)
     oracle = OraclePolicy()
@@ -205,29 +210,8 @@ def test_any_variant_id_draws_each_variant_reproducibly():
 @pytest.mark.parametrize("env_id", HANDLE_IDS + ["door_gym/AnyVariant-v1"])
 def test_handle_ids_random_actions_no_nan_no_warning_and_bad_input(env_id):
     env = gym.make(env_id, max_force=np.inf, max_handle_speed=np.inf).unwrapped
-    rng = np.random.default_rng(2)
-    env.reset(seed=2)
-    for _ in range(300):
-        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 10))
-        assert np.isfinite(r) and all(np.all(np.isfinite(v)) for v in obs.values())
-        assert info["failure_reason"] != "physics_unstable"
-        assert all(w.number == 0 for w in env.data.warning), [w.number for w in env.data.warning]
-        if term or trunc:
-            env.reset(seed=int(rng.integers(1 << 30)))
+    check_random_action_health(env, 2, 300)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([np.nan] + [0.0] * 9))
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(9))
-
-
-@pytest.mark.parametrize("env_id", ["door_gym/RoomDoorWall-v1", "door_gym/SlidingDoorWall-v1",
-                                    "door_gym/RoomDoorHallway-v1"])
-def test_oracle_opens_the_wall_variants(env_id):
-    env = gym.make(env_id, randomization=0.0)
-    obs, info = env.reset(seed=0)
-    oracle = OraclePolicy()
-    for _ in range(env.spec.max_episode_steps):
-        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
-        if term or trunc:
-            break
-    assert info["is_success"], info["failure_reason"]

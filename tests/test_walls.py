@@ -11,36 +11,10 @@ import door_gym
 from door_gym.config import EnvConfig, HallwayConfig, WallConfig
 from door_gym.env import DoorEnv
 from door_gym.model.walls import WALL_PREFIX
+from env_helpers import assert_same, check_random_action_health, rollout
 
 WALL_IDS = sorted(door_gym.WALL_IDS)
 HALLWAY = "door_gym/RoomDoorHallway-v1"
-
-
-def _rollout(env, seed, n=25):
-    obs, info = env.reset(seed=seed)
-    rng = np.random.default_rng(0)
-    out = [(obs, 0.0, info)]
-    for _ in range(n):
-        obs, r, term, trunc, info = env.step(rng.uniform(-0.05, 0.05, 10))
-        out.append((obs, r, info))
-        if term or trunc:
-            break
-    return out
-
-
-def _same(a, b):
-    if isinstance(a, dict):
-        assert a.keys() == b.keys()
-        for k in a:
-            _same(a[k], b[k])
-    elif isinstance(a, np.ndarray):
-        np.testing.assert_array_equal(a, b)
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b)
-        for x, y in zip(a, b):
-            _same(x, y)
-    else:
-        assert a == b
 
 
 def _wall_geoms(model):
@@ -64,12 +38,12 @@ def test_wall_ids_pass_check_env_and_reset_with_the_handle_grasped(env_id):
 @pytest.mark.parametrize("env_id", WALL_IDS)
 def test_same_seed_same_walls_and_trajectory_other_seed_differs(env_id):
     env = gym.make(env_id)
-    a, b = _rollout(env, 7), _rollout(env, 7)
-    _same([(o, r) for o, r, _ in a], [(o, r) for o, r, _ in b])
+    a, b = rollout(env, 7, n=25), rollout(env, 7, n=25)
+    assert_same([(o, r) for o, r, _ in a], [(o, r) for o, r, _ in b])
     for (_, _, ia), (_, _, ib) in zip(a, b):
-        _same(ia, ib)  # the reset info, wall map included
+        assert_same(ia, ib)  # the reset info, wall map included
     model_a = env.unwrapped.model
-    c = _rollout(env, 8)
+    c = rollout(env, 8, n=25)
     assert not np.allclose(a[0][2]["wall_map"]["segments"], c[0][2]["wall_map"]["segments"])
     sizes = [env.unwrapped.model.geom_size[g] for g in _wall_geoms(env.unwrapped.model)]
     assert len(sizes) == len(_wall_geoms(model_a))
@@ -86,16 +60,7 @@ def test_standard_ids_have_no_walls_and_no_map():
 
 @pytest.mark.parametrize("env_id", WALL_IDS)
 def test_random_actions_no_nan_no_warning(env_id):
-    env = gym.make(env_id, max_force=np.inf, max_handle_speed=np.inf).unwrapped
-    rng = np.random.default_rng(1)
-    env.reset(seed=1)
-    for _ in range(400):
-        obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 10))
-        assert np.isfinite(r) and all(np.all(np.isfinite(v)) for v in obs.values())
-        assert info["failure_reason"] != "physics_unstable"
-        assert all(w.number == 0 for w in env.data.warning), [w.number for w in env.data.warning]
-        if term or trunc:
-            env.reset(seed=int(rng.integers(1 << 30)))
+    check_random_action_health(gym.make(env_id, max_force=np.inf, max_handle_speed=np.inf).unwrapped, 1, 400)
 
 
 # ------------------------------------------------------------------------------------ bad input
@@ -289,14 +254,14 @@ def test_wall_map_method_pickle_and_the_residual_wrapper():
     with pytest.raises(RuntimeError, match="walls"):
         DoorEnv(family="room_door").wall_map()
     obs, info = env.reset(seed=4)
-    _same(env.unwrapped.wall_map(), info["wall_map"])
+    assert_same(env.unwrapped.wall_map(), info["wall_map"])
     for _ in range(3):
         env.unwrapped.step(np.full(10, 0.01))
     clone = pickle.loads(pickle.dumps(env.unwrapped))  # the episode's walls travel with the env
     for _ in range(5):
         o1, r1, *_ = env.unwrapped.step(np.full(10, -0.02))
         o2, r2, *_ = clone.step(np.full(10, -0.02))
-        _same(o1, o2)
+        assert_same(o1, o2)
         assert r1 == r2
     wrapped = ResidualWrapper(gym.make(HALLWAY))
     wrapped.reset(seed=4)
