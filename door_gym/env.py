@@ -14,7 +14,7 @@ from gymnasium import spaces
 
 from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams,
-                                       handle_axis, handle_state, is_success, nominal_params, opening_fraction, sample_params,
+                                       handle_axis, handle_state, is_success, turn_handle_indices, nominal_params, opening_fraction, sample_params,
                                        sample_turn_handle, true_direction_world)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
@@ -292,6 +292,7 @@ class DoorEnv(gym.Env):
         self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
                                                  walls=self.walls)
         self._idx = SceneIndices.from_model(self.model, self.mechanism)
+        self._turn_handle = turn_handle_indices(self.model, self.mechanism)
         self.data = mujoco.MjData(self.model)
         return params
 
@@ -600,9 +601,10 @@ class DoorEnv(gym.Env):
         direction_ee = rg.T @ direction
         if contacts is None:
             contacts, _ = self._contacts()
-        angle, latched = handle_state(self.model, d, self.mechanism)
-        h_axis, h_pivot = handle_axis(self.model, d, self.mechanism)
-        if self.mechanism.handle_joint_name is not None:
+        ids = self._turn_handle
+        angle, latched = handle_state(self.model, d, self.mechanism, ids)
+        h_axis, h_pivot = handle_axis(self.model, d, self.mechanism, ids)
+        if ids is not None:
             h_axis = rg.T @ h_axis
             h_pivot = rg.T @ (d.site_xpos[idx.robot.grasp_site] - h_pivot)
         if force_ee is not None:  # the force across the opening direction (what makes a grasp slip)

@@ -395,23 +395,36 @@ def _face_z_extent(p: MechanismParams) -> tuple[float, float]:
     return face_z
 
 
-def handle_axis(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription") -> tuple[np.ndarray, np.ndarray]:
-    """(axis, pivot) of a lever/knob's hinge in the world (positive turn = unlatching); zeros for a bar."""
+def turn_handle_indices(model: mujoco.MjModel, desc: "MechanismDescription") -> tuple[int, int, int, int] | None:
+    """(handle joint id, its qpos address, the bolt's qpos address, the panel's qpos address) of a
+    lever/knob mechanism, looked up once per compiled model; None for a fixed bar."""
     if desc.handle_joint_name is None:
-        return np.zeros(3), np.zeros(3)
+        return None
     jid = model.joint(desc.handle_joint_name).id
-    return np.array(data.xaxis[jid], dtype=float), np.array(data.xanchor[jid], dtype=float)
+    return (jid, int(model.jnt_qposadr[jid]), int(model.jnt_qposadr[model.joint(desc.bolt_joint_name).id]),
+            int(model.jnt_qposadr[model.joint(desc.joint_name).id]))
 
 
-def handle_state(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription") -> tuple[float, bool]:
+def handle_axis(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription",
+                ids: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(axis, pivot) of a lever/knob's hinge in the world (positive turn = unlatching); zeros for a
+    bar. ``ids``: :func:`turn_handle_indices` (looked up here when not given)."""
+    ids = ids if ids is not None else turn_handle_indices(model, desc)
+    if ids is None:
+        return np.zeros(3), np.zeros(3)
+    return np.array(data.xaxis[ids[0]], dtype=float), np.array(data.xanchor[ids[0]], dtype=float)
+
+
+def handle_state(model: mujoco.MjModel, data: mujoco.MjData, desc: "MechanismDescription",
+                 ids: tuple[int, int, int, int] | None = None) -> tuple[float, bool]:
     """(handle angle [rad], latched) of a lever/knob mechanism; (0.0, False) for a fixed bar.
     Latched: the bolt still reaches past the panel's edge (retracted by less than the throw) and the
-    panel is closed enough for it to meet the strike."""
-    if desc.handle_joint_name is None:
+    panel is closed enough for it to meet the strike. ``ids`` as for :func:`handle_axis`."""
+    ids = ids if ids is not None else turn_handle_indices(model, desc)
+    if ids is None:
         return 0.0, False
-    angle = float(data.qpos[model.jnt_qposadr[model.joint(desc.handle_joint_name).id]])
-    bolt = float(data.qpos[model.jnt_qposadr[model.joint(desc.bolt_joint_name).id]])
-    door = float(data.qpos[model.jnt_qposadr[model.joint(desc.joint_name).id]])
+    _, handle_adr, bolt_adr, door_adr = ids
+    angle, bolt, door = float(data.qpos[handle_adr]), float(data.qpos[bolt_adr]), float(data.qpos[door_adr])
     latched = bolt > -desc.params.latch_throw + 1e-4 and door < desc.latch_catch_opening
     return angle, bool(latched)
 
