@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from door_gym_lab.evaluate import EvalConfig, run_evaluation
+from door_gym_lab.policy_quality import _force_cell as _cell  # median / p95 of the finite values
 
 #: variant id -> (family, evaluation-runner variant, env kwargs that make it from that id).
 VARIANTS: dict[str, tuple[str, str, dict]] = {
@@ -28,11 +29,6 @@ VARIANTS: dict[str, tuple[str, str, dict]] = {
     "door_gym/SlidingDoorWall-v1": ("sliding_door", "Wall", {}),
     "door_gym/RoomDoorHallway-v1": ("room_door", "Hallway", {}),
 }
-
-
-def _cell(values) -> str:
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    return "-" if v.size == 0 else f"{np.median(v):.0f} / {np.percentile(v, 95):.0f}"
 
 
 def main(argv=None) -> int:
