@@ -161,6 +161,12 @@ class DoorEnv(gym.Env):
     of ``base_pose``), see :meth:`wall_map`.
 
     ## Version history
+    * v1.1, issue 9 (every id): the finger pads' contact is overdamped (``RobotConfig.pad_solref``
+      (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered on a square bar (one pad
+      off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of 40 room-door tuning
+      episodes as ``excessive_force``); the pads now yield 0.1 mm under the grip, the friction
+      (set by the contact damping) is unchanged. Same ids: trajectories differ from v1.0 after the
+      first contact change.
     * v1, issue 12 (the bar ids unchanged): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
       info (bars: unchanged behaviour, same random streams).
     * v1, issue 12 (the existing ids unchanged, bit for bit): walls and frames (``WallConfig``) and a

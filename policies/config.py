@@ -421,12 +421,15 @@ class RecoveryConfig:
     """[m] a probe that moved at least this far and 3x as far as any other is the free axis too."""
     max_recoveries: int = 4
     """Recoveries per episode; afterwards a blocked pull is left to the estimator."""
+    opened_distance: float = 0.001
+    """[m] net hand displacement since the episode's first step (across the fingers) beyond which
+    it says which way the mechanism opened: probes back against it are skipped."""
     grace_time: float = 1.0
     """[s] after a recovery no new block is detected (the profile restarts from v1)."""
 
     def __post_init__(self) -> None:
         _positive(self, "window", "min_progress", "max_progress", "block_force", "release_force", "release_time", "probe_distance",
-                  "probe_speed", "probe_force", "free_ratio", "min_displacement")
+                  "probe_speed", "probe_force", "free_ratio", "min_displacement", "opened_distance")
         if not (self.settle_time >= 0 and self.grace_time >= 0):
             raise ValueError("RecoveryConfig.settle_time and grace_time must be >= 0")
         if not isinstance(self.max_recoveries, int) or self.max_recoveries < 0:

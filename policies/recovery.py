@@ -55,12 +55,20 @@ class BlockedPullRecovery:
     def reset(self) -> None:
         self._history: deque[tuple[np.ndarray, float]] = deque(maxlen=self._window + 1)
         self._pull_start: np.ndarray | None = None  # EE position where the current pull began
+        self._origin: np.ndarray | None = None  # EE position at the episode's first step
         self._commanded = 0.0
         self._grace = 0
         self.count = 0
         self.active = False
         self.stage = "idle"
         self.last_result: dict | None = None
+
+    def set_origin(self, p_world: np.ndarray) -> None:
+        """The EE position at the episode's first step (before any unlatching or pulling); kept
+        until ``reset``. The mechanism starts closed (against its closed stop), so the hand's net
+        displacement since then is how far, and which way, the mechanism has opened."""
+        if self._origin is None:
+            self._origin = np.array(p_world, dtype=float)
 
     # ------------------------------------------------------------------ monitor
     def observe(self, p_world: np.ndarray, e_world: np.ndarray, speed: float, force_world: np.ndarray,
@@ -110,12 +118,16 @@ class BlockedPullRecovery:
         u1 = _unit(np.cross(y, w))
         if u1 is None:
             u1 = _unit(np.cross(w, np.array([0.0, 0.0, 1.0]))) or np.array([1.0, 0.0, 0.0])
-        # how the mechanism moved during this pull (across the fingers): a probe that goes back
-        # against it would only close the mechanism again (seen: a heavy sliding door that had
-        # opened 3 mm was "free" back toward its stop), so such candidates are skipped
-        g = p_world - self._pull_start
+        # how the mechanism has opened (across the fingers): a probe that goes back against it
+        # would only close the mechanism again (seen: a heavy sliding door that had opened 3 mm was
+        # "free" back toward its stop), so such candidates are skipped. Measured from the episode's
+        # first step (the mechanism starts at its closed stop), not from the start of this pull: a
+        # pull into the stop pushes a mechanism that the unlatching phase had nudged open by 1-4 mm
+        # back shut, and that closing motion read as "opened" removed the free candidates (v2.1:
+        # 2 of 3 lost sliding lids on tuning seeds 7/0-29)
+        g = p_world - (self._origin if self._origin is not None else self._pull_start)
         g = g - (g @ y) * y
-        self._opened = _unit(g) if float(np.linalg.norm(g)) > 0.001 else None
+        self._opened = _unit(g) if float(np.linalg.norm(g)) > self.config.opened_distance else None
         # candidates at 90 and 135 deg from the pull, both sides: an oblique probe hardly moves a
         # slider (the arm's stiffness across the constraint holds it), so the free axis must lie
         # within ~25 deg of a candidate; a closed-side start puts it 135 +- 10 deg from e0

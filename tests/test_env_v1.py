@@ -12,6 +12,11 @@ from door_gym.env import FAILURE_REASONS, DoorEnv
 from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms import FAMILIES, add_mechanism, nominal_params
 from policies import ClassicalPolicy
+from policies.config import ClassicalPolicyConfig, UnlatchConfig
+
+#: the shipped pipeline without its unlatching phase: the slam below scales the pull, not a x30 turn
+#: of the hand on a bar (that only loses the grasp, whatever the limits)
+PULL_ONLY = ClassicalPolicyConfig(unlatch=UnlatchConfig(enabled=False))
 
 
 def _minus_z_ee_world(env):
@@ -76,7 +81,7 @@ def test_slamming_does_not_succeed(family):
     as success within ~12 steps; v1 ends it as a failure (speed, force or the grasp)."""
     env = DoorEnv(family=family)
     for seed in range(3):
-        pol = ClassicalPolicy(controller="c2")
+        pol = ClassicalPolicy(PULL_ONLY, controller="c2")
         pol.reset()
         info = _run(env, seed, lambda o, t: np.clip(30.0 * pol.predict(o)[0], -1, 1))
         assert not info["is_success"], (seed, info["opening_fraction"])
@@ -87,7 +92,7 @@ def test_disabled_limits_let_the_slam_through():
     """The same slam with the limits switched off opens the drawer: the limits, not the slam
     itself failing, are what stops it above."""
     env = DoorEnv(family="drawer", max_force=np.inf, max_handle_speed=np.inf)
-    pol = ClassicalPolicy(controller="c2")
+    pol = ClassicalPolicy(PULL_ONLY, controller="c2")
     pol.reset()
     info = _run(env, 0, lambda o, t: np.clip(30.0 * pol.predict(o)[0], -1, 1))
     assert info["is_success"] and info["peak_handle_speed"] > 0.5

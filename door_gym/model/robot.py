@@ -91,6 +91,15 @@ class RobotConfig:
     """Force each finger presses with [N] (Franka Hand: 70 N continuous, 140 N maximum)."""
     finger_friction: tuple[float, float, float] = (1.0, 0.01, 0.0002)
     """Pad friction (sliding, torsional [m], rolling [m]); pads use condim 4."""
+    pad_solref: tuple[float, float] = (0.004, 3.0)
+    """MuJoCo solref (time constant [s], damping ratio [-]) of the pad contacts. MuJoCo's contact
+    damping is b = 2 / (d_max tc) and its stiffness k = d / (d_max tc dampratio)^2: the damping
+    ratio 3 gives the pads 1/9 of the stiffness of (0.004, 1) (0.1 mm penetration under the 70 N
+    grip, like a rubber pad) with the same damping, which is what the friction directions use, so
+    the grip holds as before. v1.1: with (0.004, 1) the box pads on a square bar chattered (one pad
+    lost contact for 2-3 substeps, the other finger's 70 N unbalanced, a 100-110 N spike at the
+    wrist: 5 of 40 room-door failures on tuning seeds); a softer time constant (0.012, 1) removed
+    the chatter but let the bar creep in the grip (the damping is also the friction's)."""
     base_max_speed: float = 1.1
     """Ridgeback linear speed limit [m/s] for each of vx, vy (action +-1 maps to it)."""
     base_max_yaw_rate: float = 1.0
@@ -129,6 +138,8 @@ class RobotConfig:
                 raise ValueError(f"{name} must be 7 positive values, got {getattr(self, name)}")
         if len(self.arm_mount) != 3 or len(self.base_size) != 3 or len(self.finger_friction) != 3:
             raise ValueError("arm_mount, base_size and finger_friction must have 3 values each")
+        if len(self.pad_solref) != 2 or not all(float(v) > 0 for v in self.pad_solref):
+            raise ValueError(f"pad_solref must be 2 values > 0 (time constant [s], damping ratio), got {self.pad_solref!r}")
 
 
 def _quat_rotx(angle: float) -> np.ndarray:
@@ -255,7 +266,7 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
         finger.add_geom(
             name=f"pad_{side}", type=mujoco.mjtGeom.mjGEOM_BOX, size=list(pad_half),
             pos=[0, sign * pad_half[1], tip_z], mass=0.005, rgba=[0.1, 0.1, 0.1, 1],
-            condim=4, friction=list(config.finger_friction), priority=1, solref=[0.004, 1.0],
+            condim=4, friction=list(config.finger_friction), priority=1, solref=list(config.pad_solref),
             contype=COLLIDE_ARM, conaffinity=COLLIDE_ENV | COLLIDE_BASE,
         )
 
