@@ -264,6 +264,13 @@ class ResidualWrapper(gym.Wrapper):
         self._run_base(obs, episode_start=True)
         return self._observation(obs), info
 
+    def set_scale(self, scale: float | np.ndarray) -> None:
+        """Change the residual scale (a float or a (10,) array, >= 0), e.g. for a scale curriculum."""
+        value = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
+        if not np.all(np.isfinite(value)) or np.any(value < 0):
+            raise ValueError(f"scale must be finite and >= 0, got {scale}")
+        self.scale = value
+
     def step(self, action):
         residual = self.scale * np.asarray(action, dtype=np.float64).reshape(10)
         base = self._base_action.astype(np.float64)

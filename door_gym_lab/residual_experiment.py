@@ -243,6 +243,9 @@ def main(argv=None) -> int:
     p.add_argument("--train-freq", type=int, default=2)
     p.add_argument("--gradient-steps", type=int, default=1)
     p.add_argument("--critic-warmup", type=int, default=5000)
+    p.add_argument("--critic-layer-norm", action="store_true", help="LayerNorm in the critic (SAC/TD3; both agents)")
+    p.add_argument("--scale-ramp", type=int, default=0,
+                   help="residual-scale curriculum: env steps over which the scale grows from 0 (residual agent only)")
     p.add_argument("--out", default="results/residual/experiment")
     p.add_argument("--doc", default="docs/residual_rl.md")
     p.add_argument("--json", default="docs/residual_rl.json")
@@ -261,7 +264,8 @@ def main(argv=None) -> int:
     common = dict(env_id=a.env, algo=a.algo, learning_rate=a.lr, scale=a.scale, net_arch=[int(x) for x in a.net_arch.split(",")],
                   batch_size=a.batch_size, train_freq=a.train_freq, gradient_steps=a.gradient_steps,
                   eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed,
-                  checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps)
+                  checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps,
+                  critic_layer_norm=a.critic_layer_norm)
 
     # 1. base policy
     test_seeds = list(range(a.test_seed, a.test_seed + a.test_episodes))
@@ -282,7 +286,8 @@ def main(argv=None) -> int:
     for name, (sub, residual) in agents.items():
         for sd in seeds:
             cfg = {**common, "residual": residual, "seed": sd, "residual_penalty": a.residual_penalty if residual else 0.0,
-                   "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual}
+                   "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual,
+                   "scale_ramp": a.scale_ramp if residual else 0}
             jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
                          "test_seeds": test_seeds, "select": a.select})
     results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
@@ -379,7 +384,7 @@ periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {
 Each run: **{a.steps} env steps**, {A} (lr {a.lr:g}, gamma 0.99{', entropy auto from 0.1' if a.algo == 'sac' else ', Gaussian action noise 0.1'}, MLP {a.net_arch}, batch
 {a.batch_size}, {a.gradient_steps} gradient step every {a.train_freq} env steps, learning_starts 1000). Residual:
 scale {a.scale}, reward penalty {a.residual_penalty} x mean(residual action^2), observation 41 + base action 10 + base direction 3, zero-initialised actor mean, initial std
-0.1, critic warm-up {a.critic_warmup} gradient steps on base-policy transitions; the base policy is
+0.1, critic warm-up {a.critic_warmup} gradient steps on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's 70 N limit). From scratch: flat 41-value
 observation, uniform random actions for the first 1000 steps. Tested model: **{a.select}**
 ({'the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; the zero-residual start counts, so a residual agent that never beats the base there is tested as the base' if a.select == 'best' else 'the final model'}).

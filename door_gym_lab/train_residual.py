@@ -58,6 +58,11 @@ try:
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.policies import ContinuousCritic
+    from stable_baselines3.common.preprocessing import get_action_dim
+    from stable_baselines3.common.torch_layers import create_mlp
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
 except ImportError as err:  # pragma: no cover
     raise ImportError("door_gym_lab.train_residual needs stable-baselines3 and torch") from err
 
@@ -145,6 +150,41 @@ class ResidualPPO(PPO):
 
 
 ALGOS: dict[str, type] = {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": ResidualPPO}
+
+
+class LayerNormCritic(ContinuousCritic):
+    """SB3's twin Q critic with a LayerNorm after every hidden linear layer (before the
+    activation): the normalisation that residual-RL and high-update-ratio off-policy work uses to
+    keep the critic's values from blowing up on the few, large-reward transitions."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        features_dim = kwargs.get("features_dim", args[4] if len(args) > 4 else None)
+        net_arch = kwargs.get("net_arch", args[2] if len(args) > 2 else None)
+        activation_fn = kwargs.get("activation_fn", th.nn.ReLU)
+        action_dim = get_action_dim(self.action_space)
+        self.q_networks = []
+        for idx in range(self.n_critics):
+            q_net = th.nn.Sequential(*create_mlp(features_dim + action_dim, 1, list(net_arch), activation_fn,
+                                                 post_linear_modules=[th.nn.LayerNorm]))
+            self.add_module(f"qf{idx}", q_net)  # replaces the plain MLP registered under the same name
+            self.q_networks.append(q_net)
+
+
+class LayerNormSACPolicy(SACPolicy):
+    """SAC's MlpPolicy with :class:`LayerNormCritic` (``TrainConfig.critic_layer_norm``)."""
+
+    def make_critic(self, features_extractor=None) -> ContinuousCritic:
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return LayerNormCritic(**critic_kwargs).to(self.device)
+
+
+class LayerNormTD3Policy(TD3Policy):
+    """TD3's MlpPolicy with :class:`LayerNormCritic` (``TrainConfig.critic_layer_norm``)."""
+
+    def make_critic(self, features_extractor=None) -> ContinuousCritic:
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return LayerNormCritic(**critic_kwargs).to(self.device)
 
 
 def zero_init_actor(model, init_std: float | None = None) -> None:
@@ -264,6 +304,8 @@ class SeededEvalCallback(BaseCallback):
         super().__init__(verbose)
         self.eval_env, self.seeds, self.eval_freq, self.out_dir = eval_env, list(seeds), int(eval_freq), Path(out_dir)
         self.on_eval = on_eval
+        #: evaluations before this many env steps never become the best model (a scale curriculum's ramp)
+        self.min_best_timesteps = 0
         self.history: list[dict[str, Any]] = []
         self.best = (-np.inf, -np.inf)
         self._last = None
@@ -295,7 +337,7 @@ class SeededEvalCallback(BaseCallback):
                  success_rate=[h["success_rate"] for h in self.history],
                  mean_reward=[h["mean_reward"] for h in self.history])
         key = (row["success_rate"], row["mean_reward"])
-        if key > self.best:
+        if key > self.best and self.num_timesteps >= self.min_best_timesteps:
             self.best = key
             self.model.save(self.out_dir / "best_model.zip")
         if self.verbose:
@@ -316,6 +358,39 @@ class SeededEvalCallback(BaseCallback):
     def _on_training_end(self) -> None:
         if self._last != self.num_timesteps:
             self._run()
+
+
+class ScaleCurriculum(BaseCallback):
+    """Residual-scale curriculum: scale(t) = scale * clip((t - start) / ramp, 0, 1) on every training
+    env (``ResidualWrapper.set_scale``) and on the evaluation env, t the env steps so far."""
+
+    def __init__(self, scale: float, start: int, ramp: int, eval_env: gym.Env) -> None:
+        super().__init__(0)
+        self.scale, self.start, self.ramp, self.eval_env = float(scale), int(start), int(ramp), eval_env
+        self.current = None
+
+    def value(self, t: int) -> float:
+        return self.scale * min(1.0, max(0.0, (t - self.start) / self.ramp))
+
+    @property
+    def full_from(self) -> int:
+        """The first env step at which the scale is full."""
+        return self.start + self.ramp
+
+    def _apply(self) -> None:
+        v = self.value(self.num_timesteps)
+        if v != self.current:
+            self.current = v
+            self.training_env.env_method("set_scale", v)
+            self.eval_env.get_wrapper_attr("set_scale")(v)
+            self.logger.record("train/residual_scale", v)
+
+    def _on_training_start(self) -> None:
+        self._apply()
+
+    def _on_step(self) -> bool:
+        self._apply()
+        return True
 
 
 class CheckpointSaver(BaseCallback):
@@ -418,6 +493,12 @@ class TrainConfig:
     n_epochs: int = 10
     ppo_batch_size: int = 64
     action_noise: float = 0.1
+    critic_layer_norm: bool = False
+    """SAC/TD3: a LayerNorm after every hidden layer of the critic (:class:`LayerNormCritic`)."""
+    scale_ramp: int = 0
+    """Residual-scale curriculum [env steps]: the scale grows linearly from 0 to ``scale`` over this
+    many steps after the critic warm-up's steps (0: the full scale from the start). Evaluations
+    follow the training scale; only those at the full scale can become ``best_model.zip``."""
     eval_freq: int = 10_000
     eval_episodes: int = 10
     eval_seed: int = 100_000
@@ -435,6 +516,12 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"TrainConfig.{name} must be an int >= 1, got {v!r}")
+        if isinstance(self.scale_ramp, bool) or not isinstance(self.scale_ramp, int) or self.scale_ramp < 0:
+            raise ValueError(f"TrainConfig.scale_ramp must be an int >= 0, got {self.scale_ramp!r}")
+        if self.scale_ramp and not self.residual:
+            raise ValueError("TrainConfig.scale_ramp needs residual=True (a from-scratch agent has no residual scale)")
+        if self.critic_layer_norm and self.algo == "ppo":
+            raise ValueError("TrainConfig.critic_layer_norm is for SAC/TD3 (PPO has no Q critic)")
         for name in ("scale", "learning_rate"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
@@ -507,10 +594,10 @@ def build_model(cfg: TrainConfig, env, tb_dir: str | None):
                    critic_warmup=cfg.critic_warmup, policy_warmup=cfg.policy_warmup)
         if algo == "sac":
             te = cfg.target_entropy
-            return cls("MlpPolicy", env, ent_coef=cfg.ent_coef,
+            return cls(LayerNormSACPolicy if cfg.critic_layer_norm else "MlpPolicy", env, ent_coef=cfg.ent_coef,
                        target_entropy=te if te == "auto" else float(te), **off, **common)
         noise = NormalActionNoise(np.zeros(10), cfg.action_noise * np.ones(10)) if cfg.action_noise > 0 else None
-        return cls("MlpPolicy", env, action_noise=noise, **off, **common)
+        return cls(LayerNormTD3Policy if cfg.critic_layer_norm else "MlpPolicy", env, action_noise=noise, **off, **common)
     pk = common.pop("policy_kwargs")
     pk["net_arch"] = dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch))
     if cfg.zero_init and cfg.init_std is not None:
@@ -550,8 +637,15 @@ def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None,
             zero_init_actor(model, cfg.init_std)
     remaining = int(cfg.steps) - int(model.num_timesteps)
     saver = CheckpointSaver(cfg.checkpoint_freq, out)
-    callbacks = [SeededEvalCallback(eval_env, range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes),
-                                    cfg.eval_freq, out, verbose=1, on_eval=on_eval), saver]
+    evaluator = SeededEvalCallback(eval_env, range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes),
+                                   cfg.eval_freq, out, verbose=1, on_eval=on_eval)
+    callbacks = [saver]
+    if cfg.scale_ramp:  # before the evaluator: each evaluation sees the scale of its step
+        # the ramp starts once the critic has warmed up (its gradient steps ~ env steps after learning_starts)
+        curriculum = ScaleCurriculum(cfg.scale, int(cfg.learning_starts) + int(cfg.critic_warmup), cfg.scale_ramp, eval_env)
+        evaluator.min_best_timesteps = curriculum.full_from
+        callbacks.insert(0, curriculum)
+    callbacks.insert(len(callbacks) - 1, evaluator)
     if cfg.progress:
         callbacks.append(TqdmProgress(cfg.steps))
     t0 = time.perf_counter()

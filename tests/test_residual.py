@@ -253,3 +253,34 @@ def test_experiment_seed_interval_and_summaries():
             {"per_family": {"drawer": [1, 1]}, "families": ["drawer"], "peak_forces": [float("nan")]}]
     assert _per_family(runs) == {"drawer": [3, 4]}
     assert _force_stats(runs)["drawer"] == "20 / 29"
+
+
+def test_layer_norm_critic_and_scale_curriculum(tmp_path):
+    """TD3 with a LayerNorm critic and a residual-scale ramp: the critic has the LayerNorms, the
+    training env's scale follows scale * clip((t - start) / ramp, 0, 1), evaluations during the
+    ramp never become the best model, and the saved model loads with its custom policy class."""
+    th = pytest.importorskip("torch")
+    from door_gym_lab.train_residual import LayerNormCritic, ScaleCurriculum, TrainConfig, load_agent, train
+
+    cfg = {**TINY, "algo": "td3", "steps": 160, "critic_warmup": 20, "seed": 5, "critic_layer_norm": True,
+           "scale_ramp": 100, "scale": 0.04, "eval_freq": 50}
+    model = train(cfg, tmp_path / "ln")
+    assert isinstance(model.critic, LayerNormCritic)
+    norms = [m for m in model.critic.qf0.modules() if isinstance(m, th.nn.LayerNorm)]
+    assert len(norms) == 2  # one per hidden layer
+    # learning_starts 40 + critic warm-up 20 -> the ramp runs from step 60 to 160: full at the end
+    wrapper = model.env.envs[0]
+    assert np.allclose(wrapper.get_wrapper_attr("scale"), 0.04)
+    ramp = ScaleCurriculum(0.04, 60, 100, eval_env=None)
+    assert ramp.value(0) == 0.0 and ramp.value(110) == pytest.approx(0.02) and ramp.value(500) == pytest.approx(0.04)
+    rows = list(np.load(tmp_path / "ln" / "evaluations.npz")["timesteps"])
+    assert rows[0] == 0 and max(rows) >= 160
+    # only the full-scale evaluation (at 160 steps) may have written best_model.zip
+    best = type(model).load(tmp_path / "ln" / "best_model.zip")
+    assert best.num_timesteps >= 160
+    agent = load_agent(tmp_path / "ln" / "model.zip")
+    assert np.allclose(agent.scale, 0.04)
+    with pytest.raises(ValueError, match="scale_ramp"):
+        TrainConfig(residual=False, scale_ramp=10)
+    with pytest.raises(ValueError, match="critic_layer_norm"):
+        TrainConfig(algo="ppo", critic_layer_norm=True)
