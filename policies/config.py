@@ -459,9 +459,36 @@ class ForceRegulationConfig:
     v += yield_gain (|F| - stop) F/|F| (0: off); bounded by ``max_yield_speed``."""
     max_yield_speed: float = 0.05
     """[m/s] bound on the give-way speed."""
+    lateral_gain: float = 0.0
+    """[m/s per N] lateral compliance (v2.1): the hand also moves along the part of the measured force
+    that lies across the pull, v += lateral_gain (|F_lat| - lateral_deadband) F_lat/|F_lat| (0: off).
+    A velocity along the estimate and a force-free motion across it: the hand follows the
+    mechanism's constraint instead of loading it (the joint impedance would otherwise keep a
+    lateral spring force once the pull slows). Bounded by ``max_lateral_speed``."""
+    lateral_deadband: float = 5.0
+    """[N] lateral force below which the lateral compliance does nothing (sensor bias, noise)."""
+    max_lateral_speed: float = 0.05
+    """[m/s] bound on the lateral compliance's speed."""
+    torque_gain: float = 0.0
+    """[rad/s per N m] rotational compliance (v2.1): the hand also turns about the measured torque,
+    omega += torque_gain (|T| - torque_deadband) T/|T| (0: off), so a handle that turns with its
+    panel turns the hand with it instead of twisting in the grip."""
+    torque_deadband: float = 0.5
+    """[N m] torque below which the rotational compliance does nothing."""
+    max_turn_rate: float = 0.5
+    """[rad/s] bound on the rotational compliance's rate."""
 
     def __post_init__(self) -> None:
-        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_yield_speed")
+        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_yield_speed", "max_lateral_speed",
+                  "max_turn_rate")
+        for name in ("torque_gain", "torque_deadband"):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ValueError(f"ForceRegulationConfig.{name} must be a finite number >= 0, got {v!r}")
+        if not (self.lateral_gain >= 0 and math.isfinite(self.lateral_gain)):
+            raise ValueError(f"ForceRegulationConfig.lateral_gain must be a finite number >= 0, got {self.lateral_gain!r}")
+        if not (self.lateral_deadband >= 0 and math.isfinite(self.lateral_deadband)):
+            raise ValueError(f"ForceRegulationConfig.lateral_deadband must be a finite number >= 0, got {self.lateral_deadband!r}")
         if not self.slow_fraction < self.stop_fraction <= 1.0:
             raise ValueError("ForceRegulationConfig needs slow_fraction < stop_fraction <= 1")
         _in_closed_unit(self, "min_factor")
@@ -477,6 +504,35 @@ class ForceRegulationConfig:
             return None
         speed = min(self.max_yield_speed, self.yield_gain * excess)
         return np.array([fx, fy, fz]) * (speed / n)
+
+    def lateral_velocity(self, force_ee, e_ee) -> np.ndarray | None:
+        """The lateral-compliance velocity (3,) [m/s] in the frame of force and estimate (unit e),
+        or None when off or below the deadband."""
+        if self.lateral_gain <= 0.0:
+            return None
+        fx, fy, fz = (float(v) for v in force_ee)
+        ex, ey, ez = (float(v) for v in e_ee)
+        along = fx * ex + fy * ey + fz * ez
+        lx, ly, lz = fx - along * ex, fy - along * ey, fz - along * ez
+        n = math.sqrt(lx * lx + ly * ly + lz * lz)
+        excess = n - self.lateral_deadband
+        if excess <= 0.0:
+            return None
+        speed = min(self.max_lateral_speed, self.lateral_gain * excess)
+        return np.array([lx, ly, lz]) * (speed / n)
+
+    def turn_rate(self, torque_ee) -> np.ndarray | None:
+        """The rotational-compliance angular velocity (3,) [rad/s] in the torque's frame, or None
+        when off or below the deadband."""
+        if self.torque_gain <= 0.0:
+            return None
+        tx, ty, tz = (float(v) for v in torque_ee)
+        n = math.sqrt(tx * tx + ty * ty + tz * tz)
+        excess = n - self.torque_deadband
+        if excess <= 0.0:
+            return None
+        rate = min(self.max_turn_rate, self.torque_gain * excess)
+        return np.array([tx, ty, tz]) * (rate / n)
 
     def factor(self, force_norm: float) -> float:
         slow, stop = self.slow_fraction * self.force_limit, self.stop_fraction * self.force_limit
@@ -539,6 +595,13 @@ V2_SPLITTER = SplitterConfig(mid_range_rate=0.2)
 #: k = 0.1 1/s instead of the thesis's 0.2 (tuning seeds 0-49 of room door, cabinet door and dishwasher:
 #: 148/150 opened against 143/150 at 0.2, 139/150 at 0.35, 136/150 at 0.5, 121/150 with k = 0).
 V2_ANGULAR = AngularPlannerConfig(k=0.1)
+#: v2.1: lateral (0.002 m/s per N) and rotational (0.05 rad/s per N m) compliance on top of the
+#: slow-down and give-way. Tuning seeds episode_seed(7, family, 0..39), c2: 239/240 opened against
+#: 234/240 without them (dishwasher 38 -> 40, room door 39 -> 40, sliding door 39 -> 40, lid 38 ->
+#: 39, cabinet 40 -> 40); median peak |F| 51 -> 24 N on the dishwasher, 27 -> 15 N on the room door.
+#: Lateral alone (0.002): 177/180 on seeds 0..29, the cabinet door lost 3 (the bar twisted in the
+#: grip: a steady 6 N m about the fingers' axis until the pads slipped), hence the rotational term.
+V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.005, lateral_gain=0.002, torque_gain=0.05)
 
 
 @dataclass(frozen=True)
@@ -566,7 +629,7 @@ class ClassicalPolicyConfig:
     limits: RobotLimits = field(default_factory=RobotLimits)
     mechanism_type: MechanismTypeConfig = field(default_factory=lambda: MechanismTypeConfig(enabled=True))
     recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True))
-    force: ForceRegulationConfig = field(default_factory=lambda: ForceRegulationConfig(enabled=True, yield_gain=0.005))
+    force: ForceRegulationConfig = field(default_factory=lambda: V2_FORCE)
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
     unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))
     walls: WallAvoidanceConfig = field(default_factory=WallAvoidanceConfig)

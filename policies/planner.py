@@ -240,6 +240,9 @@ class WholeBodyPlanner:
             give = self._force.yield_velocity(m.force_ee)
             if give is not None:  # beyond the stop force: give way along the force
                 v_des = v_des + R_base_ee @ give
+            lateral = self._force.lateral_velocity(m.force_ee, e)
+            if lateral is not None:  # follow the mechanism across the pull (lateral compliance)
+                v_des = v_des + R_base_ee @ lateral
         timings["profile"] = clock() - t
 
         t = clock()
@@ -262,6 +265,10 @@ class WholeBodyPlanner:
                 omega_ee = omega_ee + w
         else:
             omega_ee = np.zeros(3)
+        if self._force is not None and m.torque_ee is not None:
+            turn = self._force.turn_rate(m.torque_ee)
+            if turn is not None:  # let the handle turn the hand (rotational compliance)
+                omega_ee = omega_ee + turn
         if recovery.config.enabled:
             R_world_ee = np.asarray(m.R_world_ee, dtype=float)
             recovery.observe(m.p_world_ee, R_world_ee @ e, speed, R_world_ee @ np.asarray(m.force_ee, dtype=float),

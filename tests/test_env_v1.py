@@ -1,6 +1,8 @@
 """v1 of the environment: misalignment with a world meaning, controlled-opening success (force and
 speed limits), stiff end stops, observations inside their space, headless conformance, bad input."""
 
+import dataclasses
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -12,11 +14,13 @@ from door_gym.env import FAILURE_REASONS, DoorEnv
 from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms import FAMILIES, add_mechanism, nominal_params
 from policies import ClassicalPolicy
-from policies.config import ClassicalPolicyConfig, UnlatchConfig
+from policies.config import V2_FORCE, ClassicalPolicyConfig, UnlatchConfig
 
-#: the shipped pipeline without its unlatching phase: the slam below scales the pull, not a x30 turn
-#: of the hand on a bar (that only loses the grasp, whatever the limits)
-PULL_ONLY = ClassicalPolicyConfig(unlatch=UnlatchConfig(enabled=False))
+#: the shipped pipeline without its unlatching phase and compliance terms: the slam below scales the
+#: pull, not a x30 turn of the hand on a bar or a x30 reaction to the force (those only lose the
+#: grasp, whatever the limits)
+PULL_ONLY = ClassicalPolicyConfig(unlatch=UnlatchConfig(enabled=False),
+                                  force=dataclasses.replace(V2_FORCE, lateral_gain=0.0, torque_gain=0.0))
 
 
 def _minus_z_ee_world(env):

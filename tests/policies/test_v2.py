@@ -210,3 +210,82 @@ def test_circle_fit_axis_follows_the_sense_of_rotation():
     np.testing.assert_allclose(axis, [0.0, 0.0, 1.0], atol=1e-9)
     *_, axis = fit_circle(ccw[::-1], with_axis=True)
     np.testing.assert_allclose(axis, [0.0, 0.0, -1.0], atol=1e-9)
+
+
+def _recover(world, rec, e, y_fingers, dt=0.05):
+    force = np.zeros(3)
+    for _ in range(60):
+        if rec.observe(world.p, e, 0.05, force, y_fingers):
+            break
+        force = world.step(0.05 * e, dt)
+    assert rec.active, "the pull into the stop was not detected"
+    for _ in range(400):
+        cmd = rec.step(world.p, force)
+        if cmd.done:
+            return cmd
+        force = world.step(cmd.velocity_world, dt)
+    raise AssertionError("the recovery did not finish")
+
+
+def test_recovery_measures_the_opening_from_the_episode_start():
+    """A slider nudged 3 mm open before the pull (by the unlatching phase) and pushed back shut by
+    a pull into its stop: measured from the pull's start that closing motion reads as "opened" and
+    removes the free candidates; measured from the episode's first step (the mechanism starts at
+    its closed stop) it is no motion at all, and the free axis is found."""
+    axis = np.array([0.0, 1.0, 0.0])
+    e = np.array([np.cos(np.radians(40)), -np.sin(np.radians(40)), 0.0])  # 40 deg into the stop
+    y_fingers = np.array([0.0, 0.0, 1.0])
+    results = {}
+    for with_origin in (True, False):
+        world = _SliderWorld(axis)
+        rec = BlockedPullRecovery(RecoveryConfig(enabled=True), 0.05)
+        if with_origin:
+            rec.set_origin(world.p)  # closed, before the nudge
+        world.p = world.target = 0.003 * axis  # the nudge
+        results[with_origin] = _recover(world, rec, e, y_fingers).direction_world @ axis
+    assert results[True] > 0.95
+    assert results[False] < 0.5  # the pull-start reference keeps the old (blocked) estimate
+
+
+def test_lateral_and_rotational_compliance_formulas():
+    from policies.config import ForceRegulationConfig
+
+    cfg = ForceRegulationConfig(enabled=True, lateral_gain=0.002, lateral_deadband=5.0, max_lateral_speed=0.05,
+                                torque_gain=0.05, torque_deadband=0.5, max_turn_rate=0.5)
+    e = np.array([0.0, 0.0, -1.0])
+    assert cfg.lateral_velocity([0.0, 0.0, 80.0], e) is None  # along the pull: the slow-down's job
+    assert cfg.lateral_velocity([3.0, 0.0, 50.0], e) is None  # within the deadband
+    v = cfg.lateral_velocity([0.0, 25.0, 40.0], e)
+    np.testing.assert_allclose(v, [0.0, 0.002 * 20.0, 0.0])  # along the lateral force, (25 - 5) N x gain
+    np.testing.assert_allclose(cfg.lateral_velocity([500.0, 0.0, 0.0], e), [0.05, 0.0, 0.0])  # capped
+    assert cfg.turn_rate([0.3, 0.0, 0.0]) is None
+    np.testing.assert_allclose(cfg.turn_rate([0.0, -6.5, 0.0]), [0.0, -0.05 * 6.0, 0.0])
+    np.testing.assert_allclose(np.linalg.norm(cfg.turn_rate([40.0, 0.0, 30.0])), 0.5)
+    off = ForceRegulationConfig(enabled=True)
+    assert off.lateral_velocity([0.0, 50.0, 0.0], e) is None and off.turn_rate([0.0, 5.0, 0.0]) is None
+    for field_name in ("lateral_gain", "lateral_deadband", "torque_gain", "torque_deadband"):
+        with pytest.raises(ValueError, match=field_name):
+            ForceRegulationConfig(**{field_name: -1.0})
+        with pytest.raises(ValueError, match=field_name):
+            ForceRegulationConfig(**{field_name: float("nan")})
+
+
+def test_lateral_compliance_bounds_the_force_across_a_misaimed_pull():
+    """Pulling 30 deg off a free slider's axis: the arm's spring across the constraint loads up
+    without bound; with the lateral compliance the hand follows the constraint and the force
+    settles where the compliance matches the drift, (|F_lat| - 5 N) x 0.002 m/s/N = 0.05 sin 30."""
+    from policies.config import ForceRegulationConfig
+
+    cfg = ForceRegulationConfig(enabled=True, lateral_gain=0.002)
+    e = np.array([np.cos(np.radians(30)), np.sin(np.radians(30)), 0.0])
+    peaks = {}
+    for compliant in (False, True):
+        world = _SliderWorld([1.0, 0.0, 0.0])
+        force = np.zeros(3)
+        for _ in range(60):  # 3 s at 0.05 s
+            v = 0.05 * e
+            lat = cfg.lateral_velocity(force, e) if compliant else None
+            force = world.step(v if lat is None else v + lat, 0.05)
+        peaks[compliant] = float(np.linalg.norm(force - (force @ e) * e))
+    assert peaks[False] > 60.0
+    assert peaks[True] < 20.0
