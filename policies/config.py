@@ -443,7 +443,10 @@ class ForceRegulationConfig:
     factor = clip((stop - |F|) / (stop - slow), 0, 1) on |v|(k), with slow/stop the fractions of
     ``force_limit`` (door_gym's ``SafetyConfig.max_force``, 100 N; ``ClassicalPolicy(env=...)``
     reads it from the env). The haptic update keeps turning the estimate meanwhile, which is what
-    removes a lateral force."""
+    removes a lateral force. v2.1 adds compliance across the pull: the hand moves along the
+    measured force's component across the estimate (``lateral_gain``) and turns about the
+    measured torque (``torque_gain``), each beyond a deadband, so it follows the mechanism's
+    constraint instead of loading it (see docs/policy.md)."""
 
     enabled: bool = False
     force_limit: float = 100.0
