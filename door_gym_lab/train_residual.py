@@ -360,6 +360,13 @@ class SeededEvalCallback(BaseCallback):
             self._run()
 
 
+def warmup_end_step(cfg: TrainConfig) -> int:
+    """The env step at which an off-policy agent's critic warm-up ends and its actor starts to
+    learn: ``learning_starts`` plus ``critic_warmup`` gradient steps at ``gradient_steps`` per
+    ``train_freq`` env steps (per env)."""
+    return int(cfg.learning_starts) + int(round(cfg.critic_warmup * cfg.train_freq * cfg.n_envs / cfg.gradient_steps))
+
+
 class ScaleCurriculum(BaseCallback):
     """Residual-scale curriculum: scale(t) = scale * clip((t - start) / ramp, 0, 1) on every training
     env (``ResidualWrapper.set_scale``) and on the evaluation env, t the env steps so far."""
@@ -497,8 +504,9 @@ class TrainConfig:
     """SAC/TD3: a LayerNorm after every hidden layer of the critic (:class:`LayerNormCritic`)."""
     scale_ramp: int = 0
     """Residual-scale curriculum [env steps]: the scale grows linearly from 0 to ``scale`` over this
-    many steps after the critic warm-up's steps (0: the full scale from the start). Evaluations
-    follow the training scale; only those at the full scale can become ``best_model.zip``."""
+    many env steps from the end of the critic warm-up (:func:`warmup_end_step`; 0: the full scale
+    from the start). Evaluations follow the training scale; only those at the full scale can become
+    ``best_model.zip``."""
     eval_freq: int = 10_000
     eval_episodes: int = 10
     eval_seed: int = 100_000
@@ -641,8 +649,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None,
                                    cfg.eval_freq, out, verbose=1, on_eval=on_eval)
     callbacks = [saver]
     if cfg.scale_ramp:  # before the evaluator: each evaluation sees the scale of its step
-        # the ramp starts once the critic has warmed up (its gradient steps ~ env steps after learning_starts)
-        curriculum = ScaleCurriculum(cfg.scale, int(cfg.learning_starts) + int(cfg.critic_warmup), cfg.scale_ramp, eval_env)
+        curriculum = ScaleCurriculum(cfg.scale, warmup_end_step(cfg), cfg.scale_ramp, eval_env)
         evaluator.min_best_timesteps = curriculum.full_from
         callbacks.insert(0, curriculum)
     callbacks.insert(len(callbacks) - 1, evaluator)

@@ -260,7 +260,10 @@ def test_layer_norm_critic_and_scale_curriculum(tmp_path):
     training env's scale follows scale * clip((t - start) / ramp, 0, 1), evaluations during the
     ramp never become the best model, and the saved model loads with its custom policy class."""
     th = pytest.importorskip("torch")
-    from door_gym_lab.train_residual import LayerNormCritic, ScaleCurriculum, TrainConfig, load_agent, train
+    import dataclasses
+
+    from door_gym_lab.train_residual import (LayerNormCritic, ScaleCurriculum, TrainConfig, load_agent, train,
+                                             warmup_end_step)
 
     cfg = {**TINY, "algo": "td3", "steps": 160, "critic_warmup": 20, "seed": 5, "critic_layer_norm": True,
            "scale_ramp": 100, "scale": 0.04, "eval_freq": 50}
@@ -268,7 +271,9 @@ def test_layer_norm_critic_and_scale_curriculum(tmp_path):
     assert isinstance(model.critic, LayerNormCritic)
     norms = [m for m in model.critic.qf0.modules() if isinstance(m, th.nn.LayerNorm)]
     assert len(norms) == 2  # one per hidden layer
-    # learning_starts 40 + critic warm-up 20 -> the ramp runs from step 60 to 160: full at the end
+    # learning_starts 40 + critic warm-up 20 gradient steps at 1 per env step -> the ramp runs from step 60 to 160
+    assert warmup_end_step(model_cfg := TrainConfig.from_dict(cfg).resolved()) == 60
+    assert warmup_end_step(dataclasses.replace(model_cfg, train_freq=2)) == 80
     wrapper = model.env.envs[0]
     assert np.allclose(wrapper.get_wrapper_attr("scale"), 0.04)
     ramp = ScaleCurriculum(0.04, 60, 100, eval_env=None)
