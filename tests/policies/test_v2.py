@@ -171,14 +171,9 @@ class _SliderWorld:
         return -1000.0 * (self.target - self.p)  # the constraint (and the arm's compliance) push back
 
 
-def test_recovery_finds_the_free_axis_of_a_slider_pulled_into_its_stop():
-    dt = 0.05
-    world = _SliderWorld([0.0, 1.0, 0.0])
-    rec = BlockedPullRecovery(RecoveryConfig(enabled=True), dt)
-    e = np.array([np.cos(np.radians(40)), -np.sin(np.radians(40)), 0.0])  # 40 deg into the stop
-    y_fingers = np.array([0.0, 0.0, 1.0])
+def _recover(world, rec, e, y_fingers, dt=0.05):
     force = np.zeros(3)
-    for _ in range(40):
+    for _ in range(60):
         if rec.observe(world.p, e, 0.05, force, y_fingers):
             break
         force = world.step(0.05 * e, dt)
@@ -186,8 +181,17 @@ def test_recovery_finds_the_free_axis_of_a_slider_pulled_into_its_stop():
     for _ in range(400):
         cmd = rec.step(world.p, force)
         if cmd.done:
-            break
+            return cmd
         force = world.step(cmd.velocity_world, dt)
+    raise AssertionError("the recovery did not finish")
+
+
+
+def test_recovery_finds_the_free_axis_of_a_slider_pulled_into_its_stop():
+    world = _SliderWorld([0.0, 1.0, 0.0])
+    rec = BlockedPullRecovery(RecoveryConfig(enabled=True), 0.05)
+    e = np.array([np.cos(np.radians(40)), -np.sin(np.radians(40)), 0.0])  # 40 deg into the stop
+    cmd = _recover(world, rec, e, np.array([0.0, 0.0, 1.0]))
     assert cmd.done and cmd.direction_world @ world.axis > 0.95, cmd.direction_world
     assert not rec.active and rec.count == 1
 
@@ -210,21 +214,6 @@ def test_circle_fit_axis_follows_the_sense_of_rotation():
     np.testing.assert_allclose(axis, [0.0, 0.0, 1.0], atol=1e-9)
     *_, axis = fit_circle(ccw[::-1], with_axis=True)
     np.testing.assert_allclose(axis, [0.0, 0.0, -1.0], atol=1e-9)
-
-
-def _recover(world, rec, e, y_fingers, dt=0.05):
-    force = np.zeros(3)
-    for _ in range(60):
-        if rec.observe(world.p, e, 0.05, force, y_fingers):
-            break
-        force = world.step(0.05 * e, dt)
-    assert rec.active, "the pull into the stop was not detected"
-    for _ in range(400):
-        cmd = rec.step(world.p, force)
-        if cmd.done:
-            return cmd
-        force = world.step(cmd.velocity_world, dt)
-    raise AssertionError("the recovery did not finish")
 
 
 def test_recovery_measures_the_opening_from_the_episode_start():
