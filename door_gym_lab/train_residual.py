@@ -754,6 +754,9 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
                    help="critic-only gradient steps (PPO: epochs) before the actor moves (default: 5000 residual, 0 scratch)")
     p.add_argument("--policy-warmup", type=_onoff, default=None,
                    help="collect with the policy, not uniform noise, before learning_starts (default: on residual)")
+    p.add_argument("--critic-layer-norm", action="store_true", help="SAC/TD3: LayerNorm after every hidden layer of the critic")
+    p.add_argument("--scale-ramp", type=int, default=d["scale_ramp"],
+                   help="residual-scale curriculum: env steps over which the scale grows from 0 after the critic warm-up")
     p.add_argument("--eval-freq", type=int, default=d["eval_freq"], help="env steps between evaluations (0: only at start/end)")
     p.add_argument("--eval-episodes", type=int, default=d["eval_episodes"])
     p.add_argument("--eval-seed", type=int, default=d["eval_seed"], help="first seed of the fixed evaluation episodes")

@@ -194,6 +194,8 @@ def test_train_config_is_a_validated_frozen_dataclass():
     cfg, out, resume, steps_given = parse_args(["--residual", "off", "--steps", "500", "--net-arch", "64,64"])
     assert cfg.steps == 500 and steps_given and cfg.net_arch == (64, 64) and not cfg.resolved().zero_init
     assert resume is None and "scratch" in out
+    cfg, *_ = parse_args(["--algo", "td3", "--critic-layer-norm", "--scale-ramp", "2000"])
+    assert cfg.critic_layer_norm and cfg.scale_ramp == 2000
 
 
 def test_gentle_benchmark_env_defaults_seeding_and_check_env():
