@@ -100,8 +100,8 @@ def main(argv=None) -> int:
         "(+-60 deg on Hard), initial direction estimation off.",
         "Success = a controlled opening: past the family's target, hand on the handle, |F| <= 100 N and handle "
         "speed <= 0.5 m/s throughout (door_gym v1). <n_true, n_est> is eq. 7.1 over all runs (successful or not).",
-        "Presets: `default` = the v2 pipeline (physical units, type gate, recovery, force regulation with give-way, "
-        "the unlatching phase); `thesis` = "
+        "Presets: `default` = the v2 pipeline (physical units, type gate, recovery, force regulation with give-way and "
+        "lateral/rotational compliance, the unlatching phase); `thesis` = "
         "the printed sec. 7.1 values, per iteration, here at the env's 0.05 s.",
         "",
     ]
