@@ -387,7 +387,7 @@ scale {a.scale}, reward penalty {a.residual_penalty} x mean(residual action^2), 
 0.1, critic warm-up {a.critic_warmup} gradient steps on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's 70 N limit). From scratch: flat 41-value
 observation, uniform random actions for the first 1000 steps. Tested model: **{a.select}**
-({'the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; the zero-residual start counts, so a residual agent that never beats the base there is tested as the base' if a.select == 'best' else 'the final model'}).
+({('the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; ' + ('only evaluations at the full residual scale count (not the zero-residual start)' if a.scale_ramp else 'the zero-residual start counts, so a residual agent that never beats the base there is tested as the base')) if a.select == 'best' else 'the final model'}).
 
 | agent | test success, mean over seeds | per seed | mean return | mean length |
 |---|---|---|---|---|
