@@ -166,8 +166,7 @@ class WholeBodyPlanner:
         R_base_ee = np.asarray(m.R_base_ee, dtype=float)
         J = np.asarray(m.J_base_ee, dtype=float)
         gravity_dir_ee = R_base_ee[2]  # = R_base_ee^T Z_BASE (a view: only read)
-        if self.recovery._origin is None:
-            self.recovery.set_origin(m.p_world_ee)
+        self.recovery.set_origin(m.p_world_ee)  # kept from the episode's first step (no-op after it)
 
         if self.unlatching:
             if m.torque_ee is None:
