@@ -426,14 +426,24 @@ class RecoveryConfig:
     it says which way the mechanism opened: probes back against it are skipped."""
     grace_time: float = 1.0
     """[s] after a recovery no new block is detected (the profile restarts from v1)."""
+    start_free_ratio: float = 0.3
+    """The first pull of the search before the online loop is free once the hand moved this
+    fraction of ``probe_distance`` (any direction across the fingers): a slider grasped at phi to
+    its axis follows the pull only by sin(phi), and that motion is along its axis."""
+    probe_at_start: bool = False
+    """Run the probing search once before the online loop starts (after any unlatching), with the
+    pull e0 itself as the first candidate: the online pull then starts along the measured motion
+    instead of along e0 (v2.2; not counted in ``max_recoveries``)."""
 
     def __post_init__(self) -> None:
         _positive(self, "window", "min_progress", "max_progress", "block_force", "release_force", "release_time", "probe_distance",
-                  "probe_speed", "probe_force", "free_ratio", "min_displacement", "opened_distance")
+                  "probe_speed", "probe_force", "free_ratio", "start_free_ratio", "min_displacement", "opened_distance")
         if not (self.settle_time >= 0 and self.grace_time >= 0):
             raise ValueError("RecoveryConfig.settle_time and grace_time must be >= 0")
         if not isinstance(self.max_recoveries, int) or self.max_recoveries < 0:
             raise ValueError(f"RecoveryConfig.max_recoveries must be an int >= 0, got {self.max_recoveries!r}")
+        if not isinstance(self.probe_at_start, bool):
+            raise ValueError(f"RecoveryConfig.probe_at_start must be a bool, got {self.probe_at_start!r}")
 
 
 @dataclass(frozen=True)
@@ -631,7 +641,7 @@ class ClassicalPolicyConfig:
     joint_qp: JointQPConfig = field(default_factory=JointQPConfig)
     limits: RobotLimits = field(default_factory=RobotLimits)
     mechanism_type: MechanismTypeConfig = field(default_factory=lambda: MechanismTypeConfig(enabled=True))
-    recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True))
+    recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True, probe_at_start=True))
     force: ForceRegulationConfig = field(default_factory=lambda: V2_FORCE)
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
     unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))

@@ -143,6 +143,7 @@ class WholeBodyPlanner:
         self.estimator.reset(E0_EE)
         self.classifier.reset()
         self.recovery.reset()
+        self._probe_at_start = self.config.recovery.enabled and self.config.recovery.probe_at_start
 
     def set_walls(self, walls) -> None:
         """The episode's walls for the split (:class:`policies.walls.WallConstraints`, None: no
@@ -205,6 +206,11 @@ class WholeBodyPlanner:
             return self._output(qp, _ZERO3, "done", e, R_base_ee, _ZERO3, _ZERO3, _ZERO3, _ZERO3, 0.0, "done", timings, t_start)
 
         recovery = self.recovery
+        if self._probe_at_start:  # once, before the first pull (RecoveryConfig.probe_at_start)
+            self._probe_at_start = False
+            R_world_ee = np.asarray(m.R_world_ee, dtype=float)
+            recovery.start_probe(m.p_world_ee, R_world_ee @ self.estimator.estimate,
+                                 R_world_ee @ np.asarray(m.force_ee, dtype=float), R_world_ee[:, 1])
         if recovery.active:
             t = clock()
             R_world_ee = np.asarray(m.R_world_ee, dtype=float)
@@ -214,8 +220,11 @@ class WholeBodyPlanner:
             if not cmd.done:  # base fixed, the arm moves the hand
                 v_probe = R_base_ee @ (R_world_ee.T @ cmd.velocity_world)
                 qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
-                return self._output(qp, _ZERO3, "recovery", self.estimator.estimate, R_base_ee, v_probe, v_probe, _ZERO3,
-                                    _ZERO3, 0.0, "recovery_" + cmd.stage, timings, t_start)
+                # the search before the first pull is an initial estimation (phase "probing", like
+                # Algorithm 1); one after a blocked pull is a "recovery"
+                phase, status = ("probing", "start_probe_") if recovery.initial else ("recovery", "recovery_")
+                return self._output(qp, _ZERO3, phase, self.estimator.estimate, R_base_ee, v_probe, v_probe, _ZERO3,
+                                    _ZERO3, 0.0, status + cmd.stage, timings, t_start)
             self.estimator.reset(R_world_ee.T @ cmd.direction_world)
             self.classifier.reset()
             self._k0 = self.k

@@ -60,6 +60,7 @@ class BlockedPullRecovery:
         self._grace = 0
         self.count = 0
         self.active = False
+        self.initial = False  # the active search is the one before the first pull (probe_at_start)
         self.stage = "idle"
         self.last_result: dict | None = None
 
@@ -100,10 +101,21 @@ class BlockedPullRecovery:
             return True
         return False
 
-    def _start(self, p_world: np.ndarray, e_world: np.ndarray, finger_axis: np.ndarray, force_world: np.ndarray) -> None:
+    def start_probe(self, p_world: np.ndarray, e_world: np.ndarray, force_world: np.ndarray,
+                    finger_axis_world: np.ndarray) -> None:
+        """Start the probing search before the online loop (``RecoveryConfig.probe_at_start``):
+        the same search as after a blocked pull, with the pull ``e_world`` itself as the first
+        candidate (free on most mechanisms: the search then ends after one 1-2 cm pull whose
+        measured displacement is the new estimate). Not counted in ``count``."""
+        self._start(np.asarray(p_world, dtype=float), np.asarray(e_world, dtype=float),
+                    np.asarray(finger_axis_world, dtype=float), np.asarray(force_world, dtype=float), initial=True)
+
+    def _start(self, p_world: np.ndarray, e_world: np.ndarray, finger_axis: np.ndarray, force_world: np.ndarray,
+               initial: bool = False) -> None:
         p_world = np.asarray(p_world, dtype=float)
         self.active = True
-        self.count += 1
+        self.initial = initial
+        self.count += 0 if initial else 1
         self._e = e_world / max(_TINY, float(np.linalg.norm(e_world)))
         # The hand moves along the fingers' closing axis y_EE almost freely (both fingers press with
         # the same force, so the hand slides between them within their stroke): a probe along it
@@ -135,6 +147,8 @@ class BlockedPullRecovery:
         cands = [u1, -u1] + [d for d in diag if d is not None]
         if self._opened is not None:
             cands = [d for d in cands if float(d @ self._opened) > -0.3]
+        if initial:  # before the first pull: the pull itself first, then the same candidates
+            cands = [w] + cands
         self._candidates = cands
         self._results: list[tuple[float, np.ndarray]] = []
         self._f_min = float(np.linalg.norm(force_world))
@@ -170,6 +184,10 @@ class BlockedPullRecovery:
             displacement = p - self._p0
             displacement = displacement - (displacement @ self._y) * self._y  # across the fingers
             moved = float(displacement @ d)
+            if self.initial and self._index == 0 and moved > 0.0:
+                # the first pull: a slider grasped at phi to its axis moves along its axis, at
+                # 90 - phi to the pull, so what counts is how far the hand went, not how far along d
+                moved = float(np.linalg.norm(displacement))
             timeout = self._steps * self.dt >= 2.0 * c.probe_distance / c.probe_speed
             # force the probe raised; its first steps are skipped: a velocity step meets the joint
             # impedance's damping (Kd (qdot_cmd - qdot)) before the hand moves, a transient of
@@ -177,7 +195,7 @@ class BlockedPullRecovery:
             pushed = float(np.linalg.norm(np.asarray(force_world, dtype=float) - self._f0)) if self._steps > 2 else 0.0
             if moved >= c.probe_distance or pushed > c.probe_force or timeout:
                 self._results.append((moved, displacement))
-                if moved >= c.free_ratio * c.probe_distance:  # free: go on from here
+                if moved >= self._free_ratio() * c.probe_distance:  # free: go on from here
                     return self._finish()
                 return self._next("return", zero)
             return RecoveryCommand(c.probe_speed * d, False, self.stage)
@@ -188,6 +206,12 @@ class BlockedPullRecovery:
             self._index += 1
             return self._next("settle", zero)
         return RecoveryCommand(min(c.probe_speed, dist / self.dt) * back / dist, False, self.stage)
+
+    def _free_ratio(self) -> float:
+        """Fraction of ``probe_distance`` that makes the current probe free: ``start_free_ratio``
+        for the first pull of the search before the online loop, else ``free_ratio``."""
+        c = self.config
+        return c.start_free_ratio if (self.initial and self._index == 0) else c.free_ratio
 
     def _next(self, stage: str, velocity: np.ndarray) -> RecoveryCommand:
         self.stage = stage
@@ -211,14 +235,17 @@ class BlockedPullRecovery:
         if second_disp is not None and second >= c.min_displacement:
             u, v = _unit(best_disp), _unit(second_disp)
             agree = u is not None and v is not None and float(u @ v) > 0.9
-        accept = best_disp is not None and (best_moved >= c.free_ratio * c.probe_distance
+        first_pull_free = self.initial and bool(results) and results[0][0] >= c.start_free_ratio * c.probe_distance
+        if first_pull_free:
+            best_moved, best_disp = results[0]
+        accept = best_disp is not None and (first_pull_free or best_moved >= c.free_ratio * c.probe_distance
                                             or (best_moved >= c.min_displacement
                                                 and (best_moved >= 3.0 * max(second, 0.0) or agree)))
         direction = _unit(best_disp) if accept else None
         if direction is None:
             direction = self._e  # nothing moved: keep pulling as before (the estimator decides)
         self.last_result = {"moved": [r[0] for r in self._results], "direction_world": direction.copy(),
-                            "probes": len(self._results)}
+                            "probes": len(self._results), "initial": self.initial}
         self.active = False
         self.stage = "idle"
         # nothing moved: the pull was right but slow (a heavy mechanism); give it longer

@@ -1,5 +1,6 @@
 """Policy v2: rate independence, env binding, sensor-fault safe stops, the v2 modules in isolation."""
 
+import dataclasses
 import math
 
 import gymnasium as gym
@@ -13,7 +14,7 @@ from policies.mechanism_type import MechanismTypeClassifier, fit_circle
 from policies.recovery import BlockedPullRecovery
 
 
-def _episode(family, seed, control_dt, config=None, misalignment=None):
+def _episode(family, seed, control_dt, config=None, misalignment=None, phases=None):
     env = gym.make(door_gym.FAMILY_TO_ID[family], control_dt=control_dt,
                    max_episode_steps=int(round(15.0 / control_dt)))
     policy = ClassicalPolicy.for_env(env, config)
@@ -25,24 +26,44 @@ def _episode(family, seed, control_dt, config=None, misalignment=None):
         obs, _, term, trunc, info = env.step(action)
         times.append((step + 1) * control_dt)
         dots.append(float(policy.diagnostics["direction_ee"] @ info["true_direction_ee"]))
+        if phases is not None:
+            phases.append(policy.diagnostics["phase"])
         if term or trunc:
             break
     return info, np.array(times), np.array(dots)
 
 
+NO_START_PROBE = dataclasses.replace(
+    ClassicalPolicyConfig(), recovery=dataclasses.replace(ClassicalPolicyConfig().recovery, probe_at_start=False))
+
+
 @pytest.mark.parametrize("family, misalignment", [("drawer", 0.5), ("room_door", -0.5), ("sliding_lid", 0.6)])
-def test_same_physical_behaviour_at_any_control_rate(family, misalignment):
-    """Success and the estimate's trajectory in physical time agree at 0.05, 0.02 and 0.01 s."""
-    runs = {dt: _episode(family, 3, dt, misalignment=misalignment) for dt in (0.05, 0.02, 0.01)}
+@pytest.mark.parametrize("start_probe", [True, False], ids=["start_probe", "no_start_probe"])
+def test_same_physical_behaviour_at_any_control_rate(family, misalignment, start_probe):
+    """Success and the estimate's trajectory in physical time agree at 0.05, 0.02 and 0.01 s, with
+    the search before the first pull (the default) and without it (the estimator alone)."""
+    config = None if start_probe else NO_START_PROBE
+    phases = {dt: [] for dt in (0.05, 0.02, 0.01)}
+    runs = {dt: _episode(family, 3, dt, config, misalignment=misalignment, phases=phases[dt]) for dt in phases}
     for dt, (info, _, _) in runs.items():
         assert info["is_success"], (dt, info["failure_reason"])
     t_ref, d_ref = runs[0.05][1], runs[0.05][2]
     durations = [t[-1] for _, t, _ in runs.values()]
     assert max(durations) - min(durations) < 0.25 * max(durations)  # same opening time within 25 %
-    grid = np.linspace(0.5, min(durations), 20)
+    # the search before the first pull ends at the same physical time at every rate, within 0.35 s
+    # (each of its ~6 stage switches, unlatching included, falls on a control step: up to 0.05 s
+    # each at 0.05 s; measured spread 0.27 s, room door); the estimate jumps there (to the probe's
+    # measured direction), so the trajectories are compared away from that instant
+    ends = [t[np.flatnonzero(np.array(phases[dt]) == "probing")[-1]] if "probing" in phases[dt] else 0.0
+            for dt, (_, t, _) in runs.items()]
+    assert max(ends) - min(ends) < 0.35, ends
+    assert (min(ends) > 0.0) == start_probe
+    grid = np.linspace(0.5, min(durations), 40)
+    grid = grid[np.abs(grid[:, None] - np.array(ends)[None, :]).min(axis=1) > 0.35]
     for dt in (0.02, 0.01):
         _, t, d = runs[dt]
-        # largest gap measured: 0.14 (lid, 0.01 vs 0.05 s, during the first second of the turn)
+        # largest gap measured: 0.14 (lid without the start probe, 0.01 vs 0.05 s, during the
+        # first second of the turn)
         assert np.max(np.abs(np.interp(grid, t, d) - np.interp(grid, t_ref, d_ref))) < 0.15, dt
 
 
