@@ -298,12 +298,22 @@ class JointQPConfig:
     """Include the acceleration bounds of eq. 5.48 in 5.49-5.50."""
     use_torque_limits: bool = True
     """Include the torque rows of eq. 5.53-5.55."""
+    limit_margin: float = 0.0
+    """[rad] the position bounds of eq. 5.46 lie this far inside q_min, q_max (thesis: 0)."""
+    limit_horizon: float | None = None
+    """[s] eq. 5.46 with this time in place of Delta T, (q_min + margin - q) / T: a joint
+    approaches its limit at most at (distance / T), slowing down as it nears it, instead of
+    reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T."""
 
     def __post_init__(self) -> None:
         _vector7(self, "kp", positive=True)
         _vector7(self, "kd", positive=True)
         if not (self.regularization > 0):
             raise ValueError(f"JointQPConfig.regularization must be > 0, got {self.regularization!r}")
+        if not (isinstance(self.limit_margin, (int, float)) and 0.0 <= self.limit_margin <= 0.2):
+            raise ValueError(f"JointQPConfig.limit_margin must be in [0, 0.2] rad, got {self.limit_margin!r}")
+        if self.limit_horizon is not None and not (math.isfinite(self.limit_horizon) and self.limit_horizon > 0):
+            raise ValueError(f"JointQPConfig.limit_horizon must be None or a finite number > 0 [s], got {self.limit_horizon!r}")
 
 
 @dataclass(frozen=True)
@@ -614,7 +624,18 @@ V2_ANGULAR = AngularPlannerConfig(k=0.1)
 #: 39, cabinet 40 -> 40); median peak |F| 51 -> 24 N on the dishwasher, 27 -> 15 N on the room door.
 #: Lateral alone (0.002): 177/180 on seeds 0..29, the cabinet door lost 3 (the bar twisted in the
 #: grip: a steady 6 N m about the fingers' axis until the pads slipped), hence the rotational term.
-V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.005, lateral_gain=0.002, torque_gain=0.05)
+#: v2.2: the give-way (yield_gain 0.005 m/s per N beyond 70 N, v2.0) is off: with the joint-limit
+#: horizon and the search before the first pull it changed nothing on the standard tuning seeds
+#: (episode_seed(7 and 8, family, 0..29), 360/360 either way) and lost Hard sliding doors to a
+#: force oscillation against the Hard wrench delay (base 7: 26/30 with it, 28/30 without).
+V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.0, lateral_gain=0.002, torque_gain=0.05)
+#: v2.2: eq. 5.46 over a 0.25 s horizon instead of one control step: the joints slow down as they
+#: near a limit. With the printed rows (reach the limit within Delta T) an arm joint ran into its
+#: hard stop at up to 1.8 rad/s while another sat on its limit (joint 5 at 2.897 rad, joint 2 then
+#: -1.59 -> -1.76 rad in two steps): a one-step 283 N spike on the wrist, the room door's remaining
+#: excessive_force failures (tuning seeds base 8: 2 of 30, both joint-limit hits; 30/30 with the
+#: horizon). A 0.05 rad margin as well lost dishwashers to the smaller workspace (28/30).
+V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
 
 
 @dataclass(frozen=True)
@@ -638,7 +659,7 @@ class ClassicalPolicyConfig:
     profile: VelocityProfileConfig = field(default_factory=lambda: V2_PROFILE)
     angular: AngularPlannerConfig = field(default_factory=lambda: V2_ANGULAR)
     splitter: SplitterConfig = field(default_factory=lambda: V2_SPLITTER)
-    joint_qp: JointQPConfig = field(default_factory=JointQPConfig)
+    joint_qp: JointQPConfig = field(default_factory=lambda: V2_JOINT_QP)
     limits: RobotLimits = field(default_factory=RobotLimits)
     mechanism_type: MechanismTypeConfig = field(default_factory=lambda: MechanismTypeConfig(enabled=True))
     recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True, probe_at_start=True))
@@ -708,7 +729,8 @@ class ClassicalPolicyConfig:
         return cls(
             control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
             initial=InitialEstimationConfig(), online=OnlineEstimationConfig(), profile=VelocityProfileConfig(),
-            angular=AngularPlannerConfig(), splitter=SplitterConfig(), mechanism_type=MechanismTypeConfig(enabled=False),
+            angular=AngularPlannerConfig(), splitter=SplitterConfig(), joint_qp=JointQPConfig(),
+            mechanism_type=MechanismTypeConfig(enabled=False),
             recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False), unlatch=UnlatchConfig(),
         )
 

@@ -57,7 +57,8 @@ class JointQPProblem:
 
 
 def box_bounds(
-    q: np.ndarray, qdot: np.ndarray, limits: RobotLimits, dt: float, use_acceleration_limits: bool = True
+    q: np.ndarray, qdot: np.ndarray, limits: RobotLimits, dt: float, use_acceleration_limits: bool = True,
+    margin: float = 0.0, horizon: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
     """(lower, upper, relaxed) of eq. 5.49-5.50, each bound (7,) [rad/s], for finite q, qdot (7,).
 
@@ -67,12 +68,17 @@ def box_bounds(
     velocity/acceleration interval that moves back toward the position range; if velocity and
     acceleration bounds cross too (|qdot| beyond qdot_max + qddot_max dt), the velocity bound
     alone is kept and zeta is pinned to its end nearest qdot. (One implementation,
-    :func:`_box_rows`, shared with the joint QP's hot path.)"""
+    :func:`_box_rows`, shared with the joint QP's hot path.)
+
+    v2 (``JointQPConfig.limit_margin``, ``limit_horizon``): the position rows use q_min + margin,
+    q_max - margin and the time max(dt, horizon) in place of dt; margin 0 and horizon None are the
+    printed eq. 5.46."""
     q_l, qdot_l = _finite7(q, "q"), _finite7(qdot, "qdot")
     v_max = np.asarray(limits.qdot_max, dtype=float).tolist()
     a_dt = (np.asarray(limits.qddot_max, dtype=float) * dt).tolist() if use_acceleration_limits else [0.0] * 7
-    joints = [(float(lo), float(hi), -vm, vm, ad) for lo, hi, vm, ad in zip(limits.q_min, limits.q_max, v_max, a_dt)]
-    lower, upper, relaxed = _box_rows(q_l, qdot_l, joints, use_acceleration_limits, dt)
+    joints = [(float(lo) + margin, float(hi) - margin, -vm, vm, ad)
+              for lo, hi, vm, ad in zip(limits.q_min, limits.q_max, v_max, a_dt)]
+    lower, upper, relaxed = _box_rows(q_l, qdot_l, joints, use_acceleration_limits, dt, horizon)
     return np.array(lower), np.array(upper), relaxed
 
 
@@ -83,15 +89,19 @@ def _finite7(x, name: str) -> list[float]:
     return values
 
 
-def _box_rows(q: list, qdot: list, joints: list, acc: bool, dt: float) -> tuple[list, list, tuple[int, ...]]:
+def _box_rows(q: list, qdot: list, joints: list, acc: bool, dt: float,
+              horizon: float | None = None) -> tuple[list, list, tuple[int, ...]]:
     """(lower, upper, relaxed) of eqs. 5.46-5.50 with the relaxation of :func:`box_bounds`, the one
     implementation, on Python floats (the hot path: numpy calls on 7-vectors cost more than the
-    arithmetic). ``joints``: per joint (q_min, q_max, v_min, v_max, qddot_max dt, ...)."""
+    arithmetic). ``joints``: per joint (q_min, q_max, v_min, v_max, qddot_max dt, ...), the
+    position limits with any margin applied; ``horizon`` [s]: the position rows' time (None or
+    below dt: dt)."""
     lower, upper, relaxed = [], [], []
+    t_pos = dt if horizon is None or horizon < dt else horizon
     for i, (qi, qdi, lim) in enumerate(zip(q, qdot, joints)):
         q_min, q_max, v_min, v_max, a_dt = lim[:5]
-        pos_lo = (q_min - qi) / dt  # eq. 5.46
-        pos_hi = (q_max - qi) / dt
+        pos_lo = (q_min - qi) / t_pos  # eq. 5.46
+        pos_hi = (q_max - qi) / t_pos
         if acc:  # eq. 5.47-5.48
             t = qdi - a_dt
             hard_lo = v_min if v_min >= t else t
@@ -142,8 +152,10 @@ class JointVelocityQP:
         self._G = np.diag(self.torque_gain)
         self._G.flags.writeable = False  # shared by every built problem
         self._G_f = np.asfortranarray(self._G)
+        margin = float(config.limit_margin)
+        self._limit_horizon = config.limit_horizon
         self._joint_constants = list(zip(
-            self._q_min.tolist(), self._q_max.tolist(), self._v_min.tolist(), self._v_max.tolist(),
+            (self._q_min + margin).tolist(), (self._q_max - margin).tolist(), self._v_min.tolist(), self._v_max.tolist(),
             (self._a_max_dt if self._a_max_dt is not None else np.zeros(7)).tolist(),
             self._tau_min.tolist(), self._tau_max.tolist(), self.kd.tolist(), self.torque_gain.tolist(),
         ))
@@ -164,7 +176,7 @@ class JointVelocityQP:
         bias_l = _finite7(bias_torque, "bias_torque") if torque else [0.0] * 7
         # The bounds on Python floats (eqs. 5.46-5.50: _box_rows), then the torque rows per joint.
         lower, upper, relaxed = _box_rows(q_l, qdot_l, self._joint_constants, self._a_max_dt is not None,
-                                          self.control_dt)
+                                          self.control_dt, self._limit_horizon)
         h_l, h_u, infeasible, tol = [], [], False, _FEAS_TOL
         if torque:
             for lo, hi, qdi, bi, (_, _, _, _, _, tau_min, tau_max, kd, gain) in zip(

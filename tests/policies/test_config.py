@@ -7,6 +7,7 @@ from policies.config import (
     InitialEstimationConfig,
     JointQPConfig,
     OnlineEstimationConfig,
+    RecoveryConfig,
     RobotLimits,
     SplitterConfig,
     VelocityProfileConfig,
@@ -86,6 +87,10 @@ def test_q_mid():
         (lambda: VelocityProfileConfig(rate_init=0.0), "rate_init"),
         (lambda: SplitterConfig(mid_range_rate=-1.0), "mid_range_rate"),
         (lambda: InitialEstimationConfig(settle_time=-1.0), "settle_time"),
+        (lambda: JointQPConfig(limit_margin=0.5), "limit_margin"),
+        (lambda: JointQPConfig(limit_horizon=0.0), "limit_horizon"),
+        (lambda: RecoveryConfig(start_free_ratio=0.0), "start_free_ratio"),
+        (lambda: RecoveryConfig(probe_at_start=1), "probe_at_start"),
     ],
 )
 def test_bad_values_name_the_field(factory, field):

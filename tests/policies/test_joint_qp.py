@@ -103,3 +103,26 @@ def test_box_bounds_rejects_non_finite_input():
 def test_garbage_input_does_not_raise():
     res = JointVelocityQP(CFG, LIMITS, DT).solve(np.full((6, 7), np.nan), np.ones(6), LIMITS.q_mid, np.zeros(7), np.zeros(7))
     assert not res.ok and np.all(res.qdot == 0)
+
+
+def test_limit_horizon_and_margin_of_the_position_rows():
+    """v2 (JointQPConfig.limit_horizon, limit_margin): eq. 5.46 becomes (q_min + m - q) / T and
+    (q_max - m - q) / T with T = max(dt, horizon); m = 0, horizon None is the printed row."""
+    q = LIMITS.q_mid.copy()
+    q[1] = Q_MIN[1] + 0.1  # 0.1 rad above the lower limit
+    q[4] = Q_MAX[4] - 0.02  # 0.02 rad below the upper limit
+    qdot = np.zeros(7)
+    lo0, hi0, _ = box_bounds(q, qdot, LIMITS, DT, use_acceleration_limits=False)
+    assert lo0[1] == pytest.approx(max(-0.1 / DT, -V_MAX[1]))  # printed: the limit in one step
+    lo, hi, relaxed = box_bounds(q, qdot, LIMITS, DT, use_acceleration_limits=False, margin=0.01, horizon=0.25)
+    assert lo[1] == pytest.approx(-(0.1 - 0.01) / 0.25)
+    assert hi[4] == pytest.approx((0.02 - 0.01) / 0.25)
+    assert relaxed == ()
+    same, _, _ = box_bounds(q, qdot, LIMITS, DT, use_acceleration_limits=False, horizon=0.01)  # below dt: dt
+    np.testing.assert_allclose(same, lo0)
+    # the QP's hot path applies the same rows
+    qp = JointVelocityQP(JointQPConfig(use_torque_limits=False, use_acceleration_limits=False, limit_margin=0.01,
+                                       limit_horizon=0.25), LIMITS, DT)
+    problem = qp.build(np.eye(6, 7), np.zeros(6), q, qdot, np.zeros(7))
+    np.testing.assert_allclose(problem.lower[[1, 4]], lo[[1, 4]])
+    np.testing.assert_allclose(problem.upper[[1, 4]], hi[[1, 4]])

@@ -299,3 +299,66 @@ def test_lateral_compliance_bounds_the_force_across_a_misaimed_pull():
         peaks[compliant] = float(np.linalg.norm(force - (force @ e) * e))
     assert peaks[False] > 60.0
     assert peaks[True] < 20.0
+
+
+def test_start_probe_sets_the_estimate_before_the_first_pull():
+    """RecoveryConfig.probe_at_start (v2.2 default): a sliding lid grasped with the pull turned
+    0.6 rad toward its closed stop. The search runs as phase "probing" before the online loop, and
+    the online loop starts along the lid's axis instead of along e0 (dot = -sin 0.6 = -0.56)."""
+    env = gym.make(door_gym.FAMILY_TO_ID["sliding_lid"])
+    policy = ClassicalPolicy.for_env(env)
+    policy.reset()
+    obs, info = env.reset(seed=5, options={"misalignment": -0.6})
+    phases, dots = [], []
+    for _ in range(400):
+        action, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        phases.append(policy.diagnostics["phase"])
+        dots.append(float(policy.diagnostics["direction_ee"] @ info["true_direction_ee"]))
+        if term or trunc:
+            break
+    assert info["is_success"], info["failure_reason"]
+    first_online = phases.index("startup")
+    assert "probing" in phases[:first_online] and "recovery" not in phases
+    assert dots[first_online - 1] < 0.0  # e0 pointed into the stop until the search ended
+    online = [d for d, p in zip(dots, phases) if p in ("startup", "regular")]
+    assert min(online) > 0.9 and np.mean(online) > 0.97
+    result = policy._planners[0].recovery.last_result
+    assert result["initial"] and policy.diagnostics["recoveries"] == 0  # not counted as a recovery
+
+
+def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
+    """v2.2 JointQPConfig.limit_horizon = 0.25 s. A room door (tuning episode base 8, #8) on which the
+    printed eq. 5.46 (reach the limit within one step) drove joint 2 into its hard stop at ~1.8 rad/s
+    while joint 5 sat on its limit: a one-step 283 N spike, excessive_force. With the horizon joint 2
+    stays off its stop (joint 5 still touches its limit, slowly: measured peak |F| 36 N) and the
+    door opens."""
+    import mujoco
+    from door_gym_lab.evaluate import episode_seed
+
+    def run(config):
+        env = gym.make(door_gym.FAMILY_TO_ID["room_door"])
+        policy = ClassicalPolicy.for_env(env, config)
+        policy.reset()
+        obs, info = env.reset(seed=episode_seed(8, "room_door", 8))
+        m, d = env.unwrapped.model, env.unwrapped.data
+        hits = set()
+        for _ in range(400):
+            action, _ = policy.predict(obs)
+            obs, _, term, trunc, info = env.step(action)
+            for k in range(d.nefc):
+                if d.efc_type[k] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT:
+                    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, d.efc_id[k])
+                    if name.startswith("joint"):
+                        hits.add(name)
+            if term or trunc:
+                break
+        return info, hits
+
+    default = ClassicalPolicyConfig()
+    info, hits = run(default)
+    assert info["is_success"] and "joint2" not in hits, (info["failure_reason"], hits)
+    assert info["peak_force"] < 60.0
+    printed = dataclasses.replace(default, joint_qp=dataclasses.replace(default.joint_qp, limit_horizon=None))
+    info, hits = run(printed)
+    assert "joint2" in hits and info["failure_reason"] == "excessive_force", (info["failure_reason"], hits)
