@@ -24,20 +24,26 @@ def _same(a, b):
     return a == b
 
 
+E2E_STEPS = 60  # long enough for most families to finish the search before the first pull
+
+
 def test_end_to_end_all_families_one_controller(tmp_path):
-    cfg = E.EvalConfig(controllers=("c2",), episodes=1, workers=1, max_steps=SHORT, out=str(tmp_path / "ev"),
+    cfg = E.EvalConfig(controllers=("c2",), episodes=1, workers=1, max_steps=E2E_STEPS, out=str(tmp_path / "ev"),
                        progress=False)
     res = E.run_evaluation(cfg)
     assert len(res.records) == len(E.FAMILY_ORDER)
     for r in res.records:
         assert r["label"] == "c2" and r["failure_reason"] != "reset_failed", r
-        assert 1 <= r["steps"] <= SHORT
+        assert 1 <= r["steps"] <= E2E_STEPS
         assert r["failure_reason"] in (None, *E.FAILURE_REASONS)
         assert r["success"] == (r["failure_reason"] is None)
-        if r["steps"] == SHORT and not r["success"] and r["n_qp_fail"] == 0 and r["env_failure_reason"] is None:
+        if r["steps"] == E2E_STEPS and not r["success"] and r["n_qp_fail"] == 0 and r["env_failure_reason"] is None:
             assert r["failure_reason"] == "not_opened" and r["truncated"]
-        assert 0.0 < r["mu_avr"] < 1.0 and -1.0 <= r["dot_avr"] <= 1.0 and r["rmse_init"] >= 0.0
-        assert r["dt_avr"] > 0 and r["t_total"] >= r["dt_avr"]
+        if r["online_steps"]:
+            assert 0.0 < r["mu_avr"] < 1.0 and -1.0 <= r["dot_avr"] <= 1.0 and r["rmse_init"] >= 0.0
+            assert r["dt_avr"] > 0 and r["t_total"] >= r["dt_avr"]
+        else:  # truncated before the online loop began (during the search before the first pull)
+            assert r["truncated"] and all(math.isnan(r[k]) for k in ("mu_avr", "dot_avr", "rmse_init", "dt_avr"))
         s = res.series[r["run_id"]]
         n = r["steps"]
         for key, shape in (("dot", (n,)), ("manipulability", (n,)), ("dt_plan", (n,)), ("opening", (n,)),
@@ -45,6 +51,7 @@ def test_end_to_end_all_families_one_controller(tmp_path):
             assert s[key].shape == shape, key
         assert np.all(np.isfinite(s["dot"])) and np.all(np.isfinite(s["v_arm"]))
         np.testing.assert_allclose(r["mu_avr"], np.mean(s["manipulability"][np.isin(s["phase"], E.ONLINE_PHASES)]))
+    assert sum(r["online_steps"] > 0 for r in res.records) >= len(E.FAMILY_ORDER) // 2
     agg = res.aggregates["c2"]
     assert list(agg["families"]) == list(E.FAMILY_ORDER)
     assert agg["overall"]["n_runs"] == len(E.FAMILY_ORDER)
@@ -138,8 +145,9 @@ def test_policy_factory_extension_and_infeasible_qp(monkeypatch):
 def test_factory_with_positional_args_builds_a_classical_policy():
     res = E.run_evaluation(E.EvalConfig(families=("drawer",), controllers=("c1",), policy="policies.classical:ClassicalPolicy",
                                         policy_kwargs={"controller": "c1"}, policy_label="c1_factory", episodes=1,
-                                        max_steps=8, workers=1, out=None, progress=False))
+                                        max_steps=40, workers=1, out=None, progress=False))
     a, b = res.records
+    assert a["online_steps"] > 0 and math.isfinite(a["mu_avr"])  # past the search before the first pull
     assert _same(a["dot_avr"], b["dot_avr"]) and a["mu_avr"] == b["mu_avr"]  # same policy, same seed
 
 
