@@ -634,7 +634,7 @@ V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.0, lateral_gain=0.00
 #: hard stop at up to 1.8 rad/s while another sat on its limit (joint 5 at 2.897 rad, joint 2 then
 #: -1.59 -> -1.76 rad in two steps): a one-step 283 N spike on the wrist, the room door's remaining
 #: excessive_force failures (tuning seeds base 8: 2 of 30, both joint-limit hits; 30/30 with the
-#: horizon). A 0.05 rad margin as well lost dishwashers to the smaller workspace (28/30).
+#: horizon). A 0.05 rad margin as well lost dishwashers to the smaller workspace (1-3 of 30).
 V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
 
 
