@@ -452,6 +452,9 @@ class RecoveryConfig:
             raise ValueError("RecoveryConfig.settle_time and grace_time must be >= 0")
         if not isinstance(self.max_recoveries, int) or self.max_recoveries < 0:
             raise ValueError(f"RecoveryConfig.max_recoveries must be an int >= 0, got {self.max_recoveries!r}")
+        if self.start_free_ratio * self.probe_distance < self.min_displacement:
+            raise ValueError("RecoveryConfig.start_free_ratio * probe_distance must be >= min_displacement "
+                             f"(a free first pull must count as moved), got {self.start_free_ratio} * {self.probe_distance}")
         if not isinstance(self.probe_at_start, bool):
             raise ValueError(f"RecoveryConfig.probe_at_start must be a bool, got {self.probe_at_start!r}")
 

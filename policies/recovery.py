@@ -115,7 +115,8 @@ class BlockedPullRecovery:
         p_world = np.asarray(p_world, dtype=float)
         self.active = True
         self.initial = initial
-        self.count += 0 if initial else 1
+        if not initial:
+            self.count += 1
         self._e = e_world / max(_TINY, float(np.linalg.norm(e_world)))
         # The hand moves along the fingers' closing axis y_EE almost freely (both fingers press with
         # the same force, so the hand slides between them within their stroke): a probe along it
@@ -235,10 +236,9 @@ class BlockedPullRecovery:
         if second_disp is not None and second >= c.min_displacement:
             u, v = _unit(best_disp), _unit(second_disp)
             agree = u is not None and v is not None and float(u @ v) > 0.9
-        first_pull_free = self.initial and bool(results) and results[0][0] >= c.start_free_ratio * c.probe_distance
-        if first_pull_free:
-            best_moved, best_disp = results[0]
-        accept = best_disp is not None and (first_pull_free or best_moved >= c.free_ratio * c.probe_distance
+        # (a free first pull of the search before the online loop, >= start_free_ratio, is the only
+        # result then and passes the min_displacement rule below)
+        accept = best_disp is not None and (best_moved >= c.free_ratio * c.probe_distance
                                             or (best_moved >= c.min_displacement
                                                 and (best_moved >= 3.0 * max(second, 0.0) or agree)))
         direction = _unit(best_disp) if accept else None
