@@ -1,8 +1,11 @@
 """Wrappers for learning on door_gym: residual RL on top of a base policy, flat observations.
 
-* :class:`ResidualWrapper`: the agent learns a correction ``a_agent`` added to a base policy's
-  action (default: the classical pipeline, ``policies.classical.ClassicalPolicy(controller="c2")``);
-  the env receives ``clip(a_base + scale * a_agent, -1, 1)``.
+* :class:`ResidualWrapper`: the agent learns a correction ``a_agent`` of a base policy's action
+  (default: the classical pipeline, ``policies.classical.ClassicalPolicy(controller="c2")``):
+  ``mode="additive"``: the env receives ``clip(a_base + scale * a_agent, -1, 1)`` (10 values);
+  ``mode="speed"``: one value, a speed factor on the whole base action,
+  ``clip(k(a_agent) * a_base, -1, 1)`` (:func:`speed_factor`), i.e. the agent can slow the
+  pipeline down (or speed it up a little) along the path the pipeline chose, never change it.
 * :class:`FlatObservation`: the same flat observation without a base policy (RL from scratch).
 * :class:`ResidualAgent`: a trained SB3 model plus its base policy as one SB3-style policy that
   consumes raw env observations (what ``door_gym_lab.train_residual:load_agent`` returns).
@@ -24,8 +27,35 @@ from gymnasium import spaces
 
 from door_gym.layout import OBS_KEYS, split_flat
 
-#: Sizes of the extra observation entries.
-EXTRA_KEYS: tuple[tuple[str, int], ...] = (("base_action", 10), ("base_direction", 3))
+#: Sizes of the extra observation entries (``prev_wrench``: the wrench of the previous step, so
+#: that an MLP sees the force's rate of change; at an episode's first step the first
+#: observation's own wrench, so that the change starts at zero).
+EXTRA_KEYS: tuple[tuple[str, int], ...] = (("base_action", 10), ("base_direction", 3), ("prev_wrench", 6))
+
+#: Residual modes (see :class:`ResidualWrapper`).
+RESIDUAL_MODES = ("additive", "speed")
+
+#: Default (slowest, fastest) speed factor of ``mode="speed"``.
+DEFAULT_SPEED_RANGE = (0.0, 1.25)
+
+
+def speed_factor(a, scale: float = 1.0, speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE):
+    """The speed factor of ``mode="speed"``: k = 1 + scale * g(a) with g piecewise linear,
+    g(-1) = lo - 1, g(0) = 0, g(1) = hi - 1 ((lo, hi) = ``speed_range``); a is clipped to [-1, 1].
+    A zero action is the base policy (k = 1) at every scale; ``scale`` in [0, 1] shrinks the range
+    toward 1 (the residual-scale curriculum)."""
+    lo, hi = speed_range
+    a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+    return 1.0 + scale * np.where(a < 0.0, a * (1.0 - lo), a * (hi - 1.0))
+
+
+def _check_mode(mode: str, speed_range) -> tuple[float, float]:
+    if mode not in RESIDUAL_MODES:
+        raise ValueError(f"mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+    lo, hi = (float(v) for v in speed_range)
+    if not (0.0 <= lo <= 1.0 <= hi and np.isfinite(hi)):
+        raise ValueError(f"speed_range must be (lo, hi) with 0 <= lo <= 1 <= hi, got {speed_range!r}")
+    return lo, hi
 
 #: Typical magnitude of each observation entry, per key (scalar or per element). Dividing by it
 #: gives values of order one (wrench: 20 N and 2 N m; torques: 20 N m; gripper opening: 4 cm).
@@ -33,6 +63,7 @@ DEFAULT_OBS_SCALE: dict[str, Any] = {
     "arm_qpos": 1.0, "arm_qvel": 1.0, "arm_torque": 20.0, "base_pose": 1.0, "base_velocity": 1.0,
     "ee_pos_base": 1.0, "ee_quat_base": 1.0, "wrench_ee": np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0]),
     "gripper_opening": 0.04, "base_action": 1.0, "base_direction": 1.0,
+    "prev_wrench": np.array([20.0, 20.0, 20.0, 2.0, 2.0, 2.0]),
 }
 
 
@@ -101,16 +132,19 @@ def default_base_policy(env=None):
 class _ObservationBuilder:
     """Builds the agent's observation from the raw one (+ base action and direction)."""
 
-    def __init__(self, include_base_action: bool, include_direction: bool, obs_scale) -> None:
+    def __init__(self, include_base_action: bool, include_direction: bool, obs_scale,
+                 include_prev_wrench: bool = False) -> None:
         self.include_base_action = bool(include_base_action)
         self.include_direction = bool(include_direction)
+        self.include_prev_wrench = bool(include_prev_wrench)
         self.obs_scale = _resolve_obs_scale(obs_scale)
-        self.extra_keys = tuple(kv for kv, on in zip(EXTRA_KEYS, (self.include_base_action, self.include_direction)) if on)
+        on = (self.include_base_action, self.include_direction, self.include_prev_wrench)
+        self.extra_keys = tuple(kv for kv, flag in zip(EXTRA_KEYS, on) if flag)
         self.keys = OBS_KEYS + self.extra_keys
         self.size = sum(n for _, n in self.keys)
         self.divisor = _scale_vector(self.obs_scale, self.keys)
 
-    def flat(self, obs, base_action=None, direction=None) -> np.ndarray:
+    def flat(self, obs, base_action=None, direction=None, prev_wrench=None) -> np.ndarray:
         d = _as_dict(obs)
         parts = [d[k] for k, _ in OBS_KEYS]
         lead = parts[0].shape[:-1]
@@ -118,14 +152,18 @@ class _ObservationBuilder:
             parts.append(np.broadcast_to(np.asarray(base_action, np.float32), lead + (10,)))
         if self.include_direction:
             parts.append(np.broadcast_to(np.asarray(direction, np.float32), lead + (3,)))
+        if self.include_prev_wrench:
+            parts.append(np.broadcast_to(np.asarray(prev_wrench, np.float32), lead + (6,)))
         return (np.concatenate(parts, axis=-1) / self.divisor).astype(np.float32)
 
-    def dict(self, obs, base_action=None, direction=None) -> dict[str, np.ndarray]:
+    def dict(self, obs, base_action=None, direction=None, prev_wrench=None) -> dict[str, np.ndarray]:
         d = _as_dict(obs)
         if self.include_base_action:
             d["base_action"] = np.asarray(base_action, np.float32)
         if self.include_direction:
             d["base_direction"] = np.asarray(direction, np.float32)
+        if self.include_prev_wrench:
+            d["prev_wrench"] = np.asarray(prev_wrench, np.float32)
         if self.obs_scale is not None:
             d = {k: (v / np.asarray(self.obs_scale.get(k, 1.0), np.float32)).astype(np.float32) for k, v in d.items()}
         return d
@@ -144,6 +182,8 @@ class _ObservationBuilder:
             boxes["base_action"] = spaces.Box(-1.0, 1.0, (10,), np.float32)
         if self.include_direction:
             boxes["base_direction"] = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        if self.include_prev_wrench:
+            boxes["prev_wrench"] = base["wrench_ee"]
         if self.obs_scale is not None:
             boxes = {k: spaces.Box((b.low / np.asarray(self.obs_scale.get(k, 1.0))).astype(np.float32),
                                    (b.high / np.asarray(self.obs_scale.get(k, 1.0))).astype(np.float32),
@@ -160,14 +200,23 @@ class ResidualWrapper(gym.Wrapper):
 
     Every step the base policy (anything with an SB3-style ``predict(obs, state, episode_start,
     deterministic)``; default ``ClassicalPolicy(controller="c2")``) is run on the env's raw
-    observation, and the env receives ``clip(a_base + scale * a_agent, -1, 1)``. With a zero agent
-    action the wrapped env therefore behaves exactly like the base policy alone. The base policy is
-    reset (``reset()`` if it has one) on every ``reset``.
+    observation, and the env receives
+
+    * ``mode="additive"`` (default): ``clip(a_base + scale * a_agent, -1, 1)``, ``a_agent`` (10,);
+    * ``mode="speed"``: ``clip(k * a_base, -1, 1)`` with one agent value and
+      ``k = speed_factor(a_agent, scale, speed_range)`` (1 at a zero action; ``speed_range`` (0, 1.25)
+      by default: from a full stop to 25 % faster). Every entry of the pipeline's action (arm joint
+      velocities, base velocity) is scaled alike, so the hand keeps the pipeline's path and only
+      its speed along it changes; in every phase (probing, unlatching, the pull).
+
+    With a zero agent action the wrapped env therefore behaves exactly like the base policy alone.
+    The base policy is reset (``reset()`` if it has one) on every ``reset``.
 
     Args:
         env: a door_gym env (``Dict`` or ``flat_obs=True`` observations).
         base_policy: the base policy (default: the classical pipeline with controller c2).
-        scale: residual scale, a float or a (10,) array (per action entry).
+        scale: residual scale, a float or a (10,) array (per action entry; ``mode="speed"``: a
+            float in [0, 1], the fraction of ``speed_range`` the agent reaches).
         include_base_action: add the base action (10) to the agent's observation.
         include_direction: add the base policy's estimate of the unconstrained direction (3, EE
             frame) from ``base_policy.diagnostics["direction_ee"]`` (zeros if unavailable).
@@ -175,36 +224,46 @@ class ResidualWrapper(gym.Wrapper):
             ``False`` gives a ``Dict`` with the extra keys ``base_action`` and ``base_direction``.
         obs_scale: ``None`` (raw values), ``True``/``"default"`` (:data:`DEFAULT_OBS_SCALE`) or a
             dict key -> divisor.
+        residual_penalty: reward - residual_penalty * mean(a_agent^2).
+        mode: ``"additive"`` or ``"speed"`` (above).
+        speed_range: (slowest, fastest) speed factor of ``mode="speed"``, 0 <= lo <= 1 <= hi.
+        include_prev_wrench: add the previous step's wrench (6, ``prev_wrench``; the first
+            observation's own at an episode start), so that the agent sees the force's rate.
 
-    Observation: see the module doc. Action: ``Box(-1, 1, (10,))`` (the residual before ``scale``).
+    Observation: see the module doc. Action: ``Box(-1, 1, (10,))`` (additive, the residual before
+    ``scale``) or ``Box(-1, 1, (1,))`` (speed).
     Pickling: if the base policy cannot be pickled in its current state (the classical pipeline
     holds QP solver objects after its first step), a copy of it taken at construction is restored
     instead, i.e. an unpickled wrapper's base policy restarts from scratch (call ``reset``).
     ``info`` gains ``base_action`` (the base action sent with this step), ``residual_action``
-    (``scale * a_agent``) and ``env_action`` (what the env received).
+    (``env_action - base_action`` before clipping: ``scale * a_agent``, or ``(k - 1) a_base``),
+    ``env_action`` (what the env received) and, in speed mode, ``speed_factor`` (k).
     """
 
     def __init__(self, env: gym.Env, base_policy=None, scale: float | np.ndarray = 0.1,
                  include_base_action: bool = True, include_direction: bool = True, flat: bool = True,
-                 obs_scale=None, residual_penalty: float = 0.0) -> None:
+                 obs_scale=None, residual_penalty: float = 0.0, mode: str = "additive",
+                 speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE, include_prev_wrench: bool = False) -> None:
         super().__init__(env)
         if not (residual_penalty >= 0 and np.isfinite(residual_penalty)):
             raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty!r}")
         self.residual_penalty = float(residual_penalty)
+        self.mode = mode
+        self.speed_range = _check_mode(mode, speed_range)
         self.base_policy = base_policy if base_policy is not None else default_base_policy(env)
         try:
             self._base_policy_blob = pickle.dumps(self.base_policy)
         except Exception:  # noqa: BLE001 - an unpicklable base policy only makes the wrapper unpicklable
             self._base_policy_blob = None
-        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
-        if np.any(self.scale < 0):
-            raise ValueError(f"scale must be >= 0, got {scale}")
+        self.scale = np.zeros(10)
+        self.set_scale(scale)
         self.flat = bool(flat)
-        self._builder = _ObservationBuilder(include_base_action, include_direction, obs_scale)
+        self._builder = _ObservationBuilder(include_base_action, include_direction, obs_scale, include_prev_wrench)
         self.observation_space = self._builder.space(env.observation_space, self.flat)
-        self.action_space = spaces.Box(-1.0, 1.0, (10,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1 if mode == "speed" else 10,), np.float32)
         self._base_action = np.zeros(10, np.float32)
         self._direction = np.zeros(3, np.float32)
+        self._prev_wrench = None
         self._raw_obs = None
 
     def __getstate__(self):
@@ -249,14 +308,22 @@ class ResidualWrapper(gym.Wrapper):
         self._base_action = np.clip(np.asarray(action, dtype=np.float32).reshape(10), -1.0, 1.0)
         self._direction = _direction(self.base_policy)
 
+    @property
+    def include_prev_wrench(self) -> bool:
+        return self._builder.include_prev_wrench
+
     def _observation(self, obs):
         self._raw_obs = obs
+        wrench = _as_dict(obs)["wrench_ee"]
+        prev = wrench if self._prev_wrench is None else self._prev_wrench
+        self._prev_wrench = wrench
         if self.flat:
-            return self._builder.flat(obs, self._base_action, self._direction)
-        return self._builder.dict(obs, self._base_action, self._direction)
+            return self._builder.flat(obs, self._base_action, self._direction, prev)
+        return self._builder.dict(obs, self._base_action, self._direction, prev)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
+        self._prev_wrench = None
         if hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
         if hasattr(self.base_policy, "set_wall_map"):  # the walls' map of the ids with walls (else None)
@@ -265,21 +332,28 @@ class ResidualWrapper(gym.Wrapper):
         return self._observation(obs), info
 
     def set_scale(self, scale: float | np.ndarray) -> None:
-        """Change the residual scale (a float or a (10,) array, >= 0), e.g. for a scale curriculum."""
-        value = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
-        if not np.all(np.isfinite(value)) or np.any(value < 0):
-            raise ValueError(f"scale must be finite and >= 0, got {scale}")
-        self.scale = value
+        """Change the residual scale (a float or a (10,) array, >= 0; speed mode: a float in
+        [0, 1]), e.g. for a scale curriculum."""
+        self.scale = _checked_scale(scale, self.mode)
 
     def step(self, action):
-        residual = self.scale * np.asarray(action, dtype=np.float64).reshape(10)
         base = self._base_action.astype(np.float64)
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape} (mode {self.mode!r}), got {a.shape}")
+        if self.mode == "speed":
+            k = float(speed_factor(a[0], self.scale[0], self.speed_range))
+            residual = (k - 1.0) * base
+        else:
+            residual = self.scale * a
         env_action = np.clip(base + residual, -1.0, 1.0).astype(np.float32)
         obs, reward, terminated, truncated, info = self.env.step(env_action)
         info = dict(info)
         info["base_action"] = base.astype(np.float32)
         info["residual_action"] = residual.astype(np.float32)
         info["env_action"] = env_action
+        if self.mode == "speed":
+            info["speed_factor"] = k
         if self.residual_penalty:
             # keeps the correction small unless it pays: - w * mean(a_agent^2), a_agent in [-1, 1]
             penalty = self.residual_penalty * float(np.mean(np.square(np.asarray(action, dtype=np.float64))))
@@ -293,6 +367,56 @@ class ResidualWrapper(gym.Wrapper):
         else:
             self._run_base(obs, episode_start=False)
         return self._observation(obs), reward, terminated, truncated, info
+
+
+def _checked_scale(scale, mode: str) -> np.ndarray:
+    """The residual scale as a (10,) array (checked)."""
+    if mode == "speed" and np.ndim(scale) != 0:
+        raise ValueError(f"scale must be a float in [0, 1] with mode='speed', got {scale!r}")
+    value = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
+    if not np.all(np.isfinite(value)) or np.any(value < 0):
+        raise ValueError(f"scale must be finite and >= 0, got {scale}")
+    if mode == "speed" and value[0] > 1.0:
+        raise ValueError(f"scale must be in [0, 1] with mode='speed' (the fraction of speed_range), got {scale}")
+    return value
+
+
+class PeakForcePenalty(gym.Wrapper):
+    """Reward shaping toward the env's force limit (both residual and from-scratch agents):
+    ``reward -= weight * (max(P_t, F0) - max(P_{t-1}, F0)) / (F_max - F0)`` with ``P_t`` the
+    episode's peak interaction force so far (``info["peak_force"]``), ``F_max`` the env's limit
+    (``SafetyConfig.max_force``) and ``F0 = start_fraction * F_max``. Only a new peak above F0
+    costs, so over an episode the terms sum to ``weight * (max(P, F0) - F0) / (F_max - F0)``:
+    ``weight`` at the limit, where the episode fails (``excessive_force``). It turns the rare
+    failure into a signal on every episode that comes near the limit. ``info["peak_force_penalty"]``
+    holds the step's term."""
+
+    def __init__(self, env: gym.Env, weight: float, start_fraction: float = 0.5) -> None:
+        super().__init__(env)
+        if not (weight >= 0 and np.isfinite(weight)):
+            raise ValueError(f"weight must be a finite number >= 0, got {weight!r}")
+        if not 0.0 <= start_fraction < 1.0:
+            raise ValueError(f"start_fraction must lie in [0, 1), got {start_fraction!r}")
+        safety = getattr(getattr(env.unwrapped, "config", None), "safety", None)
+        f_max = float(getattr(safety, "max_force", np.inf))
+        if not np.isfinite(f_max) or f_max <= 0:
+            raise ValueError("PeakForcePenalty needs an env with a finite force limit (config.safety.max_force)")
+        self.weight, self.f_max = float(weight), f_max
+        self.f0 = float(start_fraction) * f_max
+        self._peak = self.f0
+
+    def reset(self, **kwargs):
+        self._peak = self.f0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        peak = max(self.f0, float(info.get("peak_force", 0.0)))
+        penalty = self.weight * (peak - self._peak) / (self.f_max - self.f0)
+        self._peak = peak
+        info = dict(info)
+        info["peak_force_penalty"] = penalty
+        return obs, float(reward) - penalty, terminated, truncated, info
 
 
 class FlatObservation(gym.ObservationWrapper):
@@ -319,19 +443,26 @@ class ResidualAgent:
     ``predict(obs, state=None, episode_start=None, deterministic=True) -> (action, state)`` accepts
     a single or a batched observation (``Dict`` or flat); with ``residual=True`` it runs the base
     policy, builds the agent's observation exactly as :class:`ResidualWrapper` does and returns
-    ``clip(a_base + scale * a_agent, -1, 1)``; with ``residual=False`` (a from-scratch agent) it
-    returns the model's action on the :class:`FlatObservation` observation.
+    its env action (``mode`` and ``speed_range`` as there); with ``residual=False`` (a
+    from-scratch agent) it returns the model's action on the :class:`FlatObservation` observation.
     """
 
     def __init__(self, model, residual: bool = True, base_policy=None, scale: float | np.ndarray = 0.1,
-                 include_base_action: bool = True, include_direction: bool = True, obs_scale=None) -> None:
+                 include_base_action: bool = True, include_direction: bool = True, obs_scale=None,
+                 mode: str = "additive", speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE,
+                 include_prev_wrench: bool = False) -> None:
         self.model = model
         self.residual = bool(residual)
+        self.mode = mode
+        self.speed_range = _check_mode(mode, speed_range)
         self.base_policy = (base_policy if base_policy is not None else default_base_policy()) if residual else None
-        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (10,)).copy()
-        self._builder = _ObservationBuilder(include_base_action and residual, include_direction and residual, obs_scale)
+        self.scale = _checked_scale(scale, mode if residual else "additive")
+        self._builder = _ObservationBuilder(include_base_action and residual, include_direction and residual, obs_scale,
+                                            include_prev_wrench and residual)
+        self._prev_wrench = None
 
     def reset(self) -> None:
+        self._prev_wrench = None
         if self.base_policy is not None and hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
 
@@ -345,6 +476,23 @@ class ResidualAgent:
         """The base policy's diagnostics of the last step (None from scratch)."""
         return getattr(self.base_policy, "diagnostics", None) if self.base_policy is not None else None
 
+    def _previous_wrench(self, wrench: np.ndarray, episode_start) -> np.ndarray:
+        """The previous step's wrench per env (the current one at an episode start); remembers this one."""
+        prev = self._prev_wrench
+        if prev is None or prev.shape != wrench.shape:
+            prev = wrench.copy()
+        else:
+            prev = prev.copy()
+            if episode_start is not None:
+                starts = np.asarray(episode_start, bool).reshape(-1)
+                if wrench.ndim == 1:
+                    if starts[0]:
+                        prev = wrench.copy()
+                else:
+                    prev[starts] = wrench[starts]
+        self._prev_wrench = wrench.copy()
+        return prev
+
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         d = _as_dict(observation)
         batched = d["arm_qpos"].ndim == 2
@@ -357,11 +505,17 @@ class ResidualAgent:
             direction = np.stack([_direction(self.base_policy, i) for i in range(base.shape[0])])
         else:
             direction = _direction(self.base_policy)
-        agent_obs = self._builder.flat(d, base, direction)
+        prev = self._previous_wrench(d["wrench_ee"], episode_start) if self._builder.include_prev_wrench else None
+        agent_obs = self._builder.flat(d, base, direction, prev)
         residual, _ = self.model.predict(agent_obs, deterministic=deterministic)
-        action = np.clip(base.astype(np.float64) + self.scale * np.asarray(residual, np.float64), -1.0, 1.0)
+        residual = np.asarray(residual, np.float64)
+        if self.mode == "speed":
+            k = speed_factor(residual[..., :1], self.scale[0], self.speed_range)  # (1,) or (n, 1)
+            action = np.clip(k * base.astype(np.float64), -1.0, 1.0)
+        else:
+            action = np.clip(base.astype(np.float64) + self.scale * residual, -1.0, 1.0)
         return action.astype(np.float32), state
 
 
 __all__ = ["ResidualWrapper", "FlatObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
-           "default_base_policy"]
+           "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "default_base_policy"]

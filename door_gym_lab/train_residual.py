@@ -37,6 +37,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import os
 import sys
 import time
@@ -49,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 
 import door_gym  # noqa: F401  (registers the env ids)
-from door_gym.wrappers import FlatObservation, ResidualAgent, ResidualWrapper
+from door_gym.wrappers import RESIDUAL_MODES, FlatObservation, PeakForcePenalty, ResidualAgent, ResidualWrapper
 
 try:
     import torch as th
@@ -110,9 +111,64 @@ class ResidualSAC(_OffPolicyWarmupMixin, SAC):
 
 
 class ResidualTD3(_OffPolicyWarmupMixin, TD3):
-    def __init__(self, *args, critic_warmup: int = 0, policy_warmup: bool = False, **kwargs):
+    """TD3 with the residual tricks and, with ``zero_reg`` alpha > 0, the actor regularised toward
+    the zero residual (the base policy) in its own loss, TD3+BC-style (Fujimoto & Gu 2021, with
+    the base policy's zero action in place of the dataset action):
+    ``actor_loss = -alpha * Q(s, pi(s)) / mean|Q| + mean(pi(s)^2)``. The residual moves away from
+    zero only as far as the critic's normalised gain pays for it, instead of following the critic
+    wherever it extrapolates. ``zero_reg = 0``: SB3's TD3 actor loss, unchanged."""
+
+    def __init__(self, *args, critic_warmup: int = 0, policy_warmup: bool = False, zero_reg: float = 0.0, **kwargs):
         self.critic_warmup, self.policy_warmup = int(critic_warmup), bool(policy_warmup)
+        self.zero_reg = float(zero_reg)
         super().__init__(*args, **kwargs)
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        if self.zero_reg <= 0.0:
+            return super().train(gradient_steps, batch_size)
+        # SB3 2.9's TD3.train with the regularised actor loss (the critic update is SB3's)
+        from stable_baselines3.common.utils import polyak_update
+        from torch.nn import functional as F
+
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        actor_losses, critic_losses, magnitudes = [], [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            discounts = data.discounts if data.discounts is not None else self.gamma
+            with th.no_grad():
+                noise = data.actions.clone().data.normal_(0, self.target_policy_noise)
+                noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
+                next_actions = (self.actor_target(data.next_observations) + noise).clamp(-1, 1)
+                next_q = th.cat(self.critic_target(data.next_observations, next_actions), dim=1)
+                next_q, _ = th.min(next_q, dim=1, keepdim=True)
+                target_q = data.rewards + (1 - data.dones) * discounts * next_q
+            current_q = self.critic(data.observations, data.actions)
+            critic_loss = sum(F.mse_loss(q, target_q) for q in current_q)
+            critic_losses.append(critic_loss.item())
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            if self._n_updates % self.policy_delay == 0:
+                pi = self.actor(data.observations)
+                q = self.critic.q1_forward(data.observations, pi)
+                scale = self.zero_reg / q.abs().mean().detach().clamp_min(1e-6)
+                actor_loss = -scale * q.mean() + (pi ** 2).mean()
+                actor_losses.append(actor_loss.item())
+                magnitudes.append(float(pi.abs().mean().item()))
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+                polyak_update(self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0)
+                polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if actor_losses:
+            self.logger.record("train/actor_loss", np.mean(actor_losses))
+            self.logger.record("train/residual_magnitude", np.mean(magnitudes))
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
 
 
 class ResidualPPO(PPO):
@@ -214,11 +270,15 @@ def zero_init_actor(model, init_std: float | None = None) -> None:
 # --------------------------------------------------------------------------------------------------
 def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
     """Wrap a raw door_gym env as the agent sees it (residual or from scratch)."""
+    if cfg.peak_force_penalty:
+        env = PeakForcePenalty(env, cfg.peak_force_penalty)
     if cfg.residual:
         return ResidualWrapper(env, base_policy=make_base_policy(cfg, env), scale=cfg.scale,
                                include_base_action=cfg.include_base_action,
                                include_direction=cfg.include_direction, flat=True,
-                               obs_scale=cfg.obs_scale, residual_penalty=cfg.residual_penalty)
+                               obs_scale=cfg.obs_scale, residual_penalty=cfg.residual_penalty,
+                               mode=cfg.residual_mode, speed_range=cfg.speed_range,
+                               include_prev_wrench=cfg.include_prev_wrench)
     return FlatObservation(env, obs_scale=cfg.obs_scale)
 
 
@@ -465,9 +525,20 @@ class TrainConfig:
     residual: bool = True
     """True: learn a correction on the base policy; False: RL from scratch."""
     scale: float = 0.05
-    """Residual scale: env action = clip(base + scale * agent)."""
+    """Residual scale: env action = clip(base + scale * agent) (``residual_mode`` "additive"), or the
+    fraction of ``speed_range`` the agent reaches (``"speed"``, in (0, 1])."""
+    residual_mode: str = "additive"
+    """"additive" (a correction of the 10 action entries) or "speed" (one value: a speed factor on
+    the whole base action, ``door_gym.wrappers.speed_factor``)."""
+    speed_range: tuple = (0.0, 1.25)
+    """(slowest, fastest) speed factor of the "speed" mode."""
+    include_prev_wrench: bool = False
+    """Observe the previous step's wrench too (the force's rate of change)."""
     residual_penalty: float = 0.0
     """Reward term - residual_penalty * mean(agent_action^2) (residual runs only)."""
+    peak_force_penalty: float = 0.0
+    """Reward shaping (both agents): - w per new peak force above half the env's limit, w in total
+    at the limit (``door_gym.wrappers.PeakForcePenalty``; 0: off)."""
     include_base_action: bool = True
     include_direction: bool = True
     obs_scale: Any = "default"
@@ -502,6 +573,11 @@ class TrainConfig:
     action_noise: float = 0.1
     critic_layer_norm: bool = False
     """SAC/TD3: a LayerNorm after every hidden layer of the critic (:class:`LayerNormCritic`)."""
+    zero_reg: float = 0.0
+    """TD3: alpha of the actor's regularisation toward the zero residual, actor loss
+    -alpha Q / mean|Q| + mean(pi^2) (:class:`ResidualTD3`; 0: SB3's actor loss)."""
+    n_step: int = 1
+    """SAC/TD3: n-step returns (SB3's ``NStepReplayBuffer``; 1: one-step)."""
     scale_ramp: int = 0
     """Residual-scale curriculum [env steps]: the scale grows linearly from 0 to ``scale`` over this
     many env steps from the end of the critic warm-up (:func:`warmup_end_step`; 0: the full scale
@@ -528,6 +604,14 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.scale_ramp must be an int >= 0, got {self.scale_ramp!r}")
         if self.scale_ramp and not self.residual:
             raise ValueError("TrainConfig.scale_ramp needs residual=True (a from-scratch agent has no residual scale)")
+        if not (self.zero_reg >= 0 and math.isfinite(self.zero_reg)):
+            raise ValueError(f"TrainConfig.zero_reg must be a finite number >= 0, got {self.zero_reg!r}")
+        if self.zero_reg and self.algo != "td3":
+            raise ValueError("TrainConfig.zero_reg is implemented for TD3 (algo='td3')")
+        if isinstance(self.n_step, bool) or not isinstance(self.n_step, int) or self.n_step < 1:
+            raise ValueError(f"TrainConfig.n_step must be an int >= 1, got {self.n_step!r}")
+        if self.n_step > 1 and self.algo == "ppo":
+            raise ValueError("TrainConfig.n_step is for SAC/TD3 (PPO uses GAE)")
         if self.critic_layer_norm and self.algo == "ppo":
             raise ValueError("TrainConfig.critic_layer_norm is for SAC/TD3 (PPO has no Q critic)")
         for name in ("scale", "learning_rate"):
@@ -536,6 +620,14 @@ class TrainConfig:
                 raise ValueError(f"TrainConfig.{name} must be a number > 0, got {v!r}")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"TrainConfig.gamma must lie in (0, 1], got {self.gamma!r}")
+        if self.residual_mode not in RESIDUAL_MODES:
+            raise ValueError(f"TrainConfig.residual_mode must be one of {RESIDUAL_MODES}, got {self.residual_mode!r}")
+        if self.residual_mode == "speed" and self.scale > 1.0:
+            raise ValueError(f"TrainConfig.scale must be in (0, 1] with residual_mode 'speed', got {self.scale!r}")
+        sr = tuple(float(v) for v in self.speed_range)
+        if len(sr) != 2 or not (0.0 <= sr[0] <= 1.0 <= sr[1] < float("inf")):
+            raise ValueError(f"TrainConfig.speed_range must be (lo, hi) with 0 <= lo <= 1 <= hi, got {self.speed_range!r}")
+        object.__setattr__(self, "speed_range", sr)
         if not isinstance(self.env_kwargs, Mapping):
             raise ValueError(f"TrainConfig.env_kwargs must be a dict, got {type(self.env_kwargs).__name__}")
         object.__setattr__(self, "net_arch", tuple(int(x) for x in self.net_arch))
@@ -551,6 +643,7 @@ class TrainConfig:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["net_arch"] = list(self.net_arch)
+        d["speed_range"] = list(self.speed_range)
         return d
 
     def resolved(self) -> "TrainConfig":
@@ -600,12 +693,19 @@ def build_model(cfg: TrainConfig, env, tb_dir: str | None):
         off = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts, batch_size=cfg.batch_size,
                    tau=cfg.tau, train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
                    critic_warmup=cfg.critic_warmup, policy_warmup=cfg.policy_warmup)
+        if cfg.n_step > 1:  # n-step returns (SB3's NStepReplayBuffer)
+            from stable_baselines3.common.buffers import NStepReplayBuffer
+
+            off.update(replay_buffer_class=NStepReplayBuffer,
+                       replay_buffer_kwargs=dict(n_steps=cfg.n_step, gamma=cfg.gamma))
         if algo == "sac":
             te = cfg.target_entropy
             return cls(LayerNormSACPolicy if cfg.critic_layer_norm else "MlpPolicy", env, ent_coef=cfg.ent_coef,
                        target_entropy=te if te == "auto" else float(te), **off, **common)
-        noise = NormalActionNoise(np.zeros(10), cfg.action_noise * np.ones(10)) if cfg.action_noise > 0 else None
-        return cls(LayerNormTD3Policy if cfg.critic_layer_norm else "MlpPolicy", env, action_noise=noise, **off, **common)
+        n_act = int(np.prod(env.action_space.shape))
+        noise = NormalActionNoise(np.zeros(n_act), cfg.action_noise * np.ones(n_act)) if cfg.action_noise > 0 else None
+        return cls(LayerNormTD3Policy if cfg.critic_layer_norm else "MlpPolicy", env, action_noise=noise,
+                   zero_reg=cfg.zero_reg, **off, **common)
     pk = common.pop("policy_kwargs")
     pk["net_arch"] = dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch))
     if cfg.zero_init and cfg.init_std is not None:
@@ -699,7 +799,8 @@ def load_agent(path: str | Path, device: str = "cpu") -> ResidualAgent:
     base = make_base_policy(cfg) if cfg.residual else None
     agent = ResidualAgent(model, residual=cfg.residual, base_policy=base, scale=cfg.scale,
                           include_base_action=cfg.include_base_action, include_direction=cfg.include_direction,
-                          obs_scale=cfg.obs_scale)
+                          obs_scale=cfg.obs_scale, mode=cfg.residual_mode, speed_range=cfg.speed_range,
+                          include_prev_wrench=cfg.include_prev_wrench)
     agent.config = cfg
     agent.model_path = str(model_path)
     return agent
@@ -726,6 +827,16 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--algo", choices=list(ALGOS), default=d["algo"])
     p.add_argument("--residual", type=_onoff, default=True, help="on: residual on the base policy; off: RL from scratch")
     p.add_argument("--scale", type=float, default=d["scale"], help="residual scale (env action = clip(base + scale * agent))")
+    p.add_argument("--residual-mode", choices=list(RESIDUAL_MODES), default=d["residual_mode"],
+                   help="additive: a correction of the 10 action entries; speed: one speed factor on the whole base action")
+    p.add_argument("--speed-range", default=",".join(str(v) for v in d["speed_range"]),
+                   help="slowest,fastest speed factor of --residual-mode speed")
+    p.add_argument("--prev-wrench-obs", dest="include_prev_wrench", action="store_true",
+                   help="observe the previous step's wrench too (the force's rate of change)")
+    p.add_argument("--residual-penalty", type=float, default=d["residual_penalty"],
+                   help="reward - w * mean(agent action^2) (residual runs)")
+    p.add_argument("--peak-force-penalty", type=float, default=d["peak_force_penalty"],
+                   help="reward shaping (both agents): - w per new peak force above half the env's limit (w in total at the limit)")
     p.add_argument("--base-controller", default=d["base_controller"], help="ClassicalPolicy controller of the base policy")
     p.add_argument("--no-base-action-obs", dest="include_base_action", action="store_false", help="do not observe the base action")
     p.add_argument("--no-direction-obs", dest="include_direction", action="store_false", help="do not observe the base direction estimate")
@@ -755,6 +866,9 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--policy-warmup", type=_onoff, default=None,
                    help="collect with the policy, not uniform noise, before learning_starts (default: on residual)")
     p.add_argument("--critic-layer-norm", action="store_true", help="SAC/TD3: LayerNorm after every hidden layer of the critic")
+    p.add_argument("--zero-reg", type=float, default=d["zero_reg"],
+                   help="TD3: actor loss -alpha Q/mean|Q| + mean(pi^2), regularised toward the zero residual (0: off)")
+    p.add_argument("--n-step", type=int, default=d["n_step"], help="SAC/TD3: n-step returns")
     p.add_argument("--scale-ramp", type=int, default=d["scale_ramp"],
                    help="residual-scale curriculum: env steps over which the scale grows from 0 after the critic warm-up")
     p.add_argument("--eval-freq", type=int, default=d["eval_freq"], help="env steps between evaluations (0: only at start/end)")
@@ -769,7 +883,8 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--resume", nargs="?", const="auto", default=None,
                    help="resume from OUT/checkpoints/last.zip (or the given checkpoint) with its replay buffer")
     a = p.parse_args(argv)
-    fields = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch")}
+    fields = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch", "speed_range")}
+    fields["speed_range"] = tuple(float(x) for x in a.speed_range.split(","))
     fields["env_kwargs"] = json.loads(a.env_kwargs)
     fields["net_arch"] = tuple(int(x) for x in a.net_arch.split(",") if x)
     try:

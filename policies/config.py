@@ -377,6 +377,12 @@ class MechanismTypeConfig:
     """Revolute needs the line fit's RMS residual to exceed the circle fit's by this factor."""
     line_tolerance: float = 2e-4
     """[m] RMS distance from the best line below which the path is a line, whatever the circle fit."""
+    prismatic_lock_path: float | None = None
+    """[m] v2.3: a prismatic decision made over at least this chord (first to last kept point) is
+    final for the episode (None: never final). A hinge's arc is not straight over it: at R = 1 m
+    a 0.10 m chord bows 1.25 mm (line RMS ~0.4 mm, twice ``line_tolerance``), so only a slider
+    gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
+    the grip), then no longer turns the angular planner on (see docs/policy.md)."""
     hinge_feedforward: bool = False
     """Once revolute, add the panel's own rotation rate |v| / R about the fitted hinge axis to the
     angular velocity of eq. 5.6 (feed-forward; eq. 5.6 stays the feedback). Off: measured on the
@@ -390,6 +396,9 @@ class MechanismTypeConfig:
             raise ValueError(f"MechanismTypeConfig.window_points must be an int >= 5, got {self.window_points!r}")
         if self.prismatic_min_radius <= self.revolute_max_radius:
             raise ValueError("MechanismTypeConfig.prismatic_min_radius must exceed revolute_max_radius")
+        if self.prismatic_lock_path is not None and not (self.prismatic_lock_path > 0 and math.isfinite(self.prismatic_lock_path)):
+            raise ValueError(f"MechanismTypeConfig.prismatic_lock_path must be None or a finite number > 0 [m], "
+                             f"got {self.prismatic_lock_path!r}")
 
 
 @dataclass(frozen=True)
@@ -503,6 +512,11 @@ class ForceRegulationConfig:
     """[N m] torque below which the rotational compliance does nothing."""
     max_turn_rate: float = 0.5
     """[rad/s] bound on the rotational compliance's rate."""
+    nyquist_notch: bool = False
+    """v2.3: the speed factor and the lateral compliance act on the mean of the last two force
+    samples, (F(k) + F(k-1)) / 2 (a zero at the Nyquist frequency), instead of F(k). Both are
+    integral actions (a force sets a velocity) on a stiff grasp; against a stiff slider contact
+    their loop gain passes 2 and the force grows in a period-2 oscillation (see docs/policy.md)."""
 
     def __post_init__(self) -> None:
         _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_yield_speed", "max_lateral_speed",
@@ -520,6 +534,8 @@ class ForceRegulationConfig:
         _in_closed_unit(self, "min_factor")
         if not (self.yield_gain >= 0 and math.isfinite(self.yield_gain)):
             raise ValueError(f"ForceRegulationConfig.yield_gain must be a finite number >= 0, got {self.yield_gain!r}")
+        if not isinstance(self.nyquist_notch, bool):
+            raise ValueError(f"ForceRegulationConfig.nyquist_notch must be a bool, got {self.nyquist_notch!r}")
 
     def yield_velocity(self, force_ee) -> np.ndarray | None:
         """The give-way velocity (3,) [m/s] in the force's frame, or None below the stop force."""

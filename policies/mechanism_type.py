@@ -63,6 +63,7 @@ class MechanismTypeClassifier:
         self._points: list[tuple[float, float, float]] = []
         self._since_fit = 0
         self.kind = "unknown"
+        self.locked = False  # a prismatic decision over MechanismTypeConfig.prismatic_lock_path
         self.radius = math.nan
         self.line_rms = math.nan
         self.axis_world: np.ndarray | None = None  # hinge axis (unit, world) once revolute
@@ -71,6 +72,8 @@ class MechanismTypeClassifier:
         """Log the EE position (3,) [m] if it moved ``point_spacing`` since the last point; refit
         every third new point. Returns the current decision."""
         c = self.config
+        if self.locked:
+            return self.kind
         x, y, z = (float(v) for v in p_world)
         pts = self._points
         if pts:
@@ -85,12 +88,14 @@ class MechanismTypeClassifier:
             return self.kind
         self._since_fit = 0
         fx, fy, fz = pts[0]
-        if math.sqrt((x - fx) ** 2 + (y - fy) ** 2 + (z - fz) ** 2) < c.min_path:
+        chord = math.sqrt((x - fx) ** 2 + (y - fy) ** 2 + (z - fz) ** 2)
+        if chord < c.min_path:
             return self.kind
         previous = self.radius
         self.radius, self.line_rms, circle_rms, axis = fit_circle(np.array(pts), with_axis=True)
         if self.line_rms < c.line_tolerance or self.radius > c.prismatic_min_radius:
             self.kind = "prismatic"
+            self.locked = c.prismatic_lock_path is not None and chord >= c.prismatic_lock_path
         elif (c.revolute_min_radius < self.radius < c.revolute_max_radius
               and abs(self.radius - previous) < c.radius_consistency * self.radius
               and self.line_rms > c.residual_ratio * circle_rms):

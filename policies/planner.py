@@ -144,6 +144,7 @@ class WholeBodyPlanner:
         self.classifier.reset()
         self.recovery.reset()
         self._probe_at_start = self.config.recovery.enabled and self.config.recovery.probe_at_start
+        self._force_prev = None  # F(k-1) of the online loop (ForceRegulationConfig.nyquist_notch)
 
     def set_walls(self, walls) -> None:
         """The episode's walls for the split (:class:`policies.walls.WallConstraints`, None: no
@@ -228,6 +229,7 @@ class WholeBodyPlanner:
             self.estimator.reset(R_world_ee.T @ cmd.direction_world)
             self.classifier.reset()
             self._k0 = self.k
+            self._force_prev = None
 
         k = self.k - self._k0
         phase = "startup" if k <= self._n_startup else "regular"
@@ -238,8 +240,14 @@ class WholeBodyPlanner:
         t = clock()
         speed = self.profile(k)
         factor = 1.0
+        force_reg = m.force_ee
         if self._force is not None:
-            fx, fy, fz = np.asarray(m.force_ee, dtype=float).tolist()
+            if self._force.nyquist_notch:
+                f_now = np.asarray(m.force_ee, dtype=float)
+                if self._force_prev is not None:
+                    force_reg = 0.5 * (f_now + self._force_prev)
+                self._force_prev = f_now
+            fx, fy, fz = np.asarray(force_reg, dtype=float).tolist()
             factor = self._force.factor(math.sqrt(fx * fx + fy * fy + fz * fz))
             speed *= factor
         e_base = R_base_ee @ e
@@ -248,7 +256,7 @@ class WholeBodyPlanner:
             give = self._force.yield_velocity(m.force_ee)
             if give is not None:  # beyond the stop force: give way along the force
                 v_des = v_des + R_base_ee @ give
-            lateral = self._force.lateral_velocity(m.force_ee, e)
+            lateral = self._force.lateral_velocity(force_reg, e)
             if lateral is not None:  # follow the mechanism across the pull (lateral compliance)
                 v_des = v_des + R_base_ee @ lateral
         timings["profile"] = clock() - t

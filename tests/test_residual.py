@@ -291,3 +291,125 @@ def test_layer_norm_critic_and_scale_curriculum(tmp_path):
         TrainConfig(residual=False, scale_ramp=10)
     with pytest.raises(ValueError, match="critic_layer_norm"):
         TrainConfig(algo="ppo", critic_layer_norm=True)
+
+
+def test_speed_factor_mapping():
+    from door_gym.wrappers import speed_factor
+
+    np.testing.assert_allclose(speed_factor([-1.0, -0.5, 0.0, 0.5, 1.0, 3.0]), [0.0, 0.5, 1.0, 1.125, 1.25, 1.25])
+    np.testing.assert_allclose(speed_factor([-1.0, 1.0], scale=0.5, speed_range=(0.2, 2.0)), [0.6, 1.5])
+    assert speed_factor(0.0, scale=0.0) == 1.0 and speed_factor(-1.0, scale=0.0) == 1.0
+
+
+def test_speed_mode_scales_the_base_action_and_reproduces_it_at_zero():
+    """mode="speed": one agent value; a zero action is the base policy step for step, -1 stops the
+    robot, +1 sends 1.25x the base action; the agent sees the previous step's wrench."""
+    seed, n = 3, 30
+    ref_actions, ref_obs = _base_alone(seed, n)
+    env = ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, obs_scale=True, include_prev_wrench=True)
+    assert env.action_space.shape == (1,)
+    obs, _ = env.reset(seed=seed)
+    assert obs.shape == (41 + 10 + 3 + 6,) == env.observation_space.shape
+    from door_gym.layout import OBS_KEYS
+
+    i0 = sum(n for k, n in OBS_KEYS[:[k for k, _ in OBS_KEYS].index("wrench_ee")])
+    np.testing.assert_array_equal(obs[54:60], obs[i0:i0 + 6])  # first step: the previous wrench is the current one
+    for t, ref in enumerate(ref_actions):
+        np.testing.assert_array_equal(env.base_action, ref)
+        prev = np.asarray(env.raw_observation["wrench_ee"], np.float32)
+        obs, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        np.testing.assert_array_equal(info["env_action"], np.clip(ref, -1, 1))
+        assert info["speed_factor"] == 1.0
+        np.testing.assert_allclose(obs[54:60], prev / np.array([20, 20, 20, 2, 2, 2], np.float32), rtol=1e-6)
+        if term or trunc:
+            break
+    base = env.base_action
+    _, _, _, _, info = env.step(np.array([1.0], np.float32))
+    np.testing.assert_allclose(info["env_action"], np.clip(1.25 * base, -1, 1), rtol=1e-6)
+    base = env.base_action
+    _, _, _, _, info = env.step(np.array([-1.0], np.float32))
+    assert info["speed_factor"] == 0.0 and np.all(info["env_action"] == 0) and np.any(base != 0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(10, np.float32))
+    with pytest.raises(ValueError, match="mode"):
+        ResidualWrapper(gym.make(ENV_ID), mode="multiply")
+    with pytest.raises(ValueError, match="speed_range"):
+        ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, speed_range=(0.5, 0.9))
+    with pytest.raises(ValueError, match="scale"):
+        ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.5)
+
+
+def test_speed_mode_training_and_loaded_agent_match_the_wrapper(tmp_path):
+    pytest.importorskip("torch")
+    from door_gym_lab.train_residual import load_agent, train
+
+    cfg = {**TINY, "steps": 150, "critic_warmup": 0, "seed": 5, "algo": "td3", "residual_mode": "speed",
+           "scale": 1.0, "include_prev_wrench": True}
+    model = train(cfg, tmp_path / "speed")
+    assert model.action_space.shape == (1,)
+    agent = load_agent(tmp_path / "speed" / "model.zip")
+    assert agent.mode == "speed" and agent.config.include_prev_wrench
+    wrapped = ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, obs_scale=agent.config.obs_scale,
+                              include_prev_wrench=True)
+    wobs, _ = wrapped.reset(seed=3)
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=3)
+    agent.reset()
+    for _ in range(4):  # the agent rebuilds the wrapper's observation (previous wrench included)
+        a_agent, _ = agent.predict(obs, deterministic=True)
+        a_model, _ = model.predict(wobs, deterministic=True)
+        wobs, _, _, _, info = wrapped.step(a_model)
+        np.testing.assert_allclose(a_agent, info["env_action"], atol=1e-6)
+        obs, *_ = env.step(a_agent)
+
+
+def test_peak_force_penalty_charges_each_new_peak_above_half_the_limit_once():
+    from door_gym.wrappers import PeakForcePenalty
+
+    raw = gym.make("door_gym/GentleAnyMechanism-v1")
+    env = PeakForcePenalty(gym.make(raw.spec.id), weight=5.0)
+    f_max = raw.unwrapped.config.safety.max_force
+    assert env.f_max == f_max and env.f0 == 0.5 * f_max
+    pol_a, pol_b = ClassicalPolicy.for_env(raw, controller="c2"), ClassicalPolicy.for_env(raw, controller="c2")
+    o1, _ = raw.reset(seed=4)
+    o2, _ = env.reset(seed=4)
+    total = 0.0
+    for _ in range(60):
+        a1, _ = pol_a.predict(o1)
+        # a push along the base action's direction, 3x, drives the force up (a deliberate peak)
+        o1, r1, t1, u1, i1 = raw.step(np.clip(3 * a1, -1, 1))
+        a2, _ = pol_b.predict(o2)
+        o2, r2, t2, u2, i2 = env.step(np.clip(3 * a2, -1, 1))
+        assert i2["peak_force_penalty"] >= 0.0
+        assert r1 - r2 == pytest.approx(i2["peak_force_penalty"], abs=1e-9)
+        total += i2["peak_force_penalty"]
+        if t1 or u1:
+            break
+    expected = 5.0 * (max(i2["peak_force"], env.f0) - env.f0) / (f_max - env.f0)
+    assert total == pytest.approx(expected, rel=1e-9)
+    assert i2["peak_force"] > env.f0, "the test should reach a peak above half the limit"
+    with pytest.raises(ValueError, match="weight"):
+        PeakForcePenalty(gym.make(raw.spec.id), weight=-1.0)
+
+
+def test_td3_zero_regularisation_and_n_step_returns(tmp_path):
+    """zero_reg (TD3+BC-style pull toward the zero residual) keeps the actor's output near zero
+    where the plain TD3 actor loss lets it follow the critic; n_step > 1 uses SB3's n-step buffer."""
+    pytest.importorskip("torch")
+    from stable_baselines3.common.buffers import NStepReplayBuffer
+
+    from door_gym_lab.train_residual import TrainConfig, train
+
+    base = {**TINY, "steps": 160, "critic_warmup": 0, "seed": 6, "algo": "td3", "learning_rate": 3e-3}
+    plain = train(base, tmp_path / "plain")
+    reg = train({**base, "zero_reg": 1e-3, "n_step": 3}, tmp_path / "reg")
+    assert isinstance(reg.replay_buffer, NStepReplayBuffer) and reg.replay_buffer.n_steps == 3
+    assert not isinstance(plain.replay_buffer, NStepReplayBuffer)
+    obs = plain.replay_buffer.observations[:100, 0]
+    mag_plain = float(np.abs(plain.predict(obs, deterministic=True)[0]).mean())
+    mag_reg = float(np.abs(reg.predict(obs, deterministic=True)[0]).mean())
+    assert mag_reg < 0.5 * mag_plain, (mag_reg, mag_plain)
+    with pytest.raises(ValueError, match="zero_reg"):
+        TrainConfig(algo="sac", zero_reg=1.0)
+    with pytest.raises(ValueError, match="n_step"):
+        TrainConfig(n_step=0)

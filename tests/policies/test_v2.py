@@ -176,6 +176,33 @@ def test_classifier_decides_from_the_path(radius, kind):
         assert clf.radius == pytest.approx(radius, rel=0.01)
 
 
+def test_prismatic_lock_keeps_a_long_straight_path_prismatic_when_it_bends_later():
+    """MechanismTypeConfig.prismatic_lock_path: 0.12 m of straight slider path, then a bend of
+    R = 0.5 m (what a few millimetres of slip across the bar do to the measured path): without the
+    lock the classifier turns revolute, with it the decision stays prismatic; a hinge's arc is
+    still typed revolute with the lock."""
+    def path(bend_radius):
+        pts = [np.array([s, 0.0, 0.8]) for s in np.linspace(0.0, 0.12, 120)]
+        for s in np.linspace(0.0, 0.10, 100)[1:]:
+            a = s / bend_radius  # tangent continuation, curving toward +y
+            pts.append(np.array([0.12 + bend_radius * math.sin(a), bend_radius * (1.0 - math.cos(a)), 0.8]))
+        return pts
+
+    kinds = {}
+    for lock in (None, 0.10):
+        clf = MechanismTypeClassifier(MechanismTypeConfig(enabled=True, prismatic_lock_path=lock))
+        seen = [clf.update(p) for p in path(0.5)]
+        kinds[lock] = (seen[119], clf.kind, clf.locked)
+    assert kinds[None][0] == "prismatic" and kinds[None][1] == "revolute" and not kinds[None][2]
+    assert kinds[0.10] == ("prismatic", "prismatic", True)
+    hinge = MechanismTypeClassifier(MechanismTypeConfig(enabled=True, prismatic_lock_path=0.10))
+    for s in np.linspace(0.0, 0.2, 250):
+        hinge.update(np.array([0.6 * math.cos(s / 0.6), 0.6 * math.sin(s / 0.6), 0.85]))
+    assert hinge.kind == "revolute" and not hinge.locked
+    with pytest.raises(ValueError, match="prismatic_lock_path"):
+        MechanismTypeConfig(prismatic_lock_path=-0.1)
+
+
 class _SliderWorld:
     """A point hand on a frictionless slider along ``axis`` with a stop at 0 (opening > 0), held by
     a stiff spring across the axis: the force of the environment on the hand."""
@@ -362,3 +389,33 @@ def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
     printed = dataclasses.replace(default, joint_qp=dataclasses.replace(default.joint_qp, limit_horizon=None))
     info, hits = run(printed)
     assert "joint2" in hits and info["failure_reason"] == "excessive_force", (info["failure_reason"], hits)
+
+
+def test_nyquist_notch_removes_the_period_two_force_oscillation_on_a_stiff_slider():
+    """ForceRegulationConfig.nyquist_notch: on this sliding door (a tuning episode) the lateral
+    compliance and the speed factor, both integral actions on a stiff grasp, drive the force into
+    a growing period-2 oscillation (peak 98 N against the 100 N limit); on the mean of the last
+    two force samples the same episode peaks near 66 N."""
+    from door_gym_lab.evaluate import episode_seed
+
+    env = gym.make(door_gym.FAMILY_TO_ID["sliding_door"])
+    peaks = {}
+    for notch in (False, True):
+        cfg = ClassicalPolicyConfig()
+        cfg = dataclasses.replace(cfg, force=dataclasses.replace(cfg.force, nyquist_notch=notch))
+        policy = ClassicalPolicy.for_env(env, config=cfg)
+        obs, info = env.reset(seed=episode_seed(10, "sliding_door", 16))
+        policy.reset()
+        forces = []
+        for _ in range(400):
+            action, _ = policy.predict(obs)
+            obs, _, term, trunc, info = env.step(action)
+            forces.append(float(np.linalg.norm(obs["wrench_ee"][:3])))
+            if term or trunc:
+                break
+        assert info["is_success"], (notch, info["failure_reason"])
+        d = np.diff(forces)
+        alternations = int(np.sum((d[1:] * d[:-1] < 0) & (np.abs(d[1:]) > 10.0)))  # big zig-zags
+        peaks[notch] = (info["peak_force"], alternations)
+    assert peaks[False][0] > 85.0 and peaks[True][0] < 75.0, peaks
+    assert peaks[True][1] < peaks[False][1], peaks
