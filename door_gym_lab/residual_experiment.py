@@ -245,6 +245,9 @@ def main(argv=None) -> int:
     p.add_argument("--peak-force-penalty", type=float, default=0.0,
                    help="reward shaping (both agents): - w per new peak force above half the env's limit")
     p.add_argument("--action-noise", type=float, default=0.1, help="TD3 Gaussian exploration noise std (both agents)")
+    p.add_argument("--zero-reg", type=float, default=0.0,
+                   help="TD3, residual agent: actor loss -alpha Q/mean|Q| + mean(pi^2) (regularised toward the base policy; 0: off)")
+    p.add_argument("--n-step", type=int, default=1, help="n-step returns (both agents)")
     p.add_argument("--net-arch", default="256,256")
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--train-freq", type=int, default=2)
@@ -273,7 +276,7 @@ def main(argv=None) -> int:
                   eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed,
                   checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps,
                   critic_layer_norm=a.critic_layer_norm, peak_force_penalty=a.peak_force_penalty,
-                  action_noise=a.action_noise)
+                  action_noise=a.action_noise, n_step=a.n_step)
     speed_range = tuple(float(x) for x in a.speed_range.split(","))
 
     # 1. base policy
@@ -300,7 +303,7 @@ def main(argv=None) -> int:
                    "scale_ramp": a.scale_ramp if residual else 0}
             if residual:
                 cfg.update(residual_mode=a.residual_mode, speed_range=speed_range,
-                           include_prev_wrench=a.prev_wrench_obs)
+                           include_prev_wrench=a.prev_wrench_obs, zero_reg=a.zero_reg)
             jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
                          "test_seeds": test_seeds, "select": a.select})
     results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
@@ -394,6 +397,10 @@ def main(argv=None) -> int:
                      f"reward penalty {a.residual_penalty} x mean(a^2)")
     obs_text = "41 + base action 10 + base direction 3" + (" + previous wrench 6" if a.prev_wrench_obs else "")
     noise_text = ', entropy auto from 0.1' if a.algo == 'sac' else f', Gaussian action noise {a.action_noise:g}'
+    if a.n_step > 1:
+        noise_text += f", {a.n_step}-step returns"
+    reg_text = (f", actor regularised toward the zero residual (actor loss -{a.zero_reg:g} Q/mean|Q| + mean(a^2), "
+                f"TD3+BC-style)" if a.zero_reg else "")
     shaping = (f" Reward shaping for both agents: - {a.peak_force_penalty:g} x (rise of the episode's peak force above "
                f"{f_lim / 2:g} N) / {f_lim / 2:g} N (`door_gym.wrappers.PeakForcePenalty`: {a.peak_force_penalty:g} in total "
                f"at the {f_lim:g} N limit)." if a.peak_force_penalty else "")
@@ -408,7 +415,7 @@ periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {
 
 Each run: **{a.steps} env steps**, {A} (lr {a.lr:g}, gamma 0.99{noise_text}, MLP {a.net_arch}, batch
 {a.batch_size}, {a.gradient_steps} gradient step every {a.train_freq} env steps, learning_starts 1000).{shaping} Residual:
-{mode_text}, observation {obs_text}, zero-initialised actor mean{', initial std 0.1' if a.algo == 'sac' else ''},
+{mode_text}, observation {obs_text}, zero-initialised actor mean{', initial std 0.1' if a.algo == 'sac' else ''}{reg_text},
 critic warm-up {a.critic_warmup} gradient steps on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's {f_lim:g} N limit). From scratch: flat 41-value
 observation, uniform random actions for the first 1000 steps. Tested model: **{a.select}**
