@@ -413,3 +413,20 @@ def test_td3_zero_regularisation_and_n_step_returns(tmp_path):
         TrainConfig(algo="sac", zero_reg=1.0)
     with pytest.raises(ValueError, match="n_step"):
         TrainConfig(n_step=0)
+
+
+def test_force_brake_rule_scales_the_base_action_by_the_extrapolated_force():
+    from door_gym_lab.force_brake import ForceBrake
+
+    class Constant:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.full(10, 0.5, np.float32), state
+
+    brake = ForceBrake(Constant(), f_stop=60.0, width=20.0, lead=2.0)
+    brake.reset()
+    for f, k in [(30.0, 1.0), (40.0, 0.0), (40.0, 1.0), (50.0, 0.0), (45.0, 0.75)]:
+        # F_pred = |F| + 2 max(0, |F| - |F_prev|); k = clip((60 - F_pred) / 20, 0, 1)
+        action, _ = brake.predict({"wrench_ee": np.array([0.0, f, 0.0, 0.0, 0.0, 0.0])})
+        assert brake.factor == pytest.approx(k) and np.allclose(action, 0.5 * k)
+    with pytest.raises(ValueError, match="width"):
+        ForceBrake(Constant(), f_stop=60.0, width=0.0)

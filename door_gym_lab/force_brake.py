@@ -1,0 +1,122 @@
+"""A hand-written speed residual: the classical policy braked by its own wrist force.
+
+``python -m door_gym_lab.force_brake [--env ID] [--seed 20000] [--episodes 100] [--rules 60,20,2 ...]``
+
+The residual agent of ``--residual-mode speed`` (``door_gym.wrappers.ResidualWrapper``) chooses one
+speed factor k per step for the whole base action. This module is the same action space with a
+fixed rule instead of a learned one, as a check that the action space holds a better policy than
+the base alone and as a baseline for the learned residual:
+
+    F_pred = |F(k)| + lead * max(0, |F(k)| - |F(k-1)|)      (the measured force, extrapolated)
+    k      = clip((f_stop - F_pred) / width, k_min, 1)
+
+with F the wrist force of the observation (delayed and noisy on the hard ids). ``rules`` are
+``f_stop,width,lead[,k_min]`` tuples; each is run on the same seeded episodes as the base policy
+alone (``k = 1``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+
+class ForceBrake:
+    """Base policy (SB3-style ``predict``) x the force-brake speed factor; raw observations."""
+
+    def __init__(self, base_policy, f_stop: float, width: float, lead: float = 0.0, k_min: float = 0.0) -> None:
+        if not (width > 0 and math.isfinite(width) and math.isfinite(f_stop)):
+            raise ValueError(f"f_stop must be finite and width > 0, got {f_stop!r}, {width!r}")
+        if not (lead >= 0 and math.isfinite(lead)) or not -1.0 <= k_min <= 1.0:
+            raise ValueError(f"lead must be >= 0 and k_min in [-1, 1], got {lead!r}, {k_min!r}")
+        self.base_policy = base_policy
+        self.f_stop, self.width, self.lead, self.k_min = float(f_stop), float(width), float(lead), float(k_min)
+        self._prev: float | None = None
+        self.factor = 1.0
+
+    def reset(self) -> None:
+        self._prev = None
+        self.factor = 1.0
+        if hasattr(self.base_policy, "reset"):
+            self.base_policy.reset()
+
+    def set_wall_map(self, wall_map, env_index: int = 0) -> None:
+        if hasattr(self.base_policy, "set_wall_map"):
+            self.base_policy.set_wall_map(wall_map, env_index)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        action, _ = self.base_policy.predict(obs, state, episode_start, deterministic)
+        f = float(np.linalg.norm(np.asarray(obs["wrench_ee"], dtype=float)[:3]))
+        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
+            self._prev = None
+        f_pred = f if self._prev is None else f + self.lead * max(0.0, f - self._prev)
+        self._prev = f
+        self.factor = min(1.0, max(self.k_min, (self.f_stop - f_pred) / self.width))
+        return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
+
+
+def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: dict | None = None) -> dict[str, Any]:
+    """Success and outcomes of the base policy (``rule`` None) or the braked one on ``seeds``."""
+    import gymnasium as gym
+
+    import door_gym  # noqa: F401
+    from policies.classical import ClassicalPolicy
+
+    env = gym.make(env_id, **(env_kwargs or {}))
+    base = ClassicalPolicy.for_env(env, controller="c2")
+    policy = base if rule is None else ForceBrake(base, *rule)
+    wins, outcomes, peaks = 0, Counter(), []
+    for seed in seeds:
+        obs, info = env.reset(seed=seed)
+        policy.reset()
+        done = False
+        while not done:
+            action, _ = policy.predict(obs)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        ok = bool(info["is_success"])
+        wins += ok
+        outcomes["success" if ok else (info.get("failure_reason") or "timeout")] += 1
+        peaks.append(float(info["peak_force"]))
+    env.close()
+    return {"success": wins / len(seeds), "wins": wins, "episodes": len(seeds), "outcomes": dict(outcomes),
+            "peak_force_median": float(np.median(peaks)), "peak_force_p95": float(np.percentile(peaks, 95))}
+
+
+def main(argv=None) -> int:
+    from door_gym.registration import GENTLE_ID
+
+    p = argparse.ArgumentParser(prog="python -m door_gym_lab.force_brake", description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", default=GENTLE_ID)
+    p.add_argument("--env-kwargs", default="{}", help="JSON dict of gym.make overrides, e.g. '{\"max_force\": 60}'")
+    p.add_argument("--seed", type=int, default=20_000, help="first seed (the default range is used by no other report)")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--rules", nargs="*", default=["60,20,2", "50,20,0", "60,10,2", "60,20,0", "60,20,2,-0.5"],
+                   help="f_stop,width,lead[,k_min] per rule")
+    a = p.parse_args(argv)
+    seeds = range(a.seed, a.seed + a.episodes)
+    env_kwargs = json.loads(a.env_kwargs)
+    over = f" with overrides `{a.env_kwargs}`" if env_kwargs else ""
+    print(f"`python -m door_gym_lab.force_brake` on `{a.env}`{over}, seeds {seeds.start}-{seeds.stop - 1}\n")
+    print("| policy | success | outcomes | peak force median / p95 [N] | wall [s] |")
+    print("|---|---|---|---|---|")
+    for rule in [None] + [tuple(float(x) for x in r.split(",")) for r in a.rules]:
+        t0 = time.perf_counter()
+        r = run(a.env, seeds, rule, env_kwargs)
+        name = "base policy (c2)" if rule is None else "brake f_stop {:g} N, width {:g} N, lead {:g}".format(*rule[:3]) + (
+            f", k_min {rule[3]:g}" if len(rule) > 3 else "")
+        out = ", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
+        print(f"| {name} | {r['wins']}/{r['episodes']} | {out} | {r['peak_force_median']:.0f} / {r['peak_force_p95']:.0f} | "
+              f"{time.perf_counter() - t0:.0f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
