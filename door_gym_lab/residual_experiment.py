@@ -145,21 +145,41 @@ def seed_interval(values: list[float], level: float = 0.95) -> tuple[float, floa
     return m, max(0.0, m - h), min(1.0, m + h)
 
 
+def _finished_run(out: Path, cfg: dict[str, Any]) -> bool:
+    """Whether ``out`` holds a finished training run (``train_time.json``, both models) of exactly
+    ``cfg`` (the saved, resolved configuration equals this one's)."""
+    try:
+        with open(out / "config.json") as fh:
+            saved = json.load(fh)
+        if not ((out / "train_time.json").exists() and (out / "model.zip").exists() and (out / "best_model.zip").exists()):
+            return False
+        wanted = json.loads(json.dumps(resolve_config(cfg).to_dict(), default=str))
+        return saved == wanted
+    except (OSError, ValueError, KeyError):
+        return False
+
+
 def _train_and_test(job: dict[str, Any]) -> dict[str, Any]:
     """One training run and its test evaluation (a process-pool job)."""
     import torch as th
 
     th.set_num_threads(1)
     out = Path(job["out"])
-    t0 = time.perf_counter()
-    train(job["cfg"], out)
-    train_s = time.perf_counter() - t0
+    reused = job.get("reuse", False) and _finished_run(out, job["cfg"])
+    if reused:  # trained before by the same configuration (deterministic): test it again
+        with open(out / "train_time.json") as fh:
+            train_s = float(json.load(fh)["wall_s"])
+    else:
+        t0 = time.perf_counter()
+        train(job["cfg"], out)
+        train_s = time.perf_counter() - t0
     agent = load_agent(out / ("best_model.zip" if job["select"] == "best" else "model.zip"))
     env = gym.make(job["cfg"]["env_id"], **job["cfg"].get("env_kwargs", {}))
     t0 = time.perf_counter()
     summary = summarize(evaluate(agent, env, job["test_seeds"], raw=True))
     env.close()
     summary["train_wall_s"] = train_s
+    summary["reused"] = bool(reused)
     summary["test_wall_s"] = time.perf_counter() - t0
     with open(out / "eval.csv") as fh:
         ev = list(csv.DictReader(fh))
@@ -226,6 +246,10 @@ def main(argv=None) -> int:
     p.add_argument("--env-kwargs", default="{}",
                    help="JSON dict of gym.make overrides for every env of the experiment, e.g. '{\"max_force\": 60}'")
     p.add_argument("--steps", type=int, default=40_000, help="env steps per training run")
+    p.add_argument("--scratch-steps", type=int, default=None,
+                   help="env steps per from-scratch run (default: --steps; the report says when they differ)")
+    p.add_argument("--reuse", action="store_true",
+                   help="test, without training again, the runs under --out that finished with the same configuration")
     p.add_argument("--seeds", default="0,1,2", help="training seeds (one run per agent and seed)")
     p.add_argument("--workers", type=int, default=2, help="training runs at a time (processes)")
     p.add_argument("--test-episodes", type=int, default=100)
@@ -306,11 +330,13 @@ def main(argv=None) -> int:
             cfg = {**common, "residual": residual, "seed": sd, "residual_penalty": a.residual_penalty if residual else 0.0,
                    "critic_warmup": a.critic_warmup if residual else 0, "zero_init": residual,
                    "scale_ramp": a.scale_ramp if residual else 0}
+            if not residual and a.scratch_steps is not None:
+                cfg.update(steps=a.scratch_steps, checkpoint_freq=max(a.scratch_steps // 4, 1000))
             if residual:
                 cfg.update(residual_mode=a.residual_mode, speed_range=speed_range,
                            include_prev_wrench=a.prev_wrench_obs, zero_reg=a.zero_reg)
             jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
-                         "test_seeds": test_seeds, "select": a.select})
+                         "test_seeds": test_seeds, "select": a.select, "reuse": a.reuse})
     results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
     from concurrent.futures import ProcessPoolExecutor, as_completed
     import multiprocessing as mp
@@ -347,6 +373,7 @@ def main(argv=None) -> int:
     headline = {
         "env_id": a.env, "test_episodes": a.test_episodes, "test_seeds": [a.test_seed, a.test_seed + a.test_episodes - 1],
         "training_seeds": seeds, "steps_per_run": a.steps,
+        "scratch_steps_per_run": a.steps if a.scratch_steps is None else a.scratch_steps,
         "base": {"success": base_test["success_rate"], "ci95_wilson": list(base_test["ci95"])},
         "residual": {"success": res_rates, "success_mean": res_m, "ci95_seeds": [res_lo, res_hi]},
         "scratch": {"success": scr_rates, "success_mean": scr_m, "ci95_seeds": [scr_lo, scr_hi]},
@@ -393,6 +420,15 @@ def main(argv=None) -> int:
                f"**Target missed**: the residual agent's mean failure rate {res_fail:.3f} is not at most half the base "
                f"policy's {base_fail:.3f} (half: {0.5 * base_fail:.3f}).")
     img = os.path.relpath(Path(a.plot).resolve(), Path(a.doc).resolve().parent)
+    scratch_steps = a.steps if a.scratch_steps is None else a.scratch_steps
+    scratch_text = ("" if scratch_steps == a.steps else
+                    f"; **{scratch_steps} env steps per from-scratch run** (fewer than the residual runs' {a.steps}, "
+                    "for wall time: a from-scratch episode ends within a few steps, so nearly every step is a reset)")
+    reused = [f"{name} seed {sd} ({sm['train_wall_s'] / 60:.0f} min)" for name, runs in results.items()
+              for sd, sm in zip(seeds, runs) if sm.get("reused")]
+    reuse_text = ("" if not reused else
+                  f" Runs trained before by this command with the same configuration and tested again here "
+                  f"(`--reuse`; training is deterministic, their training wall time is their own): {', '.join(reused)}.")
     if a.residual_mode == "speed":
         mode_text = (f"**speed mode**: one agent value a, the env receives clip(k(a) x base action, -1, 1) with the "
                      f"speed factor k(0) = 1, k(-1) = {speed_range[0]:g}, k(+1) = {speed_range[1]:g} (times scale {a.scale:g}), "
@@ -416,14 +452,14 @@ on 2 CPU cores, {a.workers} training runs at a time, torch 1 thread each; traini
 {train_wall_min:.0f} min; code: {version}). Task `{a.env}`{f' with `gym.make` overrides `{json.dumps(env_kwargs)}`' if env_kwargs else ''}; test: {a.test_episodes} seeded episodes (seeds
 {a.test_seed}-{a.test_seed + a.test_episodes - 1}), the same for every agent and seed; training seeds {', '.join(map(str, seeds))};
 periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {a.eval_seed}) every {a.eval_freq} steps
-({n_tr} points). Headline numbers also in `{a.json}`.
+({n_tr} points). Headline numbers also in `{a.json}`.{reuse_text}
 
 Each run: **{a.steps} env steps**, {A} (lr {a.lr:g}, gamma 0.99{noise_text}, MLP {a.net_arch}, batch
 {a.batch_size}, {a.gradient_steps} gradient step every {a.train_freq} env steps, learning_starts 1000).{shaping} Residual:
 {mode_text}, observation {obs_text}, zero-initialised actor mean{', initial std 0.1' if a.algo == 'sac' else ''}{reg_text},
 critic warm-up {a.critic_warmup} gradient steps on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's {f_lim:g} N limit). From scratch: flat 41-value
-observation, uniform random actions for the first 1000 steps. Tested model: **{a.select}**
+observation, uniform random actions for the first 1000 steps{scratch_text}. Tested model: **{a.select}**
 ({('the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; ' + ('only evaluations at the full residual scale count (not the zero-residual start)' if a.scale_ramp else 'the zero-residual start counts, so a residual agent that never beats the base there is tested as the base')) if a.select == 'best' else 'the final model'}).
 
 | agent | test success, mean over seeds | per seed | mean return | mean length |
