@@ -47,6 +47,20 @@ class ForceBrake:
         if hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
 
+    @classmethod
+    def parse_rule(cls, rule) -> tuple[float, ...]:
+        """``"60,20,2"`` or a sequence -> ``(f_stop, width, lead[, k_min])`` (checked)."""
+        values = tuple(float(x) for x in (rule.split(",") if isinstance(rule, str) else rule))
+        if len(values) not in (3, 4):
+            raise ValueError(f"a force-brake rule is f_stop,width,lead[,k_min] (3 or 4 numbers), got {rule!r}")
+        cls(None, *values)  # the value checks
+        return values
+
+    @property
+    def diagnostics(self):
+        """The base policy's diagnostics (its direction estimate for the residual's observation)."""
+        return getattr(self.base_policy, "diagnostics", None)
+
     def set_wall_map(self, wall_map, env_index: int = 0) -> None:
         if hasattr(self.base_policy, "set_wall_map"):
             self.base_policy.set_wall_map(wall_map, env_index)

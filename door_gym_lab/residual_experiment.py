@@ -46,11 +46,23 @@ from door_gym_lab.train_residual import evaluate, load_agent, make_vec_env, trai
 BEGIN, END = "<!-- BEGIN RESULTS -->", "<!-- END RESULTS -->"
 
 
-class _BasePolicyAgent:
-    """The base policy as a raw-observation agent (reset + predict), bound to ``env``."""
+def markers(block: str = "RESULTS") -> tuple[str, str]:
+    """The ``--doc`` comment lines around the generated block named ``block``."""
+    if not block.replace("_", "").isalnum():
+        raise ValueError(f"--block must be letters, digits and '_', got {block!r}")
+    return f"<!-- BEGIN {block} -->", f"<!-- END {block} -->"
 
-    def __init__(self, env) -> None:
+
+class _BasePolicyAgent:
+    """The base policy as a raw-observation agent (reset + predict), bound to ``env``; inside a
+    :class:`door_gym_lab.force_brake.ForceBrake` of ``brake`` (f_stop, width, lead[, k_min]) if given."""
+
+    def __init__(self, env, brake: tuple = ()) -> None:
         self.policy = ClassicalPolicy.for_env(env, controller="c2")
+        if brake:
+            from door_gym_lab.force_brake import ForceBrake
+
+            self.policy = ForceBrake(self.policy, *brake)
 
     def reset(self) -> None:
         self.policy.reset()
@@ -153,8 +165,11 @@ def _finished_run(out: Path, cfg: dict[str, Any]) -> bool:
             saved = json.load(fh)
         if not ((out / "train_time.json").exists() and (out / "model.zip").exists() and (out / "best_model.zip").exists()):
             return False
+        # both through TrainConfig, so that a field added later (with its behaviour-preserving default)
+        # does not make an older run of the same configuration unusable
+        have = json.loads(json.dumps(resolve_config(saved).to_dict(), default=str))
         wanted = json.loads(json.dumps(resolve_config(cfg).to_dict(), default=str))
-        return saved == wanted
+        return have == wanted
     except (OSError, ValueError, KeyError):
         return False
 
@@ -209,14 +224,15 @@ def code_version() -> str:
         return "unknown code version"
 
 
-def write_doc(doc: Path, block: str) -> None:
-    text = doc.read_text() if doc.exists() else f"# Residual RL\n\n{BEGIN}\n{END}\n"
-    if BEGIN not in text or END not in text:
-        text = text.rstrip() + f"\n\n## Results\n\n{BEGIN}\n{END}\n"
-    pre, rest = text.split(BEGIN, 1)
-    _, post = rest.split(END, 1)
+def write_doc(doc: Path, block: str, name: str = "RESULTS") -> None:
+    begin, end = markers(name)
+    text = doc.read_text() if doc.exists() else f"# Residual RL\n\n{begin}\n{end}\n"
+    if begin not in text or end not in text:
+        text = text.rstrip() + f"\n\n## Results\n\n{begin}\n{end}\n"
+    pre, rest = text.split(begin, 1)
+    _, post = rest.split(end, 1)
     doc.parent.mkdir(parents=True, exist_ok=True)
-    doc.write_text(pre + BEGIN + "\n" + block.strip() + "\n" + END + post)
+    doc.write_text(pre + begin + "\n" + block.strip() + "\n" + end + post)
 
 
 def _per_family(summaries: list[dict[str, Any]]) -> dict[str, list[int]]:
@@ -284,6 +300,12 @@ def main(argv=None) -> int:
                    help="residual-scale curriculum: env steps over which the scale grows from 0 (residual agent only)")
     p.add_argument("--out", default="results/residual/experiment")
     p.add_argument("--doc", default="docs/residual_rl.md")
+    p.add_argument("--block", default="RESULTS",
+                   help="name of the generated block of --doc (between <!-- BEGIN NAME --> and <!-- END NAME -->)")
+    p.add_argument("--base-brake", default="",
+                   help="f_stop,width,lead[,k_min]: the residual's base policy inside the hand-written force brake "
+                        "(door_gym_lab.force_brake.ForceBrake), so the residual starts at that rule; the report adds "
+                        "the braked base alone (default: none)")
     p.add_argument("--json", default="docs/residual_rl.json")
     p.add_argument("--plot", default="docs/img/residual_learning_curves.png")
     p.add_argument("--no-progress", action="store_true")
@@ -293,6 +315,14 @@ def main(argv=None) -> int:
         raise ValueError("--seeds: give at least one training seed, e.g. 0,1,2")
     if a.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {a.workers}")
+    markers(a.block)
+    brake = ()
+    if a.base_brake.strip():
+        from door_gym_lab.force_brake import ForceBrake
+
+        brake = ForceBrake.parse_rule(a.base_brake)
+        if a.residual_mode != "speed":
+            raise ValueError("--base-brake is a speed rule: use it with --residual-mode speed")
     t_start = time.perf_counter()
     version = code_version()
     out = Path(a.out)
@@ -317,9 +347,13 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     base_test = summarize(evaluate(base, raw_env, test_seeds, raw=True))
     base_eval = summarize(evaluate(base, raw_env, eval_seeds, raw=True))
+    prior_test = None
+    if brake:
+        prior_test = summarize(evaluate(_BasePolicyAgent(raw_env, brake), raw_env, test_seeds, raw=True))
     raw_env.close()
     print(f"base policy: test {fmt_rate(base_test)}, eval {base_eval['success_rate']:.2f} "
-          f"({time.perf_counter() - t0:.0f} s)", flush=True)
+          f"({time.perf_counter() - t0:.0f} s)" + (f"; braked base policy: test {fmt_rate(prior_test)}" if brake else ""),
+          flush=True)
 
     # 2.-3. training runs and their tests
     A = a.algo.upper()
@@ -334,7 +368,7 @@ def main(argv=None) -> int:
                 cfg.update(steps=a.scratch_steps, checkpoint_freq=max(a.scratch_steps // 4, 1000))
             if residual:
                 cfg.update(residual_mode=a.residual_mode, speed_range=speed_range,
-                           include_prev_wrench=a.prev_wrench_obs, zero_reg=a.zero_reg)
+                           include_prev_wrench=a.prev_wrench_obs, zero_reg=a.zero_reg, base_brake=brake)
             jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
                          "test_seeds": test_seeds, "select": a.select, "reuse": a.reuse})
     results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
@@ -379,6 +413,8 @@ def main(argv=None) -> int:
         "scratch": {"success": scr_rates, "success_mean": scr_m, "ci95_seeds": [scr_lo, scr_hi]},
         "failure_rate": {"base": base_fail, "residual_mean": res_fail},
         "residual_halves_base_failures": bool(halved),
+        **({"braked_base": {"success": prior_test["success_rate"], "ci95_wilson": list(prior_test["ci95"]),
+                            "rule": list(brake)}} if brake else {}),
         "total_minutes": total_min,
     }
     Path(a.json).parent.mkdir(parents=True, exist_ok=True)
@@ -387,6 +423,7 @@ def main(argv=None) -> int:
         fh.write("\n")
     with open(out / "results.json", "w") as fh:
         json.dump({"headline": headline, "base_policy": base_test, "base_policy_eval_seeds": base_eval,
+                   "braked_base_policy": prior_test,
                    "agents": results, "args": vars(a)}, fh, indent=1, default=str)
 
     def seed_row(name: str, runs: list[dict[str, Any]], m: float, lo: float, hi: float) -> str:
@@ -394,13 +431,16 @@ def main(argv=None) -> int:
         return (f"| {name} | **{m:.3f}** (95% t-interval over seeds {lo:.3f}-{hi:.3f}) | {per} | "
                 f"{np.mean([sm['mean_return'] for sm in runs]):.2f} | {np.mean([sm['mean_length'] for sm in runs]):.0f} |")
 
-    fam_b, fam_r, fam_s = base_test["per_family"], _per_family(res_runs), _per_family(scr_runs)
-    families = sorted(set(fam_b) | set(fam_r))
-    fam_rows = "\n".join(f"| {f} | " + " | ".join("{}/{}".format(*d.get(f, [0, 0])) for d in (fam_b, fam_r, fam_s)) + " |"
+    # table columns: base [, braked base], residual, scratch
+    col_runs = [[base_test]] + ([[prior_test]] if brake else []) + [res_runs, scr_runs]
+    col_head = "| base |" + (" braked base |" if brake else "") + f" residual {A} | {A} from scratch |"
+    col_rule = "|---|---|" + ("---|" if brake else "") + "---|---|"
+    fams = [_per_family(runs) for runs in col_runs]
+    families = sorted(set(fams[0]) | set(fams[-2]))
+    fam_rows = "\n".join(f"| {f} | " + " | ".join("{}/{}".format(*d.get(f, [0, 0])) for d in fams) + " |"
                          for f in families)
-    frc_b, frc_r, frc_s = _force_stats([base_test]), _force_stats(res_runs), _force_stats(scr_runs)
-    frc_rows = "\n".join(f"| {f} | {frc_b.get(f, '-')} | {frc_r.get(f, '-')} | {frc_s.get(f, '-')} |"
-                         for f in families + ["all"])
+    frcs = [_force_stats(runs) for runs in col_runs]
+    frc_rows = "\n".join(f"| {f} | " + " | ".join(d.get(f, "-") for d in frcs) + " |" for f in families + ["all"])
 
     def pooled_fail(runs):
         c = Counter()
@@ -408,8 +448,9 @@ def main(argv=None) -> int:
             c.update(sm["failures"])
         return c
 
-    fb, fr, fs = Counter(base_test["failures"]), pooled_fail(res_runs), pooled_fail(scr_runs)
-    fail_rows = "\n".join(f"| {k} | {fb.get(k, 0)} | {fr.get(k, 0)} | {fs.get(k, 0)} |" for k in sorted(set(fb) | set(fr) | set(fs)))
+    fails = [pooled_fail(runs) for runs in col_runs]
+    fail_rows = "\n".join(f"| {k} | " + " | ".join(str(c.get(k, 0)) for c in fails) + " |"
+                          for k in sorted(set().union(*fails)))
     paired = []
     for sd, sm in zip(seeds, res_runs):
         gained = sum(x and not y for x, y in zip(sm["successes"], base_test["successes"]))
@@ -419,6 +460,22 @@ def main(argv=None) -> int:
                f"{res_fail:.3f} is at most half the base policy's {base_fail:.3f}." if halved else
                f"**Target missed**: the residual agent's mean failure rate {res_fail:.3f} is not at most half the base "
                f"policy's {base_fail:.3f} (half: {0.5 * base_fail:.3f}).")
+    prior_row = ""
+    if brake:
+        prior_row = (f"| base policy in the force brake (the residual's zero action; not learned) | "
+                     f"**{prior_test['success_rate']:.3f}** (Wilson 95% {prior_test['ci95'][0]:.3f}-{prior_test['ci95'][1]:.3f}) "
+                     f"| - | {prior_test['mean_return']:.2f} | {prior_test['mean_length']:.0f} |\n")
+        prior_fail = 1.0 - prior_test["success_rate"]
+        verdict += (f" Against its own start, the braked base policy (failure rate {prior_fail:.3f}), the learned "
+                    f"correction changes the failure rate by {res_fail - prior_fail:+.3f} (mean over seeds): "
+                    + ("learning improves on the rule." if res_fail < prior_fail - 0.01 else
+                       "learning makes it worse than the rule." if res_fail > prior_fail + 0.01 else
+                       "no change from learning beyond 0.01.")
+                    + (" The halving of the base's failures is the rule's, not learning's." if halved and res_fail >= prior_fail - 0.01 else ""))
+        for i, (sd, sm) in enumerate(zip(seeds, res_runs)):
+            gained = sum(x and not y for x, y in zip(sm["successes"], prior_test["successes"]))
+            lost = sum(y and not x for x, y in zip(sm["successes"], prior_test["successes"]))
+            paired[i] += f" (vs the braked base: +{gained} / -{lost})"
     img = os.path.relpath(Path(a.plot).resolve(), Path(a.doc).resolve().parent)
     scratch_steps = a.steps if a.scratch_steps is None else a.scratch_steps
     scratch_text = ("" if scratch_steps == a.steps else
@@ -433,6 +490,11 @@ def main(argv=None) -> int:
         mode_text = (f"**speed mode**: one agent value a, the env receives clip(k(a) x base action, -1, 1) with the "
                      f"speed factor k(0) = 1, k(-1) = {speed_range[0]:g}, k(+1) = {speed_range[1]:g} (times scale {a.scale:g}), "
                      f"reward penalty {a.residual_penalty} x a^2")
+        if brake:
+            mode_text += ("; **on the braked base policy**: the base action is the classical pipeline's inside the "
+                          "hand-written force brake `ForceBrake(f_stop={:g} N, width={:g} N, lead={:g}{})` "
+                          "(`door_gym_lab.force_brake`), so the zero residual is that rule and the agent learns a "
+                          "correction of it").format(*brake[:3], f", k_min={brake[3]:g}" if len(brake) > 3 else "")
     else:
         mode_text = (f"additive: env action clip(base + {a.scale} x a, -1, 1), a (10,), "
                      f"reward penalty {a.residual_penalty} x mean(a^2)")
@@ -465,7 +527,7 @@ observation, uniform random actions for the first 1000 steps{scratch_text}. Test
 | agent | test success, mean over seeds | per seed | mean return | mean length |
 |---|---|---|---|---|
 | base policy (classical c2) | **{base_test['success_rate']:.3f}** (Wilson 95% {base_test['ci95'][0]:.3f}-{base_test['ci95'][1]:.3f}) | - | {base_test['mean_return']:.2f} | {base_test['mean_length']:.0f} |
-{seed_row(f'residual {A}', res_runs, res_m, res_lo, res_hi)}
+{prior_row}{seed_row(f'residual {A}', res_runs, res_m, res_lo, res_hi)}
 {seed_row(f'{A} from scratch', scr_runs, scr_m, scr_lo, scr_hi)}
 
 {verdict} Paired with the base policy on the same test episodes (episodes the residual agent gains / loses):
@@ -473,25 +535,25 @@ observation, uniform random actions for the first 1000 steps{scratch_text}. Test
 
 Per family (successes / episodes; residual and scratch pooled over the {len(seeds)} seeds):
 
-| family | base | residual {A} | {A} from scratch |
-|---|---|---|---|
+| family {col_head}
+{col_rule}
 {fam_rows}
 
 Peak interaction force |F| per episode [N], median / p95 (the env's limit: {f_lim:g} N):
 
-| family | base | residual {A} | {A} from scratch |
-|---|---|---|---|
+| family {col_head}
+{col_rule}
 {frc_rows}
 
 Episode outcomes (pooled):
 
-| outcome | base | residual {A} | {A} from scratch |
-|---|---|---|---|
+| outcome {col_head}
+{col_rule}
 {fail_rows}
 
 ![learning curves]({img})
 """
-    write_doc(Path(a.doc), block)
+    write_doc(Path(a.doc), block, a.block)
     print(f"wrote {a.doc}, {a.json}, {a.plot}, {out / 'results.json'} ({total_min:.1f} min)", flush=True)
     return 0
 

@@ -284,16 +284,23 @@ def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
 
 def make_base_policy(cfg: TrainConfig, env: gym.Env | None = None):
     """The base policy bound to the task (its control period and force limit): to ``env``, or to a
-    throw-away instance of ``cfg.env_id`` when none is given (e.g. for a loaded agent)."""
+    throw-away instance of ``cfg.env_id`` when none is given (e.g. for a loaded agent); inside the
+    hand-written force brake of ``cfg.base_brake`` when that is set."""
     from policies.classical import ClassicalPolicy
 
     if env is not None:
-        return ClassicalPolicy.for_env(env, controller=cfg.base_controller)
-    tmp = gym.make(cfg.env_id, **cfg.env_kwargs)
-    try:
-        return ClassicalPolicy.for_env(tmp, controller=cfg.base_controller)
-    finally:
-        tmp.close()
+        base = ClassicalPolicy.for_env(env, controller=cfg.base_controller)
+    else:
+        tmp = gym.make(cfg.env_id, **cfg.env_kwargs)
+        try:
+            base = ClassicalPolicy.for_env(tmp, controller=cfg.base_controller)
+        finally:
+            tmp.close()
+    if cfg.base_brake:
+        from door_gym_lab.force_brake import ForceBrake
+
+        return ForceBrake(base, *cfg.base_brake)
+    return base
 
 
 def make_env_fn(cfg: TrainConfig, rank: int, monitor_dir: str | None) -> Callable[[], gym.Env]:
@@ -534,6 +541,10 @@ class TrainConfig:
     """(slowest, fastest) speed factor of the "speed" mode."""
     include_prev_wrench: bool = False
     """Observe the previous step's wrench too (the force's rate of change)."""
+    base_brake: tuple = ()
+    """(f_stop [N], width [N], lead[, k_min]) of a hand-written force brake around the base policy
+    (:class:`door_gym_lab.force_brake.ForceBrake`): the residual's zero action is then the braked
+    pipeline, so the agent starts at the rule and learns a correction of it; () off."""
     residual_penalty: float = 0.0
     """Reward term - residual_penalty * mean(agent_action^2) (residual runs only)."""
     peak_force_penalty: float = 0.0
@@ -628,6 +639,18 @@ class TrainConfig:
         if len(sr) != 2 or not (0.0 <= sr[0] <= 1.0 <= sr[1] < float("inf")):
             raise ValueError(f"TrainConfig.speed_range must be (lo, hi) with 0 <= lo <= 1 <= hi, got {self.speed_range!r}")
         object.__setattr__(self, "speed_range", sr)
+        if self.base_brake:
+            from door_gym_lab.force_brake import ForceBrake
+
+            if not self.residual:
+                raise ValueError("TrainConfig.base_brake needs residual=True (it wraps the residual's base policy)")
+            try:
+                brake = ForceBrake.parse_rule(self.base_brake)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"TrainConfig.base_brake: {exc}") from None
+            object.__setattr__(self, "base_brake", brake)
+        else:
+            object.__setattr__(self, "base_brake", ())
         if not isinstance(self.env_kwargs, Mapping):
             raise ValueError(f"TrainConfig.env_kwargs must be a dict, got {type(self.env_kwargs).__name__}")
         object.__setattr__(self, "net_arch", tuple(int(x) for x in self.net_arch))
@@ -644,6 +667,7 @@ class TrainConfig:
         d = dataclasses.asdict(self)
         d["net_arch"] = list(self.net_arch)
         d["speed_range"] = list(self.speed_range)
+        d["base_brake"] = list(self.base_brake)
         return d
 
     def resolved(self) -> "TrainConfig":
@@ -833,6 +857,9 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
                    help="slowest,fastest speed factor of --residual-mode speed")
     p.add_argument("--prev-wrench-obs", dest="include_prev_wrench", action="store_true",
                    help="observe the previous step's wrench too (the force's rate of change)")
+    p.add_argument("--base-brake", default="",
+                   help="f_stop,width,lead[,k_min]: the base policy inside door_gym_lab.force_brake.ForceBrake "
+                        "(the residual starts at that rule; default: none)")
     p.add_argument("--residual-penalty", type=float, default=d["residual_penalty"],
                    help="reward - w * mean(agent action^2) (residual runs)")
     p.add_argument("--peak-force-penalty", type=float, default=d["peak_force_penalty"],
@@ -883,7 +910,8 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--resume", nargs="?", const="auto", default=None,
                    help="resume from OUT/checkpoints/last.zip (or the given checkpoint) with its replay buffer")
     a = p.parse_args(argv)
-    fields = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch", "speed_range")}
+    fields = {k: v for k, v in vars(a).items() if k not in ("out", "resume", "env_kwargs", "net_arch", "speed_range", "base_brake")}
+    fields["base_brake"] = tuple(float(x) for x in a.base_brake.split(",")) if a.base_brake.strip() else ()
     fields["speed_range"] = tuple(float(x) for x in a.speed_range.split(","))
     fields["env_kwargs"] = json.loads(a.env_kwargs)
     fields["net_arch"] = tuple(int(x) for x in a.net_arch.split(",") if x)

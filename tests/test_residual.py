@@ -430,3 +430,63 @@ def test_force_brake_rule_scales_the_base_action_by_the_extrapolated_force():
         assert brake.factor == pytest.approx(k) and np.allclose(action, 0.5 * k)
     with pytest.raises(ValueError, match="width"):
         ForceBrake(Constant(), f_stop=60.0, width=0.0)
+
+
+def test_braked_base_policy_is_the_zero_residual_of_the_speed_mode():
+    """TrainConfig.base_brake wraps the base policy in the ForceBrake rule: the zero residual
+    reproduces the braked pipeline step for step and the agent still observes the pipeline's own
+    direction estimate."""
+    from door_gym_lab.force_brake import ForceBrake
+    from door_gym_lab.train_residual import TrainConfig, make_base_policy, wrap_env
+
+    cfg = TrainConfig(env_id=ENV_ID, algo="td3", residual_mode="speed", scale=1.0, base_brake=(20.0, 10.0, 2.0))
+    assert cfg.base_brake == (20.0, 10.0, 2.0) and cfg.to_dict()["base_brake"] == [20.0, 10.0, 2.0]
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+    env = wrap_env(gym.make(ENV_ID), cfg)
+    assert isinstance(env.base_policy, ForceBrake)
+    ref_env = gym.make(ENV_ID)
+    ref = make_base_policy(cfg, ref_env)
+    assert isinstance(ref, ForceBrake) and isinstance(ref.base_policy, ClassicalPolicy)
+    obs, _ = env.reset(seed=3)
+    ref_obs, _ = ref_env.reset(seed=3)
+    ref.reset()
+    braked = 0
+    for _ in range(40):
+        a_ref, _ = ref.predict(ref_obs)
+        braked += ref.factor < 1.0
+        d = np.asarray(ref.base_policy.diagnostics["direction_ee"], np.float32)
+        np.testing.assert_array_equal(obs[51:54], d)  # the pipeline's direction, through the brake
+        obs, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        np.testing.assert_array_equal(info["env_action"], a_ref)
+        ref_obs, *_ = ref_env.step(a_ref)
+        if term or trunc:
+            break
+    assert braked > 0, "with f_stop 20 N the rule should brake within 40 steps"
+    assert np.any(obs[51:54] != 0)
+    with pytest.raises(ValueError, match="base_brake"):
+        TrainConfig(base_brake=(60.0, 20.0))
+    with pytest.raises(ValueError, match="base_brake"):
+        TrainConfig(residual=False, base_brake=(60.0, 20.0, 2.0))
+    with pytest.raises(ValueError, match="width"):
+        ForceBrake.parse_rule("60,0,2")
+
+
+def test_experiment_reuses_a_run_saved_before_a_config_field_was_added(tmp_path):
+    """--reuse compares configurations through TrainConfig, so a config.json written before a field
+    existed (its default keeps the old behaviour) still matches; a real difference does not."""
+    import json
+
+    from door_gym_lab.residual_experiment import _finished_run
+    from door_gym_lab.train_residual import resolve_config
+
+    cfg = {"env_id": ENV_ID, "algo": "td3", "residual_mode": "speed", "scale": 1.0, "seed": 2}
+    saved = resolve_config(cfg).to_dict()
+    del saved["base_brake"]  # as written before the field existed
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    for name in ("train_time.json", "model.zip", "best_model.zip"):
+        (tmp_path / name).write_text("{}")
+    assert _finished_run(tmp_path, cfg)
+    assert not _finished_run(tmp_path, {**cfg, "seed": 3})
+    assert not _finished_run(tmp_path, {**cfg, "base_brake": (60.0, 20.0, 2.0)})
+    (tmp_path / "best_model.zip").unlink()
+    assert not _finished_run(tmp_path, cfg)
