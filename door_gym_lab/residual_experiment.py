@@ -157,6 +157,20 @@ def seed_interval(values: list[float], level: float = 0.95) -> tuple[float, floa
     return m, max(0.0, m - h), min(1.0, m + h)
 
 
+def paired_counts(runs: list[dict[str, Any]], reference: dict[str, Any]) -> tuple[list[tuple[int, int]], float]:
+    """Per run (episodes the run wins and ``reference`` loses, the reverse) on the same test
+    episodes, and the two-sided sign-test p-value of the pooled counts (the runs share the test
+    episodes, so pooling overstates the evidence somewhat; 1.0 without discordant episodes)."""
+    from scipy.stats import binomtest
+
+    counts = []
+    for sm in runs:
+        pairs = list(zip(sm["successes"], reference["successes"]))
+        counts.append((sum(x and not y for x, y in pairs), sum(y and not x for x, y in pairs)))
+    g, l = sum(c[0] for c in counts), sum(c[1] for c in counts)
+    return counts, (1.0 if g + l == 0 else float(binomtest(g, g + l, 0.5).pvalue))
+
+
 def _finished_run(out: Path, cfg: dict[str, Any]) -> bool:
     """Whether ``out`` holds a finished training run (``train_time.json``, both models) of exactly
     ``cfg`` (the saved, resolved configuration equals this one's)."""
@@ -417,14 +431,6 @@ def main(argv=None) -> int:
                             "rule": list(brake)}} if brake else {}),
         "total_minutes": total_min,
     }
-    Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-    with open(a.json, "w") as fh:
-        json.dump(headline, fh, indent=1)
-        fh.write("\n")
-    with open(out / "results.json", "w") as fh:
-        json.dump({"headline": headline, "base_policy": base_test, "base_policy_eval_seeds": base_eval,
-                   "braked_base_policy": prior_test,
-                   "agents": results, "args": vars(a)}, fh, indent=1, default=str)
 
     def seed_row(name: str, runs: list[dict[str, Any]], m: float, lo: float, hi: float) -> str:
         per = ", ".join(f"{sm['success_rate']:.2f}" for sm in runs)
@@ -451,11 +457,12 @@ def main(argv=None) -> int:
     fails = [pooled_fail(runs) for runs in col_runs]
     fail_rows = "\n".join(f"| {k} | " + " | ".join(str(c.get(k, 0)) for c in fails) + " |"
                           for k in sorted(set().union(*fails)))
-    paired = []
-    for sd, sm in zip(seeds, res_runs):
-        gained = sum(x and not y for x, y in zip(sm["successes"], base_test["successes"]))
-        lost = sum(y and not x for x, y in zip(sm["successes"], base_test["successes"]))
-        paired.append(f"seed {sd}: +{gained} / -{lost}")
+    counts_b, p_b = paired_counts(res_runs, base_test)
+    headline["paired_vs_base"] = {"gained": sum(c[0] for c in counts_b), "lost": sum(c[1] for c in counts_b),
+                                  "sign_test_p": p_b}
+    paired = [f"seed {sd}: +{g} / -{l}" for sd, (g, l) in zip(seeds, counts_b)]
+    paired_b = (f"pooled +{sum(c[0] for c in counts_b)} / -{sum(c[1] for c in counts_b)}, "
+                f"two-sided sign test p = {p_b:.2g}")
     verdict = ("**Target met**: the residual agent's mean failure rate "
                f"{res_fail:.3f} is at most half the base policy's {base_fail:.3f}." if halved else
                f"**Target missed**: the residual agent's mean failure rate {res_fail:.3f} is not at most half the base "
@@ -466,16 +473,19 @@ def main(argv=None) -> int:
                      f"**{prior_test['success_rate']:.3f}** (Wilson 95% {prior_test['ci95'][0]:.3f}-{prior_test['ci95'][1]:.3f}) "
                      f"| - | {prior_test['mean_return']:.2f} | {prior_test['mean_length']:.0f} |\n")
         prior_fail = 1.0 - prior_test["success_rate"]
+        counts_p, p_p = paired_counts(res_runs, prior_test)
+        g_p, l_p = sum(c[0] for c in counts_p), sum(c[1] for c in counts_p)
+        significant = p_p < 0.05
         verdict += (f" Against its own start, the braked base policy (failure rate {prior_fail:.3f}), the learned "
-                    f"correction changes the failure rate by {res_fail - prior_fail:+.3f} (mean over seeds): "
-                    + ("learning improves on the rule." if res_fail < prior_fail - 0.01 else
-                       "learning makes it worse than the rule." if res_fail > prior_fail + 0.01 else
-                       "no change from learning beyond 0.01.")
-                    + (" The halving of the base's failures is the rule's, not learning's." if halved and res_fail >= prior_fail - 0.01 else ""))
-        for i, (sd, sm) in enumerate(zip(seeds, res_runs)):
-            gained = sum(x and not y for x, y in zip(sm["successes"], prior_test["successes"]))
-            lost = sum(y and not x for x, y in zip(sm["successes"], prior_test["successes"]))
-            paired[i] += f" (vs the braked base: +{gained} / -{lost})"
+                    f"correction changes the mean failure rate by {res_fail - prior_fail:+.3f}; on the same test episodes "
+                    f"it wins {g_p} and loses {l_p} of the rule's (pooled over the seeds, sign test p = {p_p:.2g}): "
+                    + (("learning improves on the rule." if g_p > l_p else "learning makes it worse than the rule.")
+                       if significant else "**no significant change from learning**.")
+                    + (" The halving of the base's failures is the rule's, not learning's."
+                       if halved and not (significant and g_p > l_p) else ""))
+        headline["paired_vs_braked_base"] = {"gained": g_p, "lost": l_p, "sign_test_p": p_p}
+        for i, (g, l) in enumerate(counts_p):
+            paired[i] += f" (vs the braked base: +{g} / -{l})"
     img = os.path.relpath(Path(a.plot).resolve(), Path(a.doc).resolve().parent)
     scratch_steps = a.steps if a.scratch_steps is None else a.scratch_steps
     scratch_text = ("" if scratch_steps == a.steps else
@@ -531,7 +541,7 @@ observation, uniform random actions for the first 1000 steps{scratch_text}. Test
 {seed_row(f'{A} from scratch', scr_runs, scr_m, scr_lo, scr_hi)}
 
 {verdict} Paired with the base policy on the same test episodes (episodes the residual agent gains / loses):
-{'; '.join(paired)}.
+{'; '.join(paired)}; {paired_b}.
 
 Per family (successes / episodes; residual and scratch pooled over the {len(seeds)} seeds):
 
@@ -553,6 +563,14 @@ Episode outcomes (pooled):
 
 ![learning curves]({img})
 """
+    Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+    with open(a.json, "w") as fh:
+        json.dump(headline, fh, indent=1)
+        fh.write("\n")
+    with open(out / "results.json", "w") as fh:
+        json.dump({"headline": headline, "base_policy": base_test, "base_policy_eval_seeds": base_eval,
+                   "braked_base_policy": prior_test,
+                   "agents": results, "args": vars(a)}, fh, indent=1, default=str)
     write_doc(Path(a.doc), block, a.block)
     print(f"wrote {a.doc}, {a.json}, {a.plot}, {out / 'results.json'} ({total_min:.1f} min)", flush=True)
     return 0

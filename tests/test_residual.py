@@ -490,3 +490,16 @@ def test_experiment_reuses_a_run_saved_before_a_config_field_was_added(tmp_path)
     assert not _finished_run(tmp_path, {**cfg, "base_brake": (60.0, 20.0, 2.0)})
     (tmp_path / "best_model.zip").unlink()
     assert not _finished_run(tmp_path, cfg)
+
+
+def test_paired_counts_and_sign_test_of_the_experiment_report():
+    from door_gym_lab.residual_experiment import paired_counts
+
+    ref = {"successes": [True, True, False, False, True, False]}
+    runs = [{"successes": [True, False, True, True, True, False]},  # +2 / -1
+            {"successes": [True, True, True, False, True, True]}]  # +2 / -0
+    counts, p = paired_counts(runs, ref)
+    assert counts == [(2, 1), (2, 0)]
+    # pooled 4 wins / 1 loss: two-sided binomial P(X <= 1 or X >= 4 | n=5) = 12/32
+    assert p == pytest.approx(12 / 32)
+    assert paired_counts([ref], ref) == ([(0, 0)], 1.0)
