@@ -341,7 +341,10 @@ def main(argv=None) -> int:
     version = code_version()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    env_kwargs = json.loads(a.env_kwargs)
+    try:
+        env_kwargs = json.loads(a.env_kwargs)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-kwargs must be a JSON object such as '{{\"max_force\": 60}}', got {a.env_kwargs!r} ({exc})") from None
     if not isinstance(env_kwargs, dict):
         raise ValueError(f"--env-kwargs must be a JSON object, got {a.env_kwargs!r}")
     common = dict(env_id=a.env, env_kwargs=env_kwargs, algo=a.algo, learning_rate=a.lr, scale=a.scale, net_arch=[int(x) for x in a.net_arch.split(",")],
