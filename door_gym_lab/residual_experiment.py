@@ -18,8 +18,14 @@ What it does (all numbers in the report are computed here):
 3. evaluates every final agent through ``door_gym_lab.train_residual.load_agent`` (raw env
    observations, as the evaluation runner does) on the same test episodes;
 4. plots the learning curves (``--plot``), writes the results block of ``--doc`` (between
-   ``<!-- BEGIN RESULTS -->`` and ``<!-- END RESULTS -->``), the headline numbers to ``--json`` and
-   everything to ``OUT/results.json``.
+   ``<!-- BEGIN RESULTS -->`` and ``<!-- END RESULTS -->``; ``--block NAME`` for another block), the
+   headline numbers to ``--json`` and everything to ``OUT/results.json``.
+
+With ``--base-brake f_stop,width,lead`` (speed mode) the residual's base policy is the classical
+pipeline inside the hand-written ``door_gym_lab.force_brake.ForceBrake``; the braked base alone is
+then evaluated on the same test episodes too, and the report says, by a paired sign test, whether
+learning changed the rule's result. ``--reuse`` tests finished runs of the same configuration again
+instead of training them.
 """
 
 from __future__ import annotations
