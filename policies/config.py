@@ -383,6 +383,11 @@ class MechanismTypeConfig:
     a 0.10 m chord bows 1.25 mm (line RMS ~0.4 mm, twice ``line_tolerance``), so only a slider
     gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
     the grip), then no longer turns the angular planner on (see docs/policy.md)."""
+    rotation_ratio: float | None = None
+    """v2.3 (off: None): a revolute decision also needs the hand's measured rotation about the
+    fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
+    (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
+    grasp slipping does not turn the hand). See docs/policy.md."""
     hinge_feedforward: bool = False
     """Once revolute, add the panel's own rotation rate |v| / R about the fitted hinge axis to the
     angular velocity of eq. 5.6 (feed-forward; eq. 5.6 stays the feedback). Off: measured on the
@@ -396,6 +401,8 @@ class MechanismTypeConfig:
             raise ValueError(f"MechanismTypeConfig.window_points must be an int >= 5, got {self.window_points!r}")
         if self.prismatic_min_radius <= self.revolute_max_radius:
             raise ValueError("MechanismTypeConfig.prismatic_min_radius must exceed revolute_max_radius")
+        if self.rotation_ratio is not None and not (self.rotation_ratio > 0 and math.isfinite(self.rotation_ratio)):
+            raise ValueError(f"MechanismTypeConfig.rotation_ratio must be None or a finite number > 0, got {self.rotation_ratio!r}")
         if self.prismatic_lock_path is not None and not (self.prismatic_lock_path > 0 and math.isfinite(self.prismatic_lock_path)):
             raise ValueError(f"MechanismTypeConfig.prismatic_lock_path must be None or a finite number > 0 [m], "
                              f"got {self.prismatic_lock_path!r}")

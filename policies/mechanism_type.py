@@ -61,6 +61,7 @@ class MechanismTypeClassifier:
 
     def reset(self) -> None:
         self._points: list[tuple[float, float, float]] = []
+        self._rotations: list[np.ndarray | None] = []  # hand orientation (world) at each point
         self._since_fit = 0
         self.kind = "unknown"
         self.locked = False  # a prismatic decision over MechanismTypeConfig.prismatic_lock_path
@@ -68,9 +69,10 @@ class MechanismTypeClassifier:
         self.line_rms = math.nan
         self.axis_world: np.ndarray | None = None  # hinge axis (unit, world) once revolute
 
-    def update(self, p_world: np.ndarray) -> str:
-        """Log the EE position (3,) [m] if it moved ``point_spacing`` since the last point; refit
-        every third new point. Returns the current decision."""
+    def update(self, p_world: np.ndarray, R_world: np.ndarray | None = None) -> str:
+        """Log the EE position (3,) [m] (and orientation ``R_world`` (3, 3), for
+        ``MechanismTypeConfig.rotation_ratio``) if it moved ``point_spacing`` since the last point;
+        refit every third new point. Returns the current decision."""
         c = self.config
         if self.locked:
             return self.kind
@@ -81,8 +83,12 @@ class MechanismTypeClassifier:
             if (x - lx) ** 2 + (y - ly) ** 2 + (z - lz) ** 2 < c.point_spacing ** 2:
                 return self.kind
         pts.append((x, y, z))
+        if c.rotation_ratio is not None:
+            self._rotations.append(None if R_world is None else np.array(R_world, dtype=float))
         if len(pts) > c.window_points:
             pts.pop(0)
+            if self._rotations:
+                self._rotations.pop(0)
         self._since_fit += 1
         if self._since_fit < 3 or len(pts) < 5:
             return self.kind
@@ -98,7 +104,8 @@ class MechanismTypeClassifier:
             self.locked = c.prismatic_lock_path is not None and chord >= c.prismatic_lock_path
         elif (c.revolute_min_radius < self.radius < c.revolute_max_radius
               and abs(self.radius - previous) < c.radius_consistency * self.radius
-              and self.line_rms > c.residual_ratio * circle_rms):
+              and self.line_rms > c.residual_ratio * circle_rms
+              and self._hand_turns_with_the_arc(chord, axis)):
             # ... and the circle explains the path much better than a line (with measurement
             # noise both residuals are the noise on a straight path, whatever radius the fit finds)
             # a hinge's arc gives the same radius fit after fit; a slider's path bent once (the
@@ -106,3 +113,25 @@ class MechanismTypeClassifier:
             self.kind = "revolute"
             self.axis_world = axis
         return self.kind
+
+    def _hand_turns_with_the_arc(self, chord: float, axis) -> bool:
+        """``rotation_ratio`` test: the hand's rotation about the fitted axis (first to last kept
+        point) is at least ``rotation_ratio`` x the arc's angle 2 asin(chord / 2R). True when off
+        or without orientations."""
+        ratio = self.config.rotation_ratio
+        if ratio is None or axis is None or not self._rotations or self._rotations[0] is None or self._rotations[-1] is None:
+            return True
+        arc = 2.0 * math.asin(min(1.0, chord / (2.0 * self.radius)))
+        return hand_rotation_about(self._rotations[0], self._rotations[-1], axis) >= ratio * arc
+
+
+def hand_rotation_about(R_first: np.ndarray, R_last: np.ndarray, axis: np.ndarray) -> float:
+    """Angle [rad] of the world-frame rotation R_last R_first^T projected on the unit ``axis``
+    (its rotation vector's component along it)."""
+    Rr = np.asarray(R_last, dtype=float) @ np.asarray(R_first, dtype=float).T
+    w = np.array([Rr[2, 1] - Rr[1, 2], Rr[0, 2] - Rr[2, 0], Rr[1, 0] - Rr[0, 1]])
+    angle = math.acos(max(-1.0, min(1.0, 0.5 * (float(np.trace(Rr)) - 1.0))))
+    s = math.sin(angle)
+    vec = w * (0.5 if s < 1e-9 else angle / (2.0 * s))
+    return float(vec @ np.asarray(axis, dtype=float))
+

@@ -267,7 +267,7 @@ class WholeBodyPlanner:
         if not self._typing:
             kind = "unknown"
         elif phase == "regular":
-            kind = self.classifier.update(m.p_world_ee)
+            kind = self.classifier.update(m.p_world_ee, m.R_world_ee)
         else:
             kind = self.classifier.kind
         if phase == "regular" and (not self._typing or kind == "revolute"):

@@ -203,6 +203,38 @@ def test_prismatic_lock_keeps_a_long_straight_path_prismatic_when_it_bends_later
         MechanismTypeConfig(prismatic_lock_path=-0.1)
 
 
+def test_rotation_ratio_types_an_arc_revolute_only_when_the_hand_turns_with_it():
+    """MechanismTypeConfig.rotation_ratio: a hinge's arc with the hand turning with the handle is
+    revolute; the same arc with the hand's orientation fixed (a slider's path bent by slip across
+    the bar) is not; hand_rotation_about is the rotation vector's component along the axis."""
+    from policies.mechanism_type import hand_rotation_about
+
+    def Rz(t):
+        c, s = math.cos(t), math.sin(t)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    assert hand_rotation_about(Rz(0.1), Rz(0.4), np.array([0.0, 0.0, 1.0])) == pytest.approx(0.3)
+    assert hand_rotation_about(Rz(0.0), Rz(0.3), np.array([0.0, 0.0, -1.0])) == pytest.approx(-0.3)
+    R = 0.6
+    arc = [(np.array([R * math.cos(s / R), R * math.sin(s / R), 0.85]), s / R) for s in np.linspace(0.0, 0.2, 250)]
+    kinds = {}
+    for ratio in (None, 0.25):
+        for turning in (True, False):
+            clf = MechanismTypeClassifier(MechanismTypeConfig(enabled=True, rotation_ratio=ratio))
+            for p, angle in arc:
+                clf.update(p, Rz(angle if turning else 0.0))
+            kinds[ratio, turning] = clf.kind
+    assert kinds[None, True] == kinds[None, False] == "revolute"
+    assert kinds[0.25, True] == "revolute" and kinds[0.25, False] != "revolute"
+    # without orientations the test is skipped (the decision by the path alone)
+    clf = MechanismTypeClassifier(MechanismTypeConfig(enabled=True, rotation_ratio=0.25))
+    for p, _ in arc:
+        clf.update(p)
+    assert clf.kind == "revolute"
+    with pytest.raises(ValueError, match="rotation_ratio"):
+        MechanismTypeConfig(rotation_ratio=0.0)
+
+
 class _SliderWorld:
     """A point hand on a frictionless slider along ``axis`` with a stop at 0 (opening > 0), held by
     a stiff spring across the axis: the force of the environment on the hand."""
