@@ -463,6 +463,10 @@ def test_braked_base_policy_is_the_zero_residual_of_the_speed_mode():
             break
     assert braked > 0, "with f_stop 20 N the rule should brake within 40 steps"
     assert np.any(obs[51:54] != 0)
+    from door_gym_lab.train_residual import parse_args
+
+    cli, *_ = parse_args(["--algo", "td3", "--residual-mode", "speed", "--scale", "1.0", "--base-brake", "60,20,2"])
+    assert cli.base_brake == (60.0, 20.0, 2.0) and parse_args([])[0].base_brake == ()
     with pytest.raises(ValueError, match="base_brake"):
         TrainConfig(base_brake=(60.0, 20.0))
     with pytest.raises(ValueError, match="base_brake"):
