@@ -18,6 +18,7 @@ an MLP sees values of order one. All wrappers are picklable (``copy.deepcopy``, 
 
 from __future__ import annotations
 
+import math
 import pickle
 from typing import Any, Mapping
 
@@ -49,13 +50,21 @@ def speed_factor(a, scale: float = 1.0, speed_range: tuple[float, float] = DEFAU
     return 1.0 + scale * np.where(a < 0.0, a * (1.0 - lo), a * (hi - 1.0))
 
 
+def check_speed_range(speed_range) -> tuple[float, float]:
+    """``speed_range`` as (lo, hi) floats, checked: 0 <= lo <= 1 <= hi < inf (``ValueError``)."""
+    try:
+        lo, hi = (float(v) for v in speed_range)
+    except (TypeError, ValueError):
+        lo = hi = math.nan
+    if not (0.0 <= lo <= 1.0 <= hi and math.isfinite(hi)):
+        raise ValueError(f"speed_range must be (lo, hi) with 0 <= lo <= 1 <= hi, got {speed_range!r}")
+    return lo, hi
+
+
 def _check_mode(mode: str, speed_range) -> tuple[float, float]:
     if mode not in RESIDUAL_MODES:
         raise ValueError(f"mode must be one of {RESIDUAL_MODES}, got {mode!r}")
-    lo, hi = (float(v) for v in speed_range)
-    if not (0.0 <= lo <= 1.0 <= hi and np.isfinite(hi)):
-        raise ValueError(f"speed_range must be (lo, hi) with 0 <= lo <= 1 <= hi, got {speed_range!r}")
-    return lo, hi
+    return check_speed_range(speed_range)
 
 #: Typical magnitude of each observation entry, per key (scalar or per element). Dividing by it
 #: gives values of order one (wrench: 20 N and 2 N m; torques: 20 N m; gripper opening: 4 cm).
@@ -314,9 +323,11 @@ class ResidualWrapper(gym.Wrapper):
 
     def _observation(self, obs):
         self._raw_obs = obs
-        wrench = _as_dict(obs)["wrench_ee"]
-        prev = wrench if self._prev_wrench is None else self._prev_wrench
-        self._prev_wrench = wrench
+        prev = None
+        if self._builder.include_prev_wrench:
+            wrench = _as_dict(obs)["wrench_ee"]
+            prev = wrench if self._prev_wrench is None else self._prev_wrench
+            self._prev_wrench = wrench
         if self.flat:
             return self._builder.flat(obs, self._base_action, self._direction, prev)
         return self._builder.dict(obs, self._base_action, self._direction, prev)
@@ -518,4 +529,4 @@ class ResidualAgent:
 
 
 __all__ = ["ResidualWrapper", "FlatObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
-           "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "default_base_policy"]
+           "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "check_speed_range", "default_base_policy"]

@@ -81,6 +81,7 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
     import gymnasium as gym
 
     import door_gym  # noqa: F401
+    from door_gym_lab.hard_baseline import outcome, play_episode
     from policies.classical import ClassicalPolicy
 
     env = gym.make(env_id, **(env_kwargs or {}))
@@ -88,16 +89,9 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
     policy = base if rule is None else ForceBrake(base, *rule)
     wins, outcomes, peaks = 0, Counter(), []
     for seed in seeds:
-        obs, info = env.reset(seed=seed)
-        policy.reset()
-        done = False
-        while not done:
-            action, _ = policy.predict(obs)
-            obs, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
-        ok = bool(info["is_success"])
-        wins += ok
-        outcomes["success" if ok else (info.get("failure_reason") or "timeout")] += 1
+        info = play_episode(env, policy, seed)
+        wins += bool(info["is_success"])
+        outcomes[outcome(info)] += 1
         peaks.append(float(info["peak_force"]))
     env.close()
     return {"success": wins / len(seeds), "wins": wins, "episodes": len(seeds), "outcomes": dict(outcomes),

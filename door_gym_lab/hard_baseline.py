@@ -5,6 +5,24 @@ from __future__ import annotations
 from typing import Any
 
 
+def play_episode(env, policy, seed: int) -> dict[str, Any]:
+    """One seeded episode of ``policy`` (``reset()`` and an SB3-style ``predict``) on ``env``;
+    returns the last step's ``info``."""
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    done = False
+    while not done:
+        action, _ = policy.predict(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+    return info
+
+
+def outcome(info: dict[str, Any]) -> str:
+    """"success", the env's failure reason, or "timeout"."""
+    return "success" if info.get("is_success") else (info.get("failure_reason") or "timeout")
+
+
 def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1",
                                  "door_gym/GentleAnyMechanism-v1"), episodes: int = 50,
                         seed: int = 10_000, controller: str = "c2") -> dict[str, dict[str, Any]]:
@@ -22,19 +40,13 @@ def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMe
         outcomes: dict[str, int] = {}
         wins = 0
         for ep in range(episodes):
-            obs, info = env.reset(seed=seed + ep)
-            pol.reset()
-            done = False
-            while not done:
-                action, _ = pol.predict(obs)
-                obs, _, terminated, truncated, info = env.step(action)
-                done = terminated or truncated
+            info = play_episode(env, pol, seed + ep)
             ok = bool(info.get("is_success"))
             wins += ok
             f = fam.setdefault(info["family"], [0, 0])
             f[0] += ok
             f[1] += 1
-            reason = "success" if ok else (info.get("failure_reason") or "timeout")
+            reason = outcome(info)
             outcomes[reason] = outcomes.get(reason, 0) + 1
         out[env_id] = {"success_rate": wins / episodes, "per_family": dict(sorted(fam.items())), "outcomes": outcomes}
     return out

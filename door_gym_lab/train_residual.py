@@ -50,7 +50,8 @@ import gymnasium as gym
 import numpy as np
 
 import door_gym  # noqa: F401  (registers the env ids)
-from door_gym.wrappers import RESIDUAL_MODES, FlatObservation, PeakForcePenalty, ResidualAgent, ResidualWrapper
+from door_gym.wrappers import (RESIDUAL_MODES, FlatObservation, PeakForcePenalty, ResidualAgent, ResidualWrapper,
+                               check_speed_range)
 
 try:
     import torch as th
@@ -635,9 +636,10 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.residual_mode must be one of {RESIDUAL_MODES}, got {self.residual_mode!r}")
         if self.residual_mode == "speed" and self.scale > 1.0:
             raise ValueError(f"TrainConfig.scale must be in (0, 1] with residual_mode 'speed', got {self.scale!r}")
-        sr = tuple(float(v) for v in self.speed_range)
-        if len(sr) != 2 or not (0.0 <= sr[0] <= 1.0 <= sr[1] < float("inf")):
-            raise ValueError(f"TrainConfig.speed_range must be (lo, hi) with 0 <= lo <= 1 <= hi, got {self.speed_range!r}")
+        try:
+            sr = check_speed_range(self.speed_range)
+        except ValueError as exc:
+            raise ValueError(f"TrainConfig.{exc}") from None
         object.__setattr__(self, "speed_range", sr)
         if self.base_brake:
             from door_gym_lab.force_brake import ForceBrake

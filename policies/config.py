@@ -378,13 +378,13 @@ class MechanismTypeConfig:
     line_tolerance: float = 2e-4
     """[m] RMS distance from the best line below which the path is a line, whatever the circle fit."""
     prismatic_lock_path: float | None = None
-    """[m] v2.3: a prismatic decision made over at least this chord (first to last kept point) is
+    """[m] (option, off by default) a prismatic decision made over at least this chord (first to last kept point) is
     final for the episode (None: never final). A hinge's arc is not straight over it: at R = 1 m
     a 0.10 m chord bows 1.25 mm (line RMS ~0.4 mm, twice ``line_tolerance``), so only a slider
     gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
     the grip), then no longer turns the angular planner on (see docs/policy.md)."""
     rotation_ratio: float | None = None
-    """v2.3 (off: None): a revolute decision also needs the hand's measured rotation about the
+    """(option, off by default: None) a revolute decision also needs the hand's measured rotation about the
     fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
     (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
     grasp slipping does not turn the hand). See docs/policy.md."""
@@ -520,7 +520,7 @@ class ForceRegulationConfig:
     max_turn_rate: float = 0.5
     """[rad/s] bound on the rotational compliance's rate."""
     nyquist_notch: bool = False
-    """v2.3: the speed factor and the lateral compliance act on the mean of the last two force
+    """(option, off by default) the speed factor and the lateral compliance act on the mean of the last two force
     samples, (F(k) + F(k-1)) / 2 (a zero at the Nyquist frequency), instead of F(k). Both are
     integral actions (a force sets a velocity) on a stiff grasp; against a stiff slider contact
     their loop gain passes 2 and the force grows in a period-2 oscillation (see docs/policy.md)."""
