@@ -263,10 +263,16 @@ class SplitterConfig:
 
     mid_range_rate: float | None = None
     """[1/s] gamma per second (gamma = mid_range_rate * dt, eq. 5.13); None: ``gamma`` per iteration."""
+    lcqp_backend: str = "projection"
+    """How c2's LCQP (eq. 5.30-5.39) is solved: "projection" (v2.3 default; its G is isotropic, so
+    the minimizer is the closed-form projection of G^-1 a onto the polygon) or "piqp" (the QP
+    solver, v1-v2.2). Same minimizer within piqp's tolerance (~1e-8)."""
 
     def __post_init__(self) -> None:
         if self.mid_range_rate is not None:
             _positive(self, "mid_range_rate")
+        if self.lcqp_backend not in ("projection", "piqp"):
+            raise ValueError(f"SplitterConfig.lcqp_backend must be 'projection' or 'piqp', got {self.lcqp_backend!r}")
         if self.controller not in CONTROLLERS:
             raise ValueError(f"SplitterConfig.controller must be one of {CONTROLLERS}, got {self.controller!r}")
         _positive(self, "c1", "c2", "beta", "lambda_rate")
@@ -304,8 +310,15 @@ class JointQPConfig:
     """[s] eq. 5.46 with this time in place of Delta T, (q_min + margin - q) / T: a joint
     approaches its limit at most at (distance / T), slowing down as it nears it, instead of
     reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T."""
+    solver: str = "active_set"
+    """How the QP is solved: "active_set" (v2.3 default: Kp dt + Kd is diagonal, so each torque row
+    is an interval on one joint and the QP is box-constrained; ``policies.joint_qp.solve_box_qp``,
+    exact, with piqp as the fallback) or "piqp" (piqp with the torque rows, v1-v2.2). Same
+    minimizer within piqp's tolerance."""
 
     def __post_init__(self) -> None:
+        if self.solver not in ("active_set", "piqp"):
+            raise ValueError(f"JointQPConfig.solver must be 'active_set' or 'piqp', got {self.solver!r}")
         _vector7(self, "kp", positive=True)
         _vector7(self, "kd", positive=True)
         if not (self.regularization > 0):
@@ -384,7 +397,7 @@ class MechanismTypeConfig:
     gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
     the grip), then no longer turns the angular planner on (see docs/policy.md)."""
     rotation_ratio: float | None = None
-    """(option, off by default: None) a revolute decision also needs the hand's measured rotation about the
+    """(v2.3 default preset: 0.25; None: off, this dataclass's default and v2.0-v2.2) a revolute decision also needs the hand's measured rotation about the
     fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
     (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
     grasp slipping does not turn the hand). See docs/policy.md."""
@@ -520,7 +533,7 @@ class ForceRegulationConfig:
     max_turn_rate: float = 0.5
     """[rad/s] bound on the rotational compliance's rate."""
     nyquist_notch: bool = False
-    """(option, off by default) the speed factor and the lateral compliance act on the mean of the last two force
+    """(v2.3 default preset: on, ``V2_FORCE``; off in this dataclass's default and v2.0-v2.2) the speed factor and the lateral compliance act on the mean of the last two force
     samples, (F(k) + F(k-1)) / 2 (a zero at the Nyquist frequency), instead of F(k). Both are
     integral actions (a force sets a velocity) on a stiff grasp; against a stiff slider contact
     their loop gain passes 2 and the force grows in a period-2 oscillation (see docs/policy.md)."""
@@ -654,7 +667,16 @@ V2_ANGULAR = AngularPlannerConfig(k=0.1)
 #: horizon and the search before the first pull it changed nothing on the standard tuning seeds
 #: (episode_seed(7 and 8, family, 0..29), 360/360 either way) and lost Hard sliding doors to a
 #: force oscillation against the Hard wrench delay (base 7: 26/30 with it, 28/30 without).
-V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.0, lateral_gain=0.002, torque_gain=0.05)
+#: v2.3: the Nyquist notch on (``nyquist_notch``), with ``MechanismTypeConfig.rotation_ratio`` 0.25
+#: (``V2_MECHANISM_TYPE``). Paired on fresh seeds (never used before) episode_seed(4000 and 5000,
+#: family, 0..49), one run each: standard c2 600/600 both, c4 599/600 -> 600/600 (the default's
+#: failure a cabinet door at 105 N); Hard c2 580 -> 581/600, c4 578 -> 583/600 (7 won, 1 lost);
+#: largest peaks lower (standard c2 cabinet 93 -> 85 N, room door 84 -> 55 N, sliding door 88 -> 70 N).
+V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.0, lateral_gain=0.002, torque_gain=0.05, nyquist_notch=True)
+#: v2.3: a revolute decision also needs the hand to turn with the arc (tuning seeds
+#: episode_seed(10, ...): sliding doors ever typed revolute 12/50 -> 0/50; see V2_FORCE for the
+#: fresh-seed check of v2.3).
+V2_MECHANISM_TYPE = MechanismTypeConfig(enabled=True, rotation_ratio=0.25)
 #: v2.2: eq. 5.46 over a 0.25 s horizon instead of one control step: the joints slow down as they
 #: near a limit. With the printed rows (reach the limit within Delta T) an arm joint ran into its
 #: hard stop at up to 1.8 rad/s while another sat on its limit (joint 5 at 2.897 rad, joint 2 then
@@ -687,7 +709,7 @@ class ClassicalPolicyConfig:
     splitter: SplitterConfig = field(default_factory=lambda: V2_SPLITTER)
     joint_qp: JointQPConfig = field(default_factory=lambda: V2_JOINT_QP)
     limits: RobotLimits = field(default_factory=RobotLimits)
-    mechanism_type: MechanismTypeConfig = field(default_factory=lambda: MechanismTypeConfig(enabled=True))
+    mechanism_type: MechanismTypeConfig = field(default_factory=lambda: V2_MECHANISM_TYPE)
     recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True, probe_at_start=True))
     force: ForceRegulationConfig = field(default_factory=lambda: V2_FORCE)
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import math
 import time
+from operator import mul as _mul
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
+from scipy.linalg.lapack import dposv as _dposv
 
 from ._records import lazy_piqp as _piqp
 from ._records import make
@@ -125,6 +127,121 @@ def _box_rows(q: list, qdot: list, joints: list, acc: bool, dt: float,
     return lower, upper, tuple(relaxed)
 
 
+_RHS_TEMPLATE: dict[int, np.ndarray] = {}  # n -> [0 | I] (n, n + 1), the right-hand side of solve_box_qp
+
+
+def _solve_small(A: list[list[float]], b: list[float]) -> list[float] | None:
+    """A x = b for a small symmetric positive definite A (lists), Gaussian elimination on floats
+    (no pivoting needed for SPD); None when a pivot is not positive."""
+    m = len(b)
+    A = [row[:] for row in A]
+    b = b[:]
+    for k in range(m):
+        pivot = A[k][k]
+        if not pivot > 0.0:
+            return None
+        row_k = A[k]
+        for r in range(k + 1, m):
+            f = A[r][k] / pivot
+            if f != 0.0:
+                row_r = A[r]
+                for j in range(k, m):
+                    row_r[j] -= f * row_k[j]
+                b[r] -= f * b[k]
+    x = [0.0] * m
+    for k in range(m - 1, -1, -1):
+        row_k = A[k]
+        x[k] = (b[k] - sum(map(_mul, row_k[k + 1:], x[k + 1:]))) / row_k[k]
+    return x
+
+
+def solve_box_qp(P: np.ndarray, c: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 max_iterations: int = 10) -> np.ndarray | None:
+    """argmin 1/2 x^T P x + c^T x s.t. lower <= x <= upper for a symmetric positive definite P
+    (n small), exact up to round-off, or None when it does not finish within ``max_iterations``
+    or P is not positive definite (the caller then uses the QP solver). Requires lower <= upper.
+
+    One LAPACK Cholesky solve (``dposv``; ~1/6 of ``np.linalg.solve``'s time on a 7x7) gives the
+    unconstrained minimizer x_u = -P^-1 c and P^-1; x_u is the answer when it lies in the box
+    (the common case). Otherwise, with the variables B held at their bounds t_B, the minimizer is
+    x = x_u - P^-1[:, B] mu with (P^-1)_BB mu = x_u,B - t_B, and the gradient P x + c is
+    -mu on B, zero elsewhere (the KKT conditions: mu <= 0 at a lower, mu >= 0 at an upper bound);
+    with more bounds than free variables the free ones' own system P_FF x_F = -(c_F + P_FB t_B)
+    is the smaller one to solve.
+    B is found by block principal pivoting (Judice and Pires 1994): every variable that breaks its
+    condition (a free one outside the box, a bound one with the wrong sign of mu) changes its
+    state at once while that lowers the count of broken conditions (3 tries without progress
+    allowed), else only the last one does (Murty's rule, which terminates for a positive definite
+    P). It starts from the clip pattern of x_u; the small systems are solved on Python floats. A
+    variable with lower == upper stays at its bound."""
+    n = len(c)
+    rhs = _RHS_TEMPLATE.get(n)
+    if rhs is None:
+        rhs = _RHS_TEMPLATE[n] = np.hstack([np.zeros((n, 1)), np.eye(n)])
+    rhs = rhs.copy()
+    rhs[:, 0] = -c
+    _, sol, info = _dposv(P, rhs)
+    if info != 0:
+        return None
+    xu = sol[:, 0]
+    xs, lo, hi = xu.tolist(), lower.tolist(), upper.tolist()
+    if all(lo[i] <= xs[i] <= hi[i] for i in range(n)):
+        return xu
+    Pi = sol[:, 1:].tolist()
+    Pl, cl = P.tolist(), c.tolist()
+    xu_l = xs
+    # state: -1 at lower, +1 at upper, 0 free; start from the clip pattern of x_u
+    state = [-1 if (lo[i] == hi[i] or xs[i] < lo[i]) else (1 if xs[i] > hi[i] else 0) for i in range(n)]
+    best, tries = n + 1, 3
+    scale = 1.0 + max(map(abs, xu_l))
+    for _ in range(max_iterations):
+        B = [i for i in range(n) if state[i] != 0]
+        t = [lo[i] if state[i] < 0 else hi[i] for i in B]
+        if 2 * len(B) <= n:  # few bounds: the multipliers' system (|B| x |B|)
+            mu = _solve_small([[Pi[i][j] for j in B] for i in B], [xu_l[i] - ti for i, ti in zip(B, t)])
+            if mu is None:
+                return None
+            xs = [xu_l[k] - sum(map(_mul, [Pi[k][j] for j in B], mu)) for k in range(n)]
+        else:  # many bounds: the free variables' system (|F| x |F|), mu = -(P x + c)_B
+            F = [i for i in range(n) if state[i] == 0]
+            xs = lo[:]
+            for i, ti in zip(B, t):
+                xs[i] = ti
+            if F:
+                x_f = _solve_small([[Pl[i][j] for j in F] for i in F],
+                                   [-cl[i] - sum(map(_mul, [Pl[i][j] for j in B], t)) for i in F])
+                if x_f is None:
+                    return None
+                for i, v in zip(F, x_f):
+                    xs[i] = v
+            mu = [-(cl[i] + sum(map(_mul, Pl[i], xs))) for i in B]
+        for i, ti in zip(B, t):
+            xs[i] = ti
+        tol = 1e-12 * scale
+        broken = []
+        mu_of = dict(zip(B, mu))
+        for i in range(n):
+            s = state[i]
+            if s == 0:
+                if xs[i] < lo[i] - tol:
+                    broken.append((i, -1))
+                elif xs[i] > hi[i] + tol:
+                    broken.append((i, 1))
+            elif lo[i] != hi[i] and (mu_of[i] > tol if s < 0 else mu_of[i] < -tol):
+                broken.append((i, 0))
+        if not broken:
+            return np.minimum(np.maximum(np.array(xs), lower), upper)  # round-off of the free ones
+        if len(broken) < best:
+            best, tries = len(broken), 3
+        elif tries > 0:
+            tries -= 1
+        else:
+            broken = broken[-1:]  # Murty's rule
+        for i, s in broken:
+            state[i] = s
+    return None
+
+
 class JointVelocityQP:
     """Eq. 5.40-5.57 solved with piqp DenseSolver, set up once and then ``update``d each step;
     re-set up after any non-solved status. The constant data (limits, eps I, G = Kp dt + Kd) are
@@ -220,6 +337,19 @@ class JointVelocityQP:
                     relaxed_joints=problem.relaxed_joints)
 
     def _solve(self, problem: JointQPProblem) -> tuple[np.ndarray | None, str]:
+        if self.config.solver == "active_set":
+            lower, upper = problem.lower, problem.upper
+            if problem.G is self._G:  # diagonal torque rows: intervals on the joints
+                lower = np.maximum(lower, problem.h_l / self.torque_gain)
+                upper = np.minimum(upper, problem.h_u / self.torque_gain)
+                upper = np.maximum(upper, lower)  # crossings within _FEAS_TOL (larger ones: infeasible_torque)
+            if problem.G is None or problem.G is self._G:
+                x = solve_box_qp(problem.P, problem.c, lower, upper)
+                if x is not None:
+                    return x, "solved"
+        return self._solve_piqp(problem)
+
+    def _solve_piqp(self, problem: JointQPProblem) -> tuple[np.ndarray | None, str]:
         piqp = _piqp()
         P = np.asfortranarray(problem.P)
         G = problem.G

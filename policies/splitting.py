@@ -86,6 +86,31 @@ def polygon_constraints(n_polygon: int, radius: float) -> tuple[np.ndarray, np.n
     return np.column_stack([np.cos(phi), np.sin(phi)]), np.full(n_polygon, float(radius))
 
 
+def project_onto_regular_polygon(x: float, y: float, radius: float, n_polygon: int) -> tuple[float, float]:
+    """Euclidean projection of (x, y) onto the N_p-gon {Delta : N Delta <= radius} of
+    :func:`polygon_constraints` (eq. 5.35-5.38), in closed form on Python floats.
+
+    The LCQP's G = (c2 + c1 lam^2) I is isotropic (eq. 5.33), so its constrained minimizer is this
+    projection of the unconstrained one G^-1 a (eq. 5.34). For a regular polygon the largest
+    n_i . p belongs to the normal nearest p's angle (k); p is inside when n_k . p <= radius,
+    else its projection is the foot on edge k or, beyond the edge's half-length
+    radius tan(pi / N_p), the edge's vertex in that direction (the normal cones of edge k and its
+    two vertices cover every outside point whose nearest normal is k)."""
+    step = 2.0 * math.pi / n_polygon
+    k = round(math.atan2(y, x) / step) % n_polygon
+    phi = k * step  # eq. 5.37
+    nx, ny = math.cos(phi), math.sin(phi)
+    excess = nx * x + ny * y - radius
+    if excess <= 0.0:
+        return x, y
+    t = ny * -x + nx * y  # coordinate along the edge (tangent [-sin phi, cos phi])
+    half = radius * math.tan(math.pi / n_polygon)
+    if -half <= t <= half:
+        return x - excess * nx, y - excess * ny
+    t = half if t > 0.0 else -half
+    return radius * nx - t * ny, radius * ny + t * nx
+
+
 def qcco_objective(delta: np.ndarray, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, c1: float, c2: float) -> float:
     """c1 ||hat v_des - lam Delta|| + c2 ||Delta - hat v_mid|| (eq. 5.16)."""
     return float(c1 * np.linalg.norm(v_hat_des - lam * delta) + c2 * np.linalg.norm(delta - v_hat_mid))
@@ -252,15 +277,18 @@ class LCQPSplitter(VelocitySplitter):
     s.t. N Delta <= beta |v| (N_p-gon, eq. 5.35-5.39), as the QP 1/2 Delta^T G Delta - a^T Delta
     with G = (c2 + c1 lam^2) I (5.33), a = c1 lam hat v_des + c2 hat v_mid (5.34).
 
-    ``backend="piqp"`` (default; set up once, then each step ``update``s G, a and the bound) or
-    ``"slsqp"`` (reference for benchmarks)."""
+    ``backend="projection"`` (default: G is isotropic, so the minimizer is the closed-form
+    projection of G^-1 a onto the polygon, :func:`project_onto_regular_polygon`; v2.3, ~1/4 of
+    piqp's time), ``"piqp"`` (the QP solver: set up once, then each step ``update``s G, a and the
+    bound; v1-v2.2's default) or ``"slsqp"`` (reference for benchmarks). The three agree within
+    the solvers' tolerances (tests/policies/test_splitting.py)."""
 
     name = "c2"
 
-    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float, backend: str = "piqp") -> None:
+    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float, backend: str = "projection") -> None:
         super().__init__(config, limits, control_dt)
-        if backend not in ("piqp", "slsqp"):
-            raise ValueError(f"backend must be 'piqp' or 'slsqp', got {backend!r}")
+        if backend not in ("projection", "piqp", "slsqp"):
+            raise ValueError(f"backend must be 'projection', 'piqp' or 'slsqp', got {backend!r}")
         self.backend = backend
         self.normals, _ = polygon_constraints(config.n_polygon, 1.0)
         self._normals_f = np.asfortranarray(self.normals)
@@ -277,6 +305,12 @@ class LCQPSplitter(VelocitySplitter):
         g = c.c2 + c.c1 * lam**2  # eq. 5.33
         if constraint is not None:
             return self._solve_rows(v_hat_des, v_hat_mid, lam, radius, g, constraint)
+        if self.backend == "projection":
+            c1_lam = c.c1 * lam
+            (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
+            x, y = project_onto_regular_polygon((c1_lam * d0 + c.c2 * m0) / g, (c1_lam * d1 + c.c2 * m1) / g,
+                                                radius, c.n_polygon)  # G^-1 a (eq. 5.33-5.34) onto 5.38
+            return np.array([x, y]), "solved"
         if self.backend == "slsqp":
             a = c.c1 * lam * v_hat_des + c.c2 * v_hat_mid  # eq. 5.34
             h = np.full(len(self.normals), radius)  # eq. 5.38
@@ -486,7 +520,7 @@ def make_splitter(config: ClassicalPolicyConfig, reference: bool = False) -> Vel
     if controller == "c1":
         return FixedBaseSplitter(*args)
     if controller == "c2":
-        return LCQPSplitter(*args, backend="slsqp" if reference else "piqp")
+        return LCQPSplitter(*args, backend="slsqp" if reference else config.splitter.lcqp_backend)
     if controller == "c3" or reference:
         return QCCOSplitter(*args)
     return SOCPSplitter(*args)

@@ -126,3 +126,73 @@ def test_limit_horizon_and_margin_of_the_position_rows():
     problem = qp.build(np.eye(6, 7), np.zeros(6), q, qdot, np.zeros(7))
     np.testing.assert_allclose(problem.lower[[1, 4]], lo[[1, 4]])
     np.testing.assert_allclose(problem.upper[[1, 4]], hi[[1, 4]])
+
+
+# ---------------------------------------------------------------- v2.3: the box QP (JointQPConfig.solver)
+
+
+def _kkt_residual(P, c, lower, upper, x):
+    """Largest violation of the box QP's KKT conditions at x (feasibility and the gradient's sign)."""
+    g = P @ x + c
+    viol = max(0.0, float(np.max(lower - x)), float(np.max(x - upper)))
+    free = (x > lower + 1e-9) & (x < upper - 1e-9)
+    viol = max(viol, float(np.max(np.abs(g[free]), initial=0.0)))
+    at_lo = (x <= lower + 1e-9) & (lower < upper)
+    at_hi = (x >= upper - 1e-9) & (lower < upper)
+    viol = max(viol, float(np.max(-g[at_lo], initial=0.0)), float(np.max(g[at_hi], initial=0.0)))
+    return viol
+
+
+def test_box_qp_meets_the_kkt_conditions_and_matches_piqp():
+    from policies.joint_qp import solve_box_qp
+
+    rng = np.random.default_rng(11)
+    qa = JointVelocityQP(CFG, LIMITS, DT)
+    qp = JointVelocityQP(JointQPConfig(solver="piqp"), LIMITS, DT)
+    n_active = n_exact = 0
+    for trial in range(300):
+        J, v, q, qdot, bias = random_instance(rng)
+        v = v * rng.choice([0.1, 1.0, 5.0])  # from interior to many active bounds
+        problem, infeasible = qa._assemble(J, v, q, qdot, bias)
+        if infeasible:
+            continue
+        lower = np.maximum(problem.lower, problem.h_l / qa.torque_gain)
+        upper = np.maximum(np.minimum(problem.upper, problem.h_u / qa.torque_gain), lower)
+        x = solve_box_qp(problem.P, problem.c, lower, upper, max_iterations=40)
+        assert x is not None, trial
+        n_exact += 1
+        scale = 1.0 + float(np.max(np.abs(problem.P @ x + problem.c)))
+        assert _kkt_residual(problem.P, problem.c, lower, upper, x) <= 1e-8 * scale, trial
+        n_active += not (np.all(x > lower) and np.all(x < upper))
+        ra, rp = qa.solve(J, v, q, qdot, bias), qp.solve(J, v, q, qdot, bias)
+        assert ra.status == rp.status, trial
+        if rp.ok:  # same minimizer: objective equal within piqp's tolerance, never worse
+            f = lambda z: 0.5 * z @ problem.P @ z + problem.c @ z  # noqa: E731
+            assert f(ra.qdot) <= f(rp.qdot) + 1e-9, trial
+            assert f(ra.qdot) == pytest.approx(f(rp.qdot), abs=1e-7)
+            if ra.status == "solved":  # (relaxed rows are not the printed box)
+                assert_feasible(ra.qdot, q, qdot, bias)
+    assert n_exact > 200 and n_active > 100  # the bounds were really exercised
+
+
+def test_box_qp_interior_case_is_the_unconstrained_minimizer_and_pinned_bounds_hold():
+    from policies.joint_qp import solve_box_qp
+
+    rng = np.random.default_rng(12)
+    A = rng.normal(size=(7, 7))
+    P = A @ A.T + 0.1 * np.eye(7)
+    c = rng.normal(size=7)
+    x = solve_box_qp(P, c, np.full(7, -1e3), np.full(7, 1e3))
+    np.testing.assert_allclose(x, np.linalg.solve(P, -c), rtol=1e-10, atol=1e-12)
+    lower, upper = np.full(7, -0.1), np.full(7, 0.1)
+    lower[2] = upper[2] = 0.05  # a pinned joint (a relaxed row of box_bounds) stays put
+    x = solve_box_qp(P, c, lower, upper, max_iterations=40)
+    assert x[2] == 0.05
+    assert _kkt_residual(P, c, lower, upper, x) <= 1e-9
+    # not positive definite: None (the joint QP then falls back to piqp)
+    assert solve_box_qp(-np.eye(7), c, lower, upper) is None
+
+
+def test_joint_qp_solver_field_is_checked():
+    with pytest.raises(ValueError, match="JointQPConfig.solver"):
+        JointQPConfig(solver="osqp")

@@ -99,7 +99,7 @@ def test_qcco_and_socp_reach_the_same_optimum():
         assert f3 == pytest.approx(f4, abs=1e-4), trial
 
 
-@pytest.mark.parametrize("backend", ["piqp", "slsqp"])
+@pytest.mark.parametrize("backend", ["projection", "piqp", "slsqp"])
 def test_lcqp_is_the_projected_minimizer_of_5_30(backend):
     rng = np.random.default_rng(2)
     cfg = SplitterConfig(c1=1.0, c2=1.0, n_polygon=32)
@@ -169,3 +169,25 @@ def test_zero_speed_and_zero_lambda_are_safe():
         res = splitter.split(np.array([0.05, 0, 0]), np.array([0.1, 0.0, 0.4]), np.ones((3, 7)), LIMITS.q_mid + 0.1, 0.05)
         assert res.ok and np.all(np.isfinite(res.v_base_base)), res.status
         np.testing.assert_allclose(res.v_base_base, [0.05, 0, 0], atol=1e-12)  # lambda = 0: all to the base
+
+
+@pytest.mark.parametrize("n_polygon", [3, 4, 5, 8, 32])
+def test_closed_form_polygon_projection_is_the_exact_projection(n_polygon):
+    """project_onto_regular_polygon (c2's default LCQP solve, v2.3) against the brute-force
+    projection onto the polygon's edges, from inside, near the boundary and far outside."""
+    from policies.splitting import project_onto_regular_polygon
+
+    rng = np.random.default_rng(n_polygon)
+    normals, _ = polygon_constraints(n_polygon, 1.0)
+    for _ in range(400):
+        radius = rng.uniform(0.001, 2.0)
+        x = rng.normal(size=2) * rng.choice([0.1, 1.0, 5.0]) * radius
+        got = project_onto_regular_polygon(float(x[0]), float(x[1]), radius, n_polygon)
+        np.testing.assert_allclose(got, project_onto_polygon(x, normals, radius), atol=1e-12 * (1 + np.linalg.norm(x)))
+
+
+def test_lcqp_backend_field_is_checked():
+    with pytest.raises(ValueError, match="SplitterConfig.lcqp_backend"):
+        SplitterConfig(lcqp_backend="osqp")
+    with pytest.raises(ValueError, match="backend"):
+        LCQPSplitter(SplitterConfig(), LIMITS, DT, backend="osqp")

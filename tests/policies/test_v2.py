@@ -386,12 +386,30 @@ def test_start_probe_sets_the_estimate_before_the_first_pull():
     assert result["initial"] and policy.diagnostics["recoveries"] == 0  # not counted as a recovery
 
 
+def _v22(config: ClassicalPolicyConfig) -> ClassicalPolicyConfig:
+    """``config`` with v2.3's changes undone (Nyquist notch off, no rotation_ratio, piqp for both
+    QPs): v2.2."""
+    return dataclasses.replace(config, force=dataclasses.replace(config.force, nyquist_notch=False),
+                               mechanism_type=dataclasses.replace(config.mechanism_type, rotation_ratio=None),
+                               joint_qp=dataclasses.replace(config.joint_qp, solver="piqp"),
+                               splitter=dataclasses.replace(config.splitter, lcqp_backend="piqp"))
+
+
+def test_v23_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
+    cfg = ClassicalPolicyConfig()
+    assert cfg.force.nyquist_notch and cfg.mechanism_type.rotation_ratio == 0.25
+    assert cfg.joint_qp.solver == "active_set" and cfg.splitter.lcqp_backend == "projection"
+    thesis = ClassicalPolicyConfig.thesis()
+    assert not thesis.force.enabled and not thesis.mechanism_type.enabled
+
+
 def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
     """v2.2 JointQPConfig.limit_horizon = 0.25 s. A room door (tuning episode base 8, #8) on which the
     printed eq. 5.46 (reach the limit within one step) drove joint 2 into its hard stop at ~1.8 rad/s
     while joint 5 sat on its limit: a one-step 283 N spike, excessive_force. With the horizon joint 2
     stays off its stop (joint 5 still touches its limit, slowly: measured peak |F| 36 N) and the
-    door opens."""
+    door opens. (v2.3: without the horizon joint 2 still hits its stop, but that episode stays below
+    the force limit; the failure is checked on v2.2, the release the horizon was measured on.)"""
     import mujoco
     from door_gym_lab.evaluate import episode_seed
 
@@ -420,6 +438,8 @@ def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
     assert info["peak_force"] < 60.0
     printed = dataclasses.replace(default, joint_qp=dataclasses.replace(default.joint_qp, limit_horizon=None))
     info, hits = run(printed)
+    assert "joint2" in hits, (info["failure_reason"], hits)
+    info, hits = run(_v22(printed))
     assert "joint2" in hits and info["failure_reason"] == "excessive_force", (info["failure_reason"], hits)
 
 
@@ -432,8 +452,8 @@ def test_nyquist_notch_removes_the_period_two_force_oscillation_on_a_stiff_slide
 
     env = gym.make(door_gym.FAMILY_TO_ID["sliding_door"])
     peaks = {}
-    for notch in (False, True):
-        cfg = ClassicalPolicyConfig()
+    for notch in (False, True):  # on v2.2, the release the notch was measured on (v2.3 has it on)
+        cfg = _v22(ClassicalPolicyConfig())
         cfg = dataclasses.replace(cfg, force=dataclasses.replace(cfg.force, nyquist_notch=notch))
         policy = ClassicalPolicy.for_env(env, config=cfg)
         obs, info = env.reset(seed=episode_seed(10, "sliding_door", 16))
