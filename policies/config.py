@@ -268,9 +268,16 @@ class SplitterConfig:
     the minimizer is the closed-form projection of G^-1 a onto the polygon) or "piqp" (the QP
     solver, v1-v2.2). Same minimizer within piqp's tolerance (~1e-8)."""
 
+    socp_backend: str = "exact"
+    """How c4's SOCP (eq. 5.17-5.29) is solved: "exact" (v2.3 default; the 2-D problem's minimizer in
+    closed form or by Newton's method along the disk's circle, certified by its KKT conditions,
+    clarabel where not certified) or "clarabel" (the conic solver, v1-v2.2)."""
+
     def __post_init__(self) -> None:
         if self.mid_range_rate is not None:
             _positive(self, "mid_range_rate")
+        if self.socp_backend not in ("exact", "clarabel"):
+            raise ValueError(f"SplitterConfig.socp_backend must be 'exact' or 'clarabel', got {self.socp_backend!r}")
         if self.lcqp_backend not in ("projection", "piqp"):
             raise ValueError(f"SplitterConfig.lcqp_backend must be 'projection' or 'piqp', got {self.lcqp_backend!r}")
         if self.controller not in CONTROLLERS:
@@ -794,6 +801,16 @@ class ClassicalPolicyConfig:
         balance (measured in docs/policy.md); alpha stays 0.1."""
         base = cls.thesis(control_dt=0.05, n_total=400)
         return replace(base, online=replace(base.online, cutoff_hz=1.0 / (20.0 * base.control_dt)))
+
+    @classmethod
+    def v2_2(cls) -> "ClassicalPolicyConfig":
+        """The previous release's default (policy v2.2), for paired comparisons with v2.3: no Nyquist
+        notch, no rotation ratio, piqp for c2's LCQP and for the joint QP, clarabel for c4's SOCP."""
+        base = cls()
+        return replace(base, force=replace(base.force, nyquist_notch=False),
+                       mechanism_type=replace(base.mechanism_type, rotation_ratio=None),
+                       joint_qp=replace(base.joint_qp, solver="piqp"),
+                       splitter=replace(base.splitter, lcqp_backend="piqp", socp_backend="clarabel"))
 
     @classmethod
     def real_robot(cls) -> "ClassicalPolicyConfig":

@@ -111,6 +111,66 @@ def project_onto_regular_polygon(x: float, y: float, radius: float, n_polygon: i
     return radius * nx - t * ny, radius * ny + t * nx
 
 
+def solve_qcco_on_the_disk(v_hat_des: tuple[float, float], v_hat_mid: tuple[float, float], lam: float, radius: float,
+                           c1: float, c2: float, max_iterations: int = 30) -> tuple[float, float] | None:
+    """argmin c1 ||lam D - v_hat_des|| + c2 ||D - v_hat_mid|| s.t. ||D|| <= radius (eq. 5.16-5.17, the
+    problem of c3 and c4) on Python floats, or None when not certified (the caller then uses the
+    conic solver). c4's default solve (v2.3, ``SplitterConfig.socp_backend``).
+
+    With lam != 0 the objective is w1 ||D - p|| + w2 ||D - m||, w1 = c1 |lam|, p = v_hat_des / lam,
+    w2 = c2, m = v_hat_mid: a weighted sum of distances to two points, minimized (without the disk)
+    at the heavier point (w1 (|D - p|) + w2 |D - m| >= w2 |p - m| when w2 >= w1, with equality at m).
+    If that point lies in the disk it is the answer. Otherwise the minimizer is on the circle
+    D = radius (cos t, sin t): Newton's method on the derivative of the objective along the circle,
+    from the heavier point's angle, and the result is certified by the KKT conditions of the convex
+    problem (tangential gradient zero, gradient pointing into the disk: grad f = -mu D, mu >= 0)."""
+    (d0, d1), (m0, m1) = v_hat_des, v_hat_mid
+    R = radius
+    if not R > 0.0:
+        return None
+    if lam == 0.0:  # the first term is constant: project m onto the disk
+        n = math.hypot(m0, m1)
+        return (m0, m1) if n <= R else (m0 * R / n, m1 * R / n)
+    w1, w2 = c1 * abs(lam), c2
+    p0, p1 = d0 / lam, d1 / lam
+    if w2 >= w1:
+        h0, h1 = m0, m1
+    else:
+        h0, h1 = p0, p1
+    nh = math.hypot(h0, h1)
+    if nh <= R:
+        return (h0, h1)
+    t = math.atan2(h1, h0)
+    scale = (w1 + w2) * R
+    for _ in range(max_iterations):
+        ct, st = math.cos(t), math.sin(t)
+        x0, x1 = R * ct, R * st
+        g1 = g2 = 0.0
+        grad0 = grad1 = 0.0
+        for w, q0, q1 in ((w1, p0, p1), (w2, m0, m1)):
+            e0, e1 = x0 - q0, x1 - q1
+            h = math.hypot(e0, e1)
+            if not h > 1e-15 * (1.0 + R):
+                return None  # at a point: not differentiable there
+            hd = (e0 * -x1 + e1 * x0) / h  # (x - q) . x' / h, x' = R (-sin t, cos t)
+            hdd = (R * R - (e0 * x0 + e1 * x1)) / h - hd * hd / h
+            g1 += w * hd
+            g2 += w * hdd
+            grad0 += w * e0 / h
+            grad1 += w * e1 / h
+        if abs(g1) <= 1e-13 * scale:
+            if grad0 * x0 + grad1 * x1 <= 1e-12 * scale:  # KKT: grad f = -mu x, mu >= 0
+                return (x0, x1)
+            return None
+        if g2 > 0.0:
+            step = -g1 / g2
+            step = max(-0.5, min(0.5, step))
+        else:
+            step = -0.1 if g1 > 0 else 0.1
+        t += step
+    return None
+
+
 def qcco_objective(delta: np.ndarray, v_hat_des: np.ndarray, v_hat_mid: np.ndarray, lam: float, c1: float, c2: float) -> float:
     """c1 ||hat v_des - lam Delta|| + c2 ||Delta - hat v_mid|| (eq. 5.16)."""
     return float(c1 * np.linalg.norm(v_hat_des - lam * delta) + c2 * np.linalg.norm(delta - v_hat_mid))
@@ -424,7 +484,12 @@ class SOCPSplitter(VelocitySplitter):
     lambda entries and h), which skips the setup (equilibration, symbolic factorization) and the
     scipy.sparse construction of a fresh solver each step. The update reuses the first problem's
     equilibration, so the result differs from a fresh setup's within clarabel's tolerances (both
-    are equally close to the exact optimum)."""
+    are equally close to the exact optimum).
+
+    v2.3 (``backend="exact"``, ``SplitterConfig.socp_backend``): the same optimum from
+    :func:`solve_qcco_on_the_disk` (closed form or Newton along the circle, certified by the KKT
+    conditions), clarabel only where that is not certified (~0.1 % of random problems, none seen in
+    episodes); ``"clarabel"`` always solves the conic program (v1-v2.2)."""
 
     name = "c4"
 
@@ -435,8 +500,12 @@ class SOCPSplitter(VelocitySplitter):
     _G_INDICES = np.array([0, 3, 1, 4, 7, 2, 5, 8], dtype=np.int64)
     _G_INDPTR = np.array([0, 1, 2, 5, 8], dtype=np.int64)
 
-    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float) -> None:
+    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float, backend: str | None = None) -> None:
         super().__init__(config, limits, control_dt)
+        backend = config.socp_backend if backend is None else backend
+        if backend not in ("exact", "clarabel"):
+            raise ValueError(f"backend must be 'exact' or 'clarabel', got {backend!r}")
+        self.backend = backend
         self._solver = None
         self._G_data = np.full(8, -1.0)
         self._h = np.zeros(9)
@@ -465,6 +534,12 @@ class SOCPSplitter(VelocitySplitter):
             return np.zeros(2), "zero_speed"
         if constraint is not None:
             return self._solve_rows(v_hat_des, v_hat_mid, lam, radius, constraint)
+        if self.backend == "exact":
+            c = self.config
+            delta = solve_qcco_on_the_disk(np.asarray(v_hat_des, dtype=float).tolist(),
+                                           np.asarray(v_hat_mid, dtype=float).tolist(), float(lam), radius, c.c1, c.c2)
+            if delta is not None:
+                return np.array(delta), "solved"
         data, h = self._G_data, self._h
         data[2] = data[5] = -lam  # eq. 5.27
         (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()

@@ -191,3 +191,45 @@ def test_lcqp_backend_field_is_checked():
         SplitterConfig(lcqp_backend="osqp")
     with pytest.raises(ValueError, match="backend"):
         LCQPSplitter(SplitterConfig(), LIMITS, DT, backend="osqp")
+
+
+def test_exact_socp_solve_is_the_conic_optimum():
+    """c4's default solve (v2.3: solve_qcco_on_the_disk) against clarabel on random instances of
+    eq. 5.16-5.17, weights and lambda of both signs: feasible, never a worse objective than
+    clarabel's point (after clipping its tolerance-level infeasibility), and certified almost always."""
+    from policies.splitting import solve_qcco_on_the_disk
+
+    rng = np.random.default_rng(5)
+    uncertified = 0
+    for trial in range(600):
+        c1, c2 = (1.0, 1.0) if trial % 2 else (rng.uniform(0.2, 3.0), rng.uniform(0.2, 3.0))
+        v_des = rng.normal(size=2) * rng.choice([0.01, 0.05, 0.2])
+        v_mid = rng.normal(size=2) * rng.choice([0.001, 0.05, 0.5])
+        lam = rng.uniform(-1.5, 1.5) if trial % 3 == 0 else rng.uniform(0.03, 0.6)
+        radius = rng.uniform(0.001, 0.06)
+        x = solve_qcco_on_the_disk(v_des.tolist(), v_mid.tolist(), lam, radius, c1, c2)
+        if x is None:
+            uncertified += 1
+            continue
+        x = np.array(x)
+        assert np.linalg.norm(x) <= radius * (1 + 1e-12), trial
+        conic = SOCPSplitter(SplitterConfig(controller="c4", c1=c1, c2=c2, socp_backend="clarabel"), LIMITS, DT)
+        y, status = conic._solve(v_des, v_mid, lam, radius)
+        assert status == "solved"
+        y = y * min(1.0, radius / np.linalg.norm(y))
+        f = lambda d: qcco_objective(d, v_des, v_mid, lam, c1, c2)  # noqa: E731
+        assert f(x) <= f(y) + 1e-12, trial
+        assert f(x) == pytest.approx(f(y), abs=1e-6)
+    assert uncertified <= 3
+    # the splitter falls back to clarabel where the exact solve is not certified, so it always solves
+    exact = SOCPSplitter(SplitterConfig(controller="c4"), LIMITS, DT)
+    assert exact.backend == "exact"
+    delta, status = exact._solve(np.array([0.03, 0.0]), np.array([0.0, 0.02]), 0.0, 0.01)  # lambda = 0
+    assert status == "solved" and np.allclose(delta, [0.0, 0.01])
+
+
+def test_socp_backend_field_is_checked():
+    with pytest.raises(ValueError, match="SplitterConfig.socp_backend"):
+        SplitterConfig(socp_backend="ecos")
+    with pytest.raises(ValueError, match="backend"):
+        SOCPSplitter(SplitterConfig(), LIMITS, DT, backend="ecos")

@@ -388,19 +388,21 @@ def test_start_probe_sets_the_estimate_before_the_first_pull():
 
 def _v22(config: ClassicalPolicyConfig) -> ClassicalPolicyConfig:
     """``config`` with v2.3's changes undone (Nyquist notch off, no rotation_ratio, piqp for both
-    QPs): v2.2."""
+    QPs): v2.2 (as ``ClassicalPolicyConfig.v2_2()`` for the default)."""
     return dataclasses.replace(config, force=dataclasses.replace(config.force, nyquist_notch=False),
                                mechanism_type=dataclasses.replace(config.mechanism_type, rotation_ratio=None),
                                joint_qp=dataclasses.replace(config.joint_qp, solver="piqp"),
-                               splitter=dataclasses.replace(config.splitter, lcqp_backend="piqp"))
+                               splitter=dataclasses.replace(config.splitter, lcqp_backend="piqp", socp_backend="clarabel"))
 
 
 def test_v23_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
     cfg = ClassicalPolicyConfig()
     assert cfg.force.nyquist_notch and cfg.mechanism_type.rotation_ratio == 0.25
     assert cfg.joint_qp.solver == "active_set" and cfg.splitter.lcqp_backend == "projection"
+    assert cfg.splitter.socp_backend == "exact"
     thesis = ClassicalPolicyConfig.thesis()
     assert not thesis.force.enabled and not thesis.mechanism_type.enabled
+    assert ClassicalPolicyConfig.v2_2() == _v22(cfg)
 
 
 def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
