@@ -368,8 +368,10 @@ class LCQPSplitter(VelocitySplitter):
         if self.backend == "projection":
             c1_lam = c.c1 * lam
             (d0, d1), (m0, m1) = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
-            x, y = project_onto_regular_polygon((c1_lam * d0 + c.c2 * m0) / g, (c1_lam * d1 + c.c2 * m1) / g,
-                                                radius, c.n_polygon)  # G^-1 a (eq. 5.33-5.34) onto 5.38
+            x, y = (c1_lam * d0 + c.c2 * m0) / g, (c1_lam * d1 + c.c2 * m1) / g  # G^-1 a (eq. 5.33-5.34)
+            if not math.isfinite(x + y + radius):
+                return None, "projection_non_finite"
+            x, y = project_onto_regular_polygon(x, y, radius, c.n_polygon)  # onto the polygon of 5.38
             return np.array([x, y]), "solved"
         if self.backend == "slsqp":
             a = c.c1 * lam * v_hat_des + c.c2 * v_hat_mid  # eq. 5.34
@@ -536,8 +538,10 @@ class SOCPSplitter(VelocitySplitter):
             return self._solve_rows(v_hat_des, v_hat_mid, lam, radius, constraint)
         if self.backend == "exact":
             c = self.config
-            delta = solve_qcco_on_the_disk(np.asarray(v_hat_des, dtype=float).tolist(),
-                                           np.asarray(v_hat_mid, dtype=float).tolist(), float(lam), radius, c.c1, c.c2)
+            des, mid = np.asarray(v_hat_des, dtype=float).tolist(), np.asarray(v_hat_mid, dtype=float).tolist()
+            if not math.isfinite(sum(des) + sum(mid) + lam + radius):
+                return None, "non_finite_input"
+            delta = solve_qcco_on_the_disk(des, mid, float(lam), radius, c.c1, c.c2)
             if delta is not None:
                 return np.array(delta), "solved"
         data, h = self._G_data, self._h

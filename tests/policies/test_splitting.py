@@ -233,3 +233,12 @@ def test_socp_backend_field_is_checked():
         SplitterConfig(socp_backend="ecos")
     with pytest.raises(ValueError, match="backend"):
         SOCPSplitter(SplitterConfig(), LIMITS, DT, backend="ecos")
+
+
+@pytest.mark.parametrize("controller", ["c2", "c4"])
+def test_exact_solves_fall_back_safely_on_non_finite_input(controller):
+    """A NaN in the split's input gives the safe split (all to the arm), never an exception."""
+    splitter = make_splitter(ClassicalPolicyConfig(splitter=SplitterConfig(controller=controller)))
+    v_des = np.array([np.nan, 0.01, 0.0])
+    result = splitter.split(v_des, np.array([0.6, 0.2, 0.4]), np.zeros((3, 7)), LIMITS.q_mid, 0.05)
+    assert not result.ok and "non_finite" in result.status, result.status
