@@ -4,7 +4,10 @@ min_zeta ||J zeta - v_total||^2 + eps ||zeta||^2      (eq. 5.41, plus the regula
 s.t. lower <= zeta <= upper                            (eq. 5.49-5.50: position, velocity, acceleration)
      tau_min + Kd qdot - bias <= (Kp dt + Kd) zeta <= tau_max + Kd qdot - bias   (eq. 5.53)
 
-with bias = Coriolis + gravity torque (7,) [Nm]. Failure never raises: the result carries
+with bias = Coriolis + gravity torque (7,) [Nm]. Kp dt + Kd is diagonal, so each torque row is an
+interval on one joint: v2.3 intersects them with the box and solves the box QP exactly
+(:func:`solve_box_qp`, ``JointQPConfig.solver="active_set"``), with piqp on the full problem as the
+fallback and as ``solver="piqp"`` (v1-v2.2). Failure never raises: the result carries
 qdot = zeros and a status. Statuses: "solved", "solved_relaxed" (some box bounds crossed and
 were relaxed, see ``JointQPResult.relaxed_joints``), "infeasible_torque" (the torque rows
 cannot be met inside the box), "failed_<solver status>" / "failed_exception:<type>".
