@@ -59,6 +59,10 @@ class JointQPProblem:
     h_l: np.ndarray | None
     h_u: np.ndarray | None
     relaxed_joints: tuple[int, ...]
+    box_lower: np.ndarray | None = None
+    """(7,) the box intersected with the torque rows (each an interval on one joint: G is
+    diagonal), what ``solve_box_qp`` solves over; None: not built."""
+    box_upper: np.ndarray | None = None
 
 
 def box_bounds(
@@ -297,7 +301,7 @@ class JointVelocityQP:
         # The bounds on Python floats (eqs. 5.46-5.50: _box_rows), then the torque rows per joint.
         lower, upper, relaxed = _box_rows(q_l, qdot_l, self._joint_constants, self._a_max_dt is not None,
                                           self.control_dt, self._limit_horizon)
-        h_l, h_u, infeasible, tol = [], [], False, _FEAS_TOL
+        h_l, h_u, box_l, box_u, infeasible, tol = [], [], [], [], False, _FEAS_TOL
         if torque:
             for lo, hi, qdi, bi, (_, _, _, _, _, tau_min, tau_max, kd, gain) in zip(
                     lower, upper, qdot_l, bias_l, self._joint_constants):
@@ -306,15 +310,20 @@ class JointVelocityQP:
                 h_l.append(hl)
                 h_u.append(hu)
                 t_lo, t_hi = hl / gain, hu / gain
-                if (t_lo if t_lo >= lo else lo) > (t_hi if t_hi <= hi else hi) + tol:
+                b_lo, b_hi = (t_lo if t_lo >= lo else lo), (t_hi if t_hi <= hi else hi)  # box and torque row
+                if b_lo > b_hi + tol:
                     infeasible = True
-        if torque:  # (one fromiter is cheaper than four np.array of lists)
-            lower, upper, h_l, h_u = np.fromiter(lower + upper + h_l + h_u, float, 28).reshape(4, 7)
+                box_l.append(b_lo)
+                box_u.append(b_hi if b_hi >= b_lo else b_lo)  # crossings within tol (larger: infeasible)
+        if torque:  # (one fromiter is cheaper than six np.array of lists)
+            lower, upper, h_l, h_u, box_l, box_u = np.fromiter(lower + upper + h_l + h_u + box_l + box_u, float, 42).reshape(6, 7)
             G = self._G
         else:
             lower, upper = np.fromiter(lower + upper, float, 14).reshape(2, 7)
             G = h_l = h_u = None
-        problem = make(JointQPProblem, P=P, c=c, lower=lower, upper=upper, G=G, h_l=h_l, h_u=h_u, relaxed_joints=relaxed)
+            box_l, box_u = lower, upper
+        problem = make(JointQPProblem, P=P, c=c, lower=lower, upper=upper, G=G, h_l=h_l, h_u=h_u, relaxed_joints=relaxed,
+                       box_lower=box_l, box_upper=box_u)
         return problem, infeasible
 
     def solve(self, J: np.ndarray, v_total: np.ndarray, q: np.ndarray, qdot: np.ndarray, bias_torque: np.ndarray) -> JointQPResult:
@@ -340,14 +349,9 @@ class JointVelocityQP:
                     relaxed_joints=problem.relaxed_joints)
 
     def _solve(self, problem: JointQPProblem) -> tuple[np.ndarray | None, str]:
-        if self.config.solver == "active_set":
-            lower, upper = problem.lower, problem.upper
-            if problem.G is self._G:  # diagonal torque rows: intervals on the joints
-                lower = np.maximum(lower, problem.h_l / self.torque_gain)
-                upper = np.minimum(upper, problem.h_u / self.torque_gain)
-                upper = np.maximum(upper, lower)  # crossings within _FEAS_TOL (larger ones: infeasible_torque)
-            if problem.G is None or problem.G is self._G:
-                x = solve_box_qp(problem.P, problem.c, lower, upper)
+        if self.config.solver == "active_set" and problem.box_lower is not None:
+            if problem.G is None or problem.G is self._G:  # torque rows (diagonal) already in the box
+                x = solve_box_qp(problem.P, problem.c, problem.box_lower, problem.box_upper)
                 if x is not None:
                     return x, "solved"
         return self._solve_piqp(problem)
