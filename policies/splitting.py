@@ -337,16 +337,17 @@ class LCQPSplitter(VelocitySplitter):
     s.t. N Delta <= beta |v| (N_p-gon, eq. 5.35-5.39), as the QP 1/2 Delta^T G Delta - a^T Delta
     with G = (c2 + c1 lam^2) I (5.33), a = c1 lam hat v_des + c2 hat v_mid (5.34).
 
-    ``backend="projection"`` (default: G is isotropic, so the minimizer is the closed-form
-    projection of G^-1 a onto the polygon, :func:`project_onto_regular_polygon`; v2.3, ~1/4 of
-    piqp's time), ``"piqp"`` (the QP solver: set up once, then each step ``update``s G, a and the
+    ``backend`` (None: ``config.lcqp_backend``): ``"projection"`` (v2.3 default: G is isotropic,
+    so the minimizer is the closed-form projection of G^-1 a onto the polygon,
+    :func:`project_onto_regular_polygon`; ~1/6 of piqp's time), ``"piqp"`` (the QP solver: set up once, then each step ``update``s G, a and the
     bound; v1-v2.2's default) or ``"slsqp"`` (reference for benchmarks). The three agree within
     the solvers' tolerances (tests/policies/test_splitting.py)."""
 
     name = "c2"
 
-    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float, backend: str = "projection") -> None:
+    def __init__(self, config: SplitterConfig, limits: RobotLimits, control_dt: float, backend: str | None = None) -> None:
         super().__init__(config, limits, control_dt)
+        backend = config.lcqp_backend if backend is None else backend
         if backend not in ("projection", "piqp", "slsqp"):
             raise ValueError(f"backend must be 'projection', 'piqp' or 'slsqp', got {backend!r}")
         self.backend = backend
@@ -599,7 +600,7 @@ def make_splitter(config: ClassicalPolicyConfig, reference: bool = False) -> Vel
     if controller == "c1":
         return FixedBaseSplitter(*args)
     if controller == "c2":
-        return LCQPSplitter(*args, backend="slsqp" if reference else config.splitter.lcqp_backend)
+        return LCQPSplitter(*args, backend="slsqp" if reference else None)
     if controller == "c3" or reference:
         return QCCOSplitter(*args)
     return SOCPSplitter(*args)
