@@ -61,6 +61,13 @@ def check_speed_range(speed_range) -> tuple[float, float]:
     return lo, hi
 
 
+def check_decision_steps(decision_steps) -> int:
+    """``decision_steps`` as an int >= 1 (``ValueError`` otherwise)."""
+    if isinstance(decision_steps, bool) or not isinstance(decision_steps, (int, np.integer)) or decision_steps < 1:
+        raise ValueError(f"decision_steps must be an int >= 1 (control steps per agent decision), got {decision_steps!r}")
+    return int(decision_steps)
+
+
 def _check_mode(mode: str, speed_range) -> tuple[float, float]:
     if mode not in RESIDUAL_MODES:
         raise ValueError(f"mode must be one of {RESIDUAL_MODES}, got {mode!r}")
@@ -238,6 +245,10 @@ class ResidualWrapper(gym.Wrapper):
         speed_range: (slowest, fastest) speed factor of ``mode="speed"``, 0 <= lo <= 1 <= hi.
         include_prev_wrench: add the previous step's wrench (6, ``prev_wrench``; the first
             observation's own at an episode start), so that the agent sees the force's rate.
+        decision_steps: the agent decides every this many control steps (>= 1): one wrapper
+            ``step`` holds the agent's action for ``decision_steps`` env steps (fewer when the
+            episode ends first) while the base policy runs on every one of them; the reward is
+            their sum and the observation the last one's. 1 (default): one env step per step.
 
     Observation: see the module doc. Action: ``Box(-1, 1, (10,))`` (additive, the residual before
     ``scale``) or ``Box(-1, 1, (1,))`` (speed).
@@ -246,14 +257,18 @@ class ResidualWrapper(gym.Wrapper):
     instead, i.e. an unpickled wrapper's base policy restarts from scratch (call ``reset``).
     ``info`` gains ``base_action`` (the base action sent with this step), ``residual_action``
     (``env_action - base_action`` before clipping: ``scale * a_agent``, or ``(k - 1) a_base``),
-    ``env_action`` (what the env received) and, in speed mode, ``speed_factor`` (k).
+    ``env_action`` (what the env received) and, in speed mode, ``speed_factor`` (k); with
+    ``decision_steps > 1`` these are the last env step's, and ``info["env_steps"]`` says how many
+    env steps the wrapper step ran.
     """
 
     def __init__(self, env: gym.Env, base_policy=None, scale: float | np.ndarray = 0.1,
                  include_base_action: bool = True, include_direction: bool = True, flat: bool = True,
                  obs_scale=None, residual_penalty: float = 0.0, mode: str = "additive",
-                 speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE, include_prev_wrench: bool = False) -> None:
+                 speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE, include_prev_wrench: bool = False,
+                 decision_steps: int = 1) -> None:
         super().__init__(env)
+        self.decision_steps = check_decision_steps(decision_steps)
         if not (residual_penalty >= 0 and np.isfinite(residual_penalty)):
             raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty!r}")
         self.residual_penalty = float(residual_penalty)
@@ -348,10 +363,31 @@ class ResidualWrapper(gym.Wrapper):
         self.scale = _checked_scale(scale, self.mode)
 
     def step(self, action):
-        base = self._base_action.astype(np.float64)
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape} (mode {self.mode!r}), got {a.shape}")
+        total, n = 0.0, 0
+        while True:
+            obs, reward, terminated, truncated, info = self._env_step(a)
+            total += float(reward)
+            n += 1
+            if terminated or truncated or n >= self.decision_steps:
+                break
+            self._observation(obs)  # the previous-wrench memory advances every env step
+        if self.decision_steps > 1:
+            info["env_steps"] = n
+            reward = total
+        if self.residual_penalty:
+            # keeps the correction small unless it pays: - w * mean(a_agent^2), a_agent in [-1, 1]
+            penalty = self.residual_penalty * float(np.mean(np.square(a)))
+            reward = float(reward) - penalty
+            info["residual_penalty"] = penalty
+        return self._observation(obs), reward, terminated, truncated, info
+
+    def _env_step(self, a: np.ndarray):
+        """One env step with the agent's action ``a`` on the current base action; runs the base
+        policy on the new observation (unless the episode ended)."""
+        base = self._base_action.astype(np.float64)
         if self.mode == "speed":
             k = float(speed_factor(a[0], self.scale[0], self.speed_range))
             residual = (k - 1.0) * base
@@ -365,11 +401,6 @@ class ResidualWrapper(gym.Wrapper):
         info["env_action"] = env_action
         if self.mode == "speed":
             info["speed_factor"] = k
-        if self.residual_penalty:
-            # keeps the correction small unless it pays: - w * mean(a_agent^2), a_agent in [-1, 1]
-            penalty = self.residual_penalty * float(np.mean(np.square(np.asarray(action, dtype=np.float64))))
-            reward = float(reward) - penalty
-            info["residual_penalty"] = penalty
         if terminated:
             # No bootstrapping from a terminal observation: skip the base policy (its input may be
             # the env's zero observation after a physics failure).
@@ -377,7 +408,7 @@ class ResidualWrapper(gym.Wrapper):
             self._direction = np.zeros(3, np.float32)
         else:
             self._run_base(obs, episode_start=False)
-        return self._observation(obs), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
 
 def _checked_scale(scale, mode: str) -> np.ndarray:
@@ -456,13 +487,19 @@ class ResidualAgent:
     policy, builds the agent's observation exactly as :class:`ResidualWrapper` does and returns
     its env action (``mode`` and ``speed_range`` as there); with ``residual=False`` (a
     from-scratch agent) it returns the model's action on the :class:`FlatObservation` observation.
+    With ``decision_steps`` d > 1 the model is asked at an episode's first call and every d-th call
+    after it, and its action is held in between (per env when batched), as in the wrapper; the
+    base policy runs on every call. ``episode_start`` (or ``reset()``) restarts the count.
     """
 
     def __init__(self, model, residual: bool = True, base_policy=None, scale: float | np.ndarray = 0.1,
                  include_base_action: bool = True, include_direction: bool = True, obs_scale=None,
                  mode: str = "additive", speed_range: tuple[float, float] = DEFAULT_SPEED_RANGE,
-                 include_prev_wrench: bool = False) -> None:
+                 include_prev_wrench: bool = False, decision_steps: int = 1) -> None:
         self.model = model
+        self.decision_steps = check_decision_steps(decision_steps)
+        self._held = None  # the model's action held between decisions, and the calls since it
+        self._since = None
         self.residual = bool(residual)
         self.mode = mode
         self.speed_range = _check_mode(mode, speed_range)
@@ -474,6 +511,7 @@ class ResidualAgent:
 
     def reset(self) -> None:
         self._prev_wrench = None
+        self._held = self._since = None
         if self.base_policy is not None and hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
 
@@ -504,6 +542,27 @@ class ResidualAgent:
         self._prev_wrench = wrench.copy()
         return prev
 
+    def _hold(self, residual: np.ndarray, episode_start) -> np.ndarray:
+        """``residual`` where a decision is due (episode start, or ``decision_steps`` calls since
+        the last one), the held action elsewhere."""
+        if self.decision_steps == 1:
+            return residual
+        rows = residual.reshape(-1, residual.shape[-1])
+        n = rows.shape[0]
+        if self._held is None or self._held.shape != rows.shape:
+            due = np.ones(n, bool)
+        else:
+            due = self._since >= self.decision_steps
+            if episode_start is not None:
+                starts = np.asarray(episode_start, bool).reshape(-1)
+                due = due | (starts if starts.size == n else np.full(n, bool(starts[0])))
+        held = rows.copy() if self._held is None or self._held.shape != rows.shape else self._held.copy()
+        held[due] = rows[due]
+        since = np.zeros(n, int) if self._since is None or self._since.shape != (n,) else self._since.copy()
+        since[due] = 0
+        self._held, self._since = held, since + 1
+        return held.reshape(residual.shape)
+
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         d = _as_dict(observation)
         batched = d["arm_qpos"].ndim == 2
@@ -519,7 +578,7 @@ class ResidualAgent:
         prev = self._previous_wrench(d["wrench_ee"], episode_start) if self._builder.include_prev_wrench else None
         agent_obs = self._builder.flat(d, base, direction, prev)
         residual, _ = self.model.predict(agent_obs, deterministic=deterministic)
-        residual = np.asarray(residual, np.float64)
+        residual = self._hold(np.asarray(residual, np.float64), episode_start)
         if self.mode == "speed":
             k = speed_factor(residual[..., :1], self.scale[0], self.speed_range)  # (1,) or (n, 1)
             action = np.clip(k * base.astype(np.float64), -1.0, 1.0)
@@ -529,4 +588,5 @@ class ResidualAgent:
 
 
 __all__ = ["ResidualWrapper", "FlatObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
-           "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "check_speed_range", "default_base_policy"]
+           "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "check_speed_range", "default_base_policy",
+           "check_decision_steps"]

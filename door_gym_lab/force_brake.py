@@ -11,8 +11,9 @@ the base alone and as a baseline for the learned residual:
     k      = clip((f_stop - F_pred) / width, k_min, 1)
 
 with F the wrist force of the observation (delayed and noisy on the hard ids). ``rules`` are
-``f_stop,width,lead[,k_min]`` tuples; each is run on the same seeded episodes as the base policy
-alone (``k = 1``).
+``f_stop,width,lead[,k_min]`` tuples, or a single number: a constant speed factor k
+(:class:`ConstantSpeed`, the simplest rule: the whole pipeline uniformly slower); each is run on the
+same seeded episodes as the base policy alone (``k = 1``).
 """
 
 from __future__ import annotations
@@ -76,6 +77,34 @@ class ForceBrake:
         return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
 
 
+class ConstantSpeed:
+    """Base policy (SB3-style ``predict``) x a constant speed factor ``factor`` in [0, 1.25]: the
+    speed residual's action space with the simplest fixed rule, a uniformly slower (or faster)
+    pipeline; raw observations."""
+
+    def __init__(self, base_policy, factor: float) -> None:
+        if not (math.isfinite(factor) and 0.0 <= factor <= 1.25):
+            raise ValueError(f"factor must be a speed factor in [0, 1.25], got {factor!r}")
+        self.base_policy = base_policy
+        self.factor = float(factor)
+
+    def reset(self) -> None:
+        if hasattr(self.base_policy, "reset"):
+            self.base_policy.reset()
+
+    @property
+    def diagnostics(self):
+        return getattr(self.base_policy, "diagnostics", None)
+
+    def set_wall_map(self, wall_map, env_index: int = 0) -> None:
+        if hasattr(self.base_policy, "set_wall_map"):
+            self.base_policy.set_wall_map(wall_map, env_index)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        action, _ = self.base_policy.predict(obs, state, episode_start, deterministic)
+        return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
+
+
 def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: dict | None = None) -> dict[str, Any]:
     """Success and outcomes of the base policy (``rule`` None) or the braked one on ``seeds``."""
     import gymnasium as gym
@@ -86,7 +115,12 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
 
     env = gym.make(env_id, **(env_kwargs or {}))
     base = ClassicalPolicy.for_env(env, controller="c2")
-    policy = base if rule is None else ForceBrake(base, *rule)
+    if rule is None:
+        policy = base
+    elif len(rule) == 1:
+        policy = ConstantSpeed(base, rule[0])
+    else:
+        policy = ForceBrake(base, *rule)
     wins, outcomes, peaks = 0, Counter(), []
     for seed in seeds:
         info = play_episode(env, policy, seed)
@@ -107,7 +141,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=20_000, help="first seed (the default range is used by no other report)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--rules", nargs="*", default=["60,20,2", "50,20,0", "60,10,2", "60,20,0", "60,20,2,-0.5"],
-                   help="f_stop,width,lead[,k_min] per rule")
+                   help="f_stop,width,lead[,k_min] per rule, or one number: a constant speed factor")
     a = p.parse_args(argv)
     seeds = range(a.seed, a.seed + a.episodes)
     env_kwargs = json.loads(a.env_kwargs)
@@ -118,8 +152,13 @@ def main(argv=None) -> int:
     for rule in [None] + [tuple(float(x) for x in r.split(",")) for r in a.rules]:
         t0 = time.perf_counter()
         r = run(a.env, seeds, rule, env_kwargs)
-        name = "base policy (c2)" if rule is None else "brake f_stop {:g} N, width {:g} N, lead {:g}".format(*rule[:3]) + (
-            f", k_min {rule[3]:g}" if len(rule) > 3 else "")
+        if rule is None:
+            name = "base policy (c2)"
+        elif len(rule) == 1:
+            name = f"constant speed factor {rule[0]:g}"
+        else:
+            name = "brake f_stop {:g} N, width {:g} N, lead {:g}".format(*rule[:3]) + (
+                f", k_min {rule[3]:g}" if len(rule) > 3 else "")
         out = ", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
         print(f"| {name} | {r['wins']}/{r['episodes']} | {out} | {r['peak_force_median']:.0f} / {r['peak_force_p95']:.0f} | "
               f"{time.perf_counter() - t0:.0f} |", flush=True)

@@ -61,14 +61,19 @@ def markers(block: str = "RESULTS") -> tuple[str, str]:
 
 class _BasePolicyAgent:
     """The base policy as a raw-observation agent (reset + predict), bound to ``env``; inside a
-    :class:`door_gym_lab.force_brake.ForceBrake` of ``brake`` (f_stop, width, lead[, k_min]) if given."""
+    :class:`door_gym_lab.force_brake.ForceBrake` of ``brake`` (f_stop, width, lead[, k_min]) if given,
+    or times a constant speed factor ``factor`` (:class:`door_gym_lab.force_brake.ConstantSpeed`)."""
 
-    def __init__(self, env, brake: tuple = ()) -> None:
+    def __init__(self, env, brake: tuple = (), factor: float | None = None) -> None:
         self.policy = ClassicalPolicy.for_env(env, controller="c2")
         if brake:
             from door_gym_lab.force_brake import ForceBrake
 
             self.policy = ForceBrake(self.policy, *brake)
+        if factor is not None:
+            from door_gym_lab.force_brake import ConstantSpeed
+
+            self.policy = ConstantSpeed(self.policy, factor)
 
     def reset(self) -> None:
         self.policy.reset()
@@ -326,6 +331,13 @@ def main(argv=None) -> int:
                    help="f_stop,width,lead[,k_min]: the residual's base policy inside the hand-written force brake "
                         "(door_gym_lab.force_brake.ForceBrake), so the residual starts at that rule; the report adds "
                         "the braked base alone (default: none)")
+    p.add_argument("--decision-steps", type=int, default=1,
+                   help="residual agent: control steps per decision (its action is held over them; --steps, "
+                        "--eval-freq and --learning-starts then count its decisions)")
+    p.add_argument("--learning-starts", type=int, default=1000, help="SAC/TD3 learning_starts (both agents)")
+    p.add_argument("--constant-speed", type=float, default=None,
+                   help="also test the base policy times this constant speed factor (not learned; "
+                        "door_gym_lab.force_brake.ConstantSpeed) as a column of the report")
     p.add_argument("--json", default="docs/residual_rl.json")
     p.add_argument("--plot", default="docs/img/residual_learning_curves.png")
     p.add_argument("--no-progress", action="store_true")
@@ -358,7 +370,7 @@ def main(argv=None) -> int:
                   eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed,
                   checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps,
                   critic_layer_norm=a.critic_layer_norm, peak_force_penalty=a.peak_force_penalty,
-                  action_noise=a.action_noise, n_step=a.n_step)
+                  action_noise=a.action_noise, n_step=a.n_step, learning_starts=a.learning_starts)
     speed_range = tuple(float(x) for x in a.speed_range.split(","))
 
     # 1. base policy
@@ -366,6 +378,7 @@ def main(argv=None) -> int:
     eval_seeds = range(a.eval_seed, a.eval_seed + a.eval_episodes)
     raw_env = gym.make(a.env, **env_kwargs)
     f_lim = float(raw_env.unwrapped.config.safety.max_force)
+    control_dt = float(raw_env.unwrapped.config.sim.control_dt)
     base = _BasePolicyAgent(raw_env)
     t0 = time.perf_counter()
     base_test = summarize(evaluate(base, raw_env, test_seeds, raw=True))
@@ -373,6 +386,9 @@ def main(argv=None) -> int:
     prior_test = None
     if brake:
         prior_test = summarize(evaluate(_BasePolicyAgent(raw_env, brake), raw_env, test_seeds, raw=True))
+    const_test = None
+    if a.constant_speed is not None:
+        const_test = summarize(evaluate(_BasePolicyAgent(raw_env, factor=a.constant_speed), raw_env, test_seeds, raw=True))
     raw_env.close()
     print(f"base policy: test {fmt_rate(base_test)}, eval {base_eval['success_rate']:.2f} "
           f"({time.perf_counter() - t0:.0f} s)" + (f"; braked base policy: test {fmt_rate(prior_test)}" if brake else ""),
@@ -391,7 +407,8 @@ def main(argv=None) -> int:
                 cfg.update(steps=a.scratch_steps, checkpoint_freq=max(a.scratch_steps // 4, 1000))
             if residual:
                 cfg.update(residual_mode=a.residual_mode, speed_range=speed_range,
-                           include_prev_wrench=a.prev_wrench_obs, zero_reg=a.zero_reg, base_brake=brake)
+                           include_prev_wrench=a.prev_wrench_obs, zero_reg=a.zero_reg, base_brake=brake,
+                           decision_steps=a.decision_steps)
             jobs.append({"name": name, "seed": sd, "cfg": cfg, "out": str(out / f"{sub}_seed{sd}"),
                          "test_seeds": test_seeds, "select": a.select, "reuse": a.reuse})
     results: dict[str, list[dict[str, Any]]] = {name: [None] * len(seeds) for name in agents}
@@ -438,6 +455,9 @@ def main(argv=None) -> int:
         "residual_halves_base_failures": bool(halved),
         **({"braked_base": {"success": prior_test["success_rate"], "ci95_wilson": list(prior_test["ci95"]),
                             "rule": list(brake)}} if brake else {}),
+        **({"constant_speed": {"success": const_test["success_rate"], "ci95_wilson": list(const_test["ci95"]),
+                               "factor": a.constant_speed}} if const_test is not None else {}),
+        "decision_steps": a.decision_steps,
         "total_minutes": total_min,
     }
 
@@ -447,9 +467,11 @@ def main(argv=None) -> int:
                 f"{np.mean([sm['mean_return'] for sm in runs]):.2f} | {np.mean([sm['mean_length'] for sm in runs]):.0f} |")
 
     # table columns: base [, braked base], residual, scratch
-    col_runs = [[base_test]] + ([[prior_test]] if brake else []) + [res_runs, scr_runs]
-    col_head = "| base |" + (" braked base |" if brake else "") + f" residual {A} | {A} from scratch |"
-    col_rule = "|---|---|" + ("---|" if brake else "") + "---|---|"
+    col_runs = ([[base_test]] + ([[prior_test]] if brake else []) + ([[const_test]] if const_test is not None else [])
+                + [res_runs, scr_runs])
+    col_head = ("| base |" + (" braked base |" if brake else "")
+                + (f" base x {a.constant_speed:g} |" if const_test is not None else "") + f" residual {A} | {A} from scratch |")
+    col_rule = "|---|" + "---|" * len(col_runs)
     fams = [_per_family(runs) for runs in col_runs]
     families = sorted(set(fams[0]) | set(fams[-2]))
     fam_rows = "\n".join(f"| {f} | " + " | ".join("{}/{}".format(*d.get(f, [0, 0])) for d in fams) + " |"
@@ -495,6 +517,16 @@ def main(argv=None) -> int:
         headline["paired_vs_braked_base"] = {"gained": g_p, "lost": l_p, "sign_test_p": p_p}
         for i, (g, l) in enumerate(counts_p):
             paired[i] += f" (vs the braked base: +{g} / -{l})"
+    if const_test is not None:
+        prior_row += (f"| base policy x constant speed factor {a.constant_speed:g} (not learned) | "
+                      f"**{const_test['success_rate']:.3f}** (Wilson 95% {const_test['ci95'][0]:.3f}-{const_test['ci95'][1]:.3f}) "
+                      f"| - | {const_test['mean_return']:.2f} | {const_test['mean_length']:.0f} |\n")
+        counts_c, p_c = paired_counts(res_runs, const_test)
+        g_c, l_c = sum(c[0] for c in counts_c), sum(c[1] for c in counts_c)
+        verdict += (f" Against the base policy uniformly slowed to {a.constant_speed:g} (failure rate "
+                    f"{1.0 - const_test['success_rate']:.3f}) the learned agent wins {g_c} and loses {l_c} test episodes "
+                    f"(pooled, sign test p = {p_c:.2g}).")
+        headline["paired_vs_constant_speed"] = {"gained": g_c, "lost": l_c, "sign_test_p": p_c}
     img = os.path.relpath(Path(a.plot).resolve(), Path(a.doc).resolve().parent)
     scratch_steps = a.steps if a.scratch_steps is None else a.scratch_steps
     scratch_text = ("" if scratch_steps == a.steps else
@@ -527,6 +559,13 @@ def main(argv=None) -> int:
                f"{f_lim / 2:g} N) / {f_lim / 2:g} N (`door_gym.wrappers.PeakForcePenalty`: {a.peak_force_penalty:g} in total "
                f"at the {f_lim:g} N limit)." if a.peak_force_penalty else "")
     n_tr = len(res_runs[0]["curve"]["eval_t"]) if res_runs else 0
+    if a.decision_steps > 1:
+        steps_text = (f"**{a.steps} agent steps** for the residual agent, each a decision held over "
+                      f"{a.decision_steps} control steps ({a.decision_steps * control_dt:g} s; the base policy runs at every "
+                      f"one), i.e. up to {a.steps * a.decision_steps} env steps (fewer where an episode ends inside a "
+                      f"decision; its step counts below, warm-up and evaluation period included, count decisions)")
+    else:
+        steps_text = f"**{a.steps} env steps**"
     block = f"""
 Generated by `python -m scripts.residual_experiment` on {time.strftime('%Y-%m-%d %H:%M')} (total {total_min:.0f} min
 on 2 CPU cores, {a.workers} training runs at a time, torch 1 thread each; training and testing
@@ -535,12 +574,12 @@ on 2 CPU cores, {a.workers} training runs at a time, torch 1 thread each; traini
 periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {a.eval_seed}) every {a.eval_freq} steps
 ({n_tr} points). Headline numbers also in `{a.json}`.{reuse_text}
 
-Each run: **{a.steps} env steps**, {A} (lr {a.lr:g}, gamma 0.99{noise_text}, MLP {a.net_arch}, batch
-{a.batch_size}, {a.gradient_steps} gradient step every {a.train_freq} env steps, learning_starts 1000).{shaping} Residual:
+Each run: {steps_text}, {A} (lr {a.lr:g}, gamma 0.99{noise_text}, MLP {a.net_arch}, batch
+{a.batch_size}, {a.gradient_steps} gradient step(s) every {a.train_freq} agent step(s), learning_starts {a.learning_starts}).{shaping} Residual:
 {mode_text}, observation {obs_text}, zero-initialised actor mean{', initial std 0.1' if a.algo == 'sac' else ''}{reg_text},
 critic warm-up {a.critic_warmup} gradient steps on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's {f_lim:g} N limit). From scratch: flat 41-value
-observation, uniform random actions for the first 1000 steps{scratch_text}. Tested model: **{a.select}**
+observation, uniform random actions for the first {a.learning_starts} steps{scratch_text}. Tested model: **{a.select}**
 ({('the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; ' + ('only evaluations at the full residual scale count (not the zero-residual start)' if a.scale_ramp else 'the zero-residual start counts, so a residual agent that never beats the base there is tested as the base')) if a.select == 'best' else 'the final model'}).
 
 | agent | test success, mean over seeds | per seed | mean return | mean length |

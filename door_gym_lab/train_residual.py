@@ -51,7 +51,7 @@ import numpy as np
 
 import door_gym  # noqa: F401  (registers the env ids)
 from door_gym.wrappers import (RESIDUAL_MODES, FlatObservation, PeakForcePenalty, ResidualAgent, ResidualWrapper,
-                               check_speed_range)
+                               check_decision_steps, check_speed_range)
 
 try:
     import torch as th
@@ -279,7 +279,7 @@ def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
                                include_direction=cfg.include_direction, flat=True,
                                obs_scale=cfg.obs_scale, residual_penalty=cfg.residual_penalty,
                                mode=cfg.residual_mode, speed_range=cfg.speed_range,
-                               include_prev_wrench=cfg.include_prev_wrench)
+                               include_prev_wrench=cfg.include_prev_wrench, decision_steps=cfg.decision_steps)
     return FlatObservation(env, obs_scale=cfg.obs_scale)
 
 
@@ -542,6 +542,11 @@ class TrainConfig:
     """(slowest, fastest) speed factor of the "speed" mode."""
     include_prev_wrench: bool = False
     """Observe the previous step's wrench too (the force's rate of change)."""
+    decision_steps: int = 1
+    """Residual runs: control steps per agent decision (``ResidualWrapper(decision_steps=...)``:
+    the agent's action is held over them while the base policy runs every step). With d > 1 every
+    step count of this config (``steps``, ``learning_starts``, ``eval_freq``, ``checkpoint_freq``,
+    ``scale_ramp``) counts agent decisions, i.e. up to d control steps each."""
     base_brake: tuple = ()
     """(f_stop [N], width [N], lead[, k_min]) of a hand-written force brake around the base policy
     (:class:`door_gym_lab.force_brake.ForceBrake`): the residual's zero action is then the braked
@@ -641,6 +646,12 @@ class TrainConfig:
         except ValueError as exc:
             raise ValueError(f"TrainConfig.{exc}") from None
         object.__setattr__(self, "speed_range", sr)
+        try:
+            object.__setattr__(self, "decision_steps", check_decision_steps(self.decision_steps))
+        except ValueError as exc:
+            raise ValueError(f"TrainConfig.{exc}") from None
+        if self.decision_steps > 1 and not self.residual:
+            raise ValueError("TrainConfig.decision_steps needs residual=True (it holds the residual's action)")
         if self.base_brake:
             from door_gym_lab.force_brake import ForceBrake
 
@@ -826,7 +837,7 @@ def load_agent(path: str | Path, device: str = "cpu") -> ResidualAgent:
     agent = ResidualAgent(model, residual=cfg.residual, base_policy=base, scale=cfg.scale,
                           include_base_action=cfg.include_base_action, include_direction=cfg.include_direction,
                           obs_scale=cfg.obs_scale, mode=cfg.residual_mode, speed_range=cfg.speed_range,
-                          include_prev_wrench=cfg.include_prev_wrench)
+                          include_prev_wrench=cfg.include_prev_wrench, decision_steps=cfg.decision_steps)
     agent.config = cfg
     agent.model_path = str(model_path)
     return agent
@@ -862,6 +873,9 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--base-brake", default="",
                    help="f_stop,width,lead[,k_min]: the base policy inside door_gym_lab.force_brake.ForceBrake "
                         "(the residual starts at that rule; default: none)")
+    p.add_argument("--decision-steps", type=int, default=d["decision_steps"],
+                   help="control steps per agent decision (the residual is held over them; with d > 1 every "
+                        "step count below counts decisions)")
     p.add_argument("--residual-penalty", type=float, default=d["residual_penalty"],
                    help="reward - w * mean(agent action^2) (residual runs)")
     p.add_argument("--peak-force-penalty", type=float, default=d["peak_force_penalty"],

@@ -507,3 +507,81 @@ def test_paired_counts_and_sign_test_of_the_experiment_report():
     # pooled 4 wins / 1 loss: two-sided binomial P(X <= 1 or X >= 4 | n=5) = 12/32
     assert p == pytest.approx(12 / 32)
     assert paired_counts([ref], ref) == ([(0, 0)], 1.0)
+
+
+class _Recorder(gym.Wrapper):
+    """Records every action the inner env receives."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.actions = []
+
+    def step(self, action):
+        self.actions.append(np.asarray(action, np.float32).copy())
+        return self.env.step(action)
+
+
+class _VaryingModel:
+    """A stand-in for an SB3 model whose action changes every step (so that holding it matters)."""
+
+    def predict(self, obs, deterministic=True):
+        obs = np.asarray(obs, np.float64)
+        return np.tanh(np.sin(1e3 * obs.sum(axis=-1, keepdims=True))).astype(np.float32) * 0.5, None
+
+
+def test_decision_steps_hold_the_agent_action_and_the_loaded_agent_does_the_same():
+    """decision_steps d: one wrapper step is d env steps with the agent's action held, the base
+    policy run on each; the reward is their sum; with a zero action it is the base policy step for
+    step; ResidualAgent(decision_steps=d) sends the same env actions control step by control step."""
+    from door_gym.wrappers import check_decision_steps
+
+    seed, d = 3, 3
+    ref_actions, _ = _base_alone(seed, 12)
+    rec = _Recorder(gym.make(ENV_ID))
+    env = ResidualWrapper(rec, mode="speed", scale=1.0, obs_scale=True, include_prev_wrench=True, decision_steps=d)
+    env.reset(seed=seed)
+    for _ in range(4):
+        _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        assert info["env_steps"] == d and not (term or trunc)
+    np.testing.assert_array_equal(np.array(rec.actions), np.clip(np.array(ref_actions), -1, 1))
+    # the reward is the sum over the held steps, and the observation the last one's
+    single = ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, obs_scale=True, include_prev_wrench=True)
+    held = ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, obs_scale=True, include_prev_wrench=True,
+                           decision_steps=d)
+    single.reset(seed=seed)
+    held.reset(seed=seed)
+    a = np.array([-0.4], np.float32)
+    outs = [single.step(a) for _ in range(d)]
+    obs_d, r_d, *_ = held.step(a)
+    np.testing.assert_array_equal(obs_d, outs[-1][0])
+    assert r_d == pytest.approx(sum(o[1] for o in outs), rel=1e-12)
+    # the agent holds its model's action between decisions exactly like the wrapper
+    rec = _Recorder(gym.make(ENV_ID))
+    env = ResidualWrapper(rec, mode="speed", scale=1.0, obs_scale=True, include_prev_wrench=True, decision_steps=d)
+    model = _VaryingModel()
+    wobs, _ = env.reset(seed=seed)
+    for _ in range(4):
+        wobs, *_ = env.step(model.predict(wobs)[0])
+    agent = ResidualAgent(model, base_policy=ClassicalPolicy.for_env(gym.make(ENV_ID), controller="c2"), scale=1.0,
+                          obs_scale=True, mode="speed", include_prev_wrench=True, decision_steps=d)
+    raw = gym.make(ENV_ID)
+    obs, _ = raw.reset(seed=seed)
+    agent.reset()
+    sent, held = [], []
+    for t in range(4 * d):
+        act, _ = agent.predict(obs, episode_start=np.array([t == 0]))
+        sent.append(act)
+        held.append(float(agent._held[0, 0]))
+        obs, *_ = raw.step(act)
+    np.testing.assert_allclose(np.array(sent), np.array(rec.actions), atol=1e-6)
+    blocks = np.array(held).reshape(4, d)
+    assert np.all(blocks == blocks[:, :1]) and len(set(blocks[:, 0])) == 4  # held within, new at each decision
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(ValueError, match="decision_steps"):
+            check_decision_steps(bad)
+    from door_gym_lab.train_residual import TrainConfig
+
+    with pytest.raises(ValueError, match="decision_steps"):
+        TrainConfig(residual=False, decision_steps=5)
+    with pytest.raises(ValueError, match="decision_steps"):
+        TrainConfig(decision_steps=0)
