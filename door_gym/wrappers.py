@@ -461,6 +461,29 @@ class PeakForcePenalty(gym.Wrapper):
         return obs, float(reward) - penalty, terminated, truncated, info
 
 
+class TimeoutPenalty(gym.Wrapper):
+    """Reward shaping that makes a timeout cost what a failure costs (both residual and
+    from-scratch agents): ``reward -= penalty`` on the step where the episode is truncated
+    without success. The env's reward gives a failure ``-RewardConfig.failure`` (5) but a timeout
+    nothing, so an agent that may slow the pipeline down (``mode="speed"``) can trade failures for
+    timeouts and win reward while losing success; with ``penalty`` equal to the failure weight the
+    return ranks the three outcomes as the success rate does. ``info["timeout_penalty"]`` holds it."""
+
+    def __init__(self, env: gym.Env, penalty: float) -> None:
+        super().__init__(env)
+        if not (penalty >= 0 and np.isfinite(penalty)):
+            raise ValueError(f"timeout penalty must be a finite number >= 0, got {penalty!r}")
+        self.penalty = float(penalty)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if truncated and not terminated and not info.get("is_success", False):
+            info = dict(info)
+            info["timeout_penalty"] = self.penalty
+            reward = float(reward) - self.penalty
+        return obs, reward, terminated, truncated, info
+
+
 class FlatObservation(gym.ObservationWrapper):
     """The flat observation of :class:`ResidualWrapper` without base policy and extras (RL from
     scratch): OBS_KEYS order, optionally divided by ``obs_scale``; the agent's action goes to the
@@ -589,4 +612,4 @@ class ResidualAgent:
 
 __all__ = ["ResidualWrapper", "FlatObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
            "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "check_speed_range", "default_base_policy",
-           "check_decision_steps"]
+           "check_decision_steps", "TimeoutPenalty"]

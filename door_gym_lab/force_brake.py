@@ -105,12 +105,22 @@ class ConstantSpeed:
         return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
 
 
+#: Discounts per control step at which :func:`run` reports the mean discounted return.
+GAMMAS = (0.99, 0.998, 1.0)
+
+
+def _discounted(rewards: list[float], gamma: float) -> float:
+    return float(np.sum(np.asarray(rewards) * gamma ** np.arange(len(rewards))))
+
+
 def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: dict | None = None) -> dict[str, Any]:
-    """Success and outcomes of the base policy (``rule`` None) or the braked one on ``seeds``."""
+    """Success, outcomes, peak forces and the mean return discounted per control step by each of
+    :data:`GAMMAS` (the env's reward, nothing added) of the base policy (``rule`` None), the braked
+    one (``(f_stop, width, lead[, k_min])``) or a constant speed factor (``(k,)``) on ``seeds``."""
     import gymnasium as gym
 
     import door_gym  # noqa: F401
-    from door_gym_lab.hard_baseline import outcome, play_episode
+    from door_gym_lab.hard_baseline import outcome
     from policies.classical import ClassicalPolicy
 
     env = gym.make(env_id, **(env_kwargs or {}))
@@ -121,15 +131,25 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
         policy = ConstantSpeed(base, rule[0])
     else:
         policy = ForceBrake(base, *rule)
-    wins, outcomes, peaks = 0, Counter(), []
+    wins, outcomes, peaks, returns = 0, Counter(), [], {g: [] for g in GAMMAS}
     for seed in seeds:
-        info = play_episode(env, policy, seed)
+        obs, info = env.reset(seed=seed)
+        policy.reset()
+        done, rewards = False, []
+        while not done:
+            action, _ = policy.predict(obs)
+            obs, r, terminated, truncated, info = env.step(action)
+            rewards.append(float(r))
+            done = terminated or truncated
+        for g in GAMMAS:
+            returns[g].append(_discounted(rewards, g))
         wins += bool(info["is_success"])
         outcomes[outcome(info)] += 1
         peaks.append(float(info["peak_force"]))
     env.close()
     return {"success": wins / len(seeds), "wins": wins, "episodes": len(seeds), "outcomes": dict(outcomes),
-            "peak_force_median": float(np.median(peaks)), "peak_force_p95": float(np.percentile(peaks, 95))}
+            "peak_force_median": float(np.median(peaks)), "peak_force_p95": float(np.percentile(peaks, 95)),
+            "discounted_return": {g: float(np.mean(v)) for g, v in returns.items()}}
 
 
 def main(argv=None) -> int:
@@ -147,8 +167,9 @@ def main(argv=None) -> int:
     env_kwargs = json.loads(a.env_kwargs)
     over = f" with overrides `{a.env_kwargs}`" if env_kwargs else ""
     print(f"`python -m door_gym_lab.force_brake` on `{a.env}`{over}, seeds {seeds.start}-{seeds.stop - 1}\n")
-    print("| policy | success | outcomes | peak force median / p95 [N] | wall [s] |")
-    print("|---|---|---|---|---|")
+    print("| policy | success | outcomes | peak force median / p95 [N] | "
+          + " | ".join(f"mean return, gamma {g:g}/step" for g in GAMMAS) + " | wall [s] |")
+    print("|---|---|---|---|" + "---|" * len(GAMMAS) + "---|")
     for rule in [None] + [tuple(float(x) for x in r.split(",")) for r in a.rules]:
         t0 = time.perf_counter()
         r = run(a.env, seeds, rule, env_kwargs)
@@ -160,8 +181,9 @@ def main(argv=None) -> int:
             name = "brake f_stop {:g} N, width {:g} N, lead {:g}".format(*rule[:3]) + (
                 f", k_min {rule[3]:g}" if len(rule) > 3 else "")
         out = ", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
+        rets = " | ".join(f"{r['discounted_return'][g]:.2f}" for g in GAMMAS)
         print(f"| {name} | {r['wins']}/{r['episodes']} | {out} | {r['peak_force_median']:.0f} / {r['peak_force_p95']:.0f} | "
-              f"{time.perf_counter() - t0:.0f} |", flush=True)
+              f"{rets} | {time.perf_counter() - t0:.0f} |", flush=True)
     return 0
 
 

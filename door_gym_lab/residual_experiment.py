@@ -298,8 +298,13 @@ def main(argv=None) -> int:
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--eval-freq", type=int, default=10_000)
     p.add_argument("--eval-seed", type=int, default=100_000)
-    p.add_argument("--algo", choices=("sac", "td3"), default="sac")
+    p.add_argument("--algo", choices=("sac", "td3", "ppo"), default="sac")
+    p.add_argument("--n-steps", type=int, default=1024, help="PPO: rollout length (agent steps) per update")
+    p.add_argument("--n-epochs", type=int, default=10, help="PPO: epochs per rollout")
+    p.add_argument("--ppo-batch-size", type=int, default=64, help="PPO: minibatch size")
+    p.add_argument("--init-std", type=float, default=0.1, help="SAC/PPO residual agent: initial policy std")
     p.add_argument("--lr", type=float, default=3e-4, help="learning rate (actor and critic)")
+    p.add_argument("--gamma", type=float, default=0.99, help="discount per agent step (both agents)")
     p.add_argument("--select", choices=("best", "final"), default="best",
                    help="test the best periodic-evaluation model (validation seeds, disjoint from the test seeds) "
                         "or the final one")
@@ -311,6 +316,8 @@ def main(argv=None) -> int:
     p.add_argument("--prev-wrench-obs", action="store_true", help="the residual agent also observes the previous wrench")
     p.add_argument("--peak-force-penalty", type=float, default=0.0,
                    help="reward shaping (both agents): - w per new peak force above half the env's limit")
+    p.add_argument("--timeout-penalty", type=float, default=0.0,
+                   help="reward shaping (both agents): - w when an episode times out without success (0: off)")
     p.add_argument("--action-noise", type=float, default=0.1, help="TD3 Gaussian exploration noise std (both agents)")
     p.add_argument("--zero-reg", type=float, default=0.0,
                    help="TD3, residual agent: actor loss -alpha Q/mean|Q| + mean(pi^2) (regularised toward the base policy; 0: off)")
@@ -370,7 +377,9 @@ def main(argv=None) -> int:
                   eval_freq=a.eval_freq, eval_episodes=a.eval_episodes, eval_seed=a.eval_seed,
                   checkpoint_freq=max(a.steps // 4, 1000), progress=False, threads=1, steps=a.steps,
                   critic_layer_norm=a.critic_layer_norm, peak_force_penalty=a.peak_force_penalty,
-                  action_noise=a.action_noise, n_step=a.n_step, learning_starts=a.learning_starts)
+                  action_noise=a.action_noise, n_step=a.n_step, learning_starts=a.learning_starts, gamma=a.gamma,
+                  timeout_penalty=a.timeout_penalty, n_steps=a.n_steps, n_epochs=a.n_epochs,
+                  ppo_batch_size=a.ppo_batch_size, init_std=a.init_std)
     speed_range = tuple(float(x) for x in a.speed_range.split(","))
 
     # 1. base policy
@@ -530,7 +539,8 @@ def main(argv=None) -> int:
     img = os.path.relpath(Path(a.plot).resolve(), Path(a.doc).resolve().parent)
     scratch_steps = a.steps if a.scratch_steps is None else a.scratch_steps
     scratch_text = ("" if scratch_steps == a.steps else
-                    f"; **{scratch_steps} env steps per from-scratch run** (fewer than the residual runs' {a.steps}, "
+                    f"; **{scratch_steps} env steps per from-scratch run** (fewer than the residual runs' "
+                    f"{a.steps if a.decision_steps == 1 else f'up to {a.steps * a.decision_steps}'}, "
                     "for wall time: a from-scratch episode ends within a few steps, so nearly every step is a reset)")
     reused = [f"{name} seed {sd} ({sm['train_wall_s'] / 60:.0f} min)" for name, runs in results.items()
               for sd, sm in zip(seeds, runs) if sm.get("reused")]
@@ -550,7 +560,8 @@ def main(argv=None) -> int:
         mode_text = (f"additive: env action clip(base + {a.scale} x a, -1, 1), a (10,), "
                      f"reward penalty {a.residual_penalty} x mean(a^2)")
     obs_text = "41 + base action 10 + base direction 3" + (" + previous wrench 6" if a.prev_wrench_obs else "")
-    noise_text = ', entropy auto from 0.1' if a.algo == 'sac' else f', Gaussian action noise {a.action_noise:g}'
+    noise_text = {"sac": ", entropy auto from 0.1", "td3": f", Gaussian action noise {a.action_noise:g}",
+                  "ppo": f", {a.n_steps} agent steps per rollout, {a.n_epochs} epochs, minibatch {a.ppo_batch_size}"}[a.algo]
     if a.n_step > 1:
         noise_text += f", {a.n_step}-step returns"
     reg_text = (f", actor regularised toward the zero residual (actor loss -{a.zero_reg:g} Q/mean|Q| + mean(a^2), "
@@ -558,7 +569,14 @@ def main(argv=None) -> int:
     shaping = (f" Reward shaping for both agents: - {a.peak_force_penalty:g} x (rise of the episode's peak force above "
                f"{f_lim / 2:g} N) / {f_lim / 2:g} N (`door_gym.wrappers.PeakForcePenalty`: {a.peak_force_penalty:g} in total "
                f"at the {f_lim:g} N limit)." if a.peak_force_penalty else "")
+    if a.timeout_penalty:
+        shaping += (f"{'' if shaping else ' Reward shaping for both agents:'} - {a.timeout_penalty:g} when an episode times "
+                    f"out without success (`door_gym.wrappers.TimeoutPenalty`; the env charges a failure 5 and a timeout "
+                    f"nothing).")
     n_tr = len(res_runs[0]["curve"]["eval_t"]) if res_runs else 0
+    offpolicy_text = ("" if a.algo == "ppo" else
+                      f", batch {a.batch_size}, {a.gradient_steps} gradient step(s) every {a.train_freq} agent step(s), "
+                      f"learning_starts {a.learning_starts}")
     if a.decision_steps > 1:
         steps_text = (f"**{a.steps} agent steps** for the residual agent, each a decision held over "
                       f"{a.decision_steps} control steps ({a.decision_steps * control_dt:g} s; the base policy runs at every "
@@ -574,12 +592,11 @@ on 2 CPU cores, {a.workers} training runs at a time, torch 1 thread each; traini
 periodic evaluation during training: {a.eval_episodes} other fixed seeds (from {a.eval_seed}) every {a.eval_freq} steps
 ({n_tr} points). Headline numbers also in `{a.json}`.{reuse_text}
 
-Each run: {steps_text}, {A} (lr {a.lr:g}, gamma 0.99{noise_text}, MLP {a.net_arch}, batch
-{a.batch_size}, {a.gradient_steps} gradient step(s) every {a.train_freq} agent step(s), learning_starts {a.learning_starts}).{shaping} Residual:
-{mode_text}, observation {obs_text}, zero-initialised actor mean{', initial std 0.1' if a.algo == 'sac' else ''}{reg_text},
-critic warm-up {a.critic_warmup} gradient steps on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
+Each run: {steps_text}, {A} (lr {a.lr:g}, gamma {a.gamma:g} per agent step{noise_text}, MLP {a.net_arch}{offpolicy_text}).{shaping} Residual:
+{mode_text}, observation {obs_text}, zero-initialised actor mean{f', initial std {a.init_std:g}' if a.algo in ('sac', 'ppo') else ''}{reg_text},
+critic warm-up {a.critic_warmup} {'epochs' if a.algo == 'ppo' else 'gradient steps'} on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's {f_lim:g} N limit). From scratch: flat 41-value
-observation, uniform random actions for the first {a.learning_starts} steps{scratch_text}. Tested model: **{a.select}**
+observation{'' if a.algo == 'ppo' else f', uniform random actions for the first {a.learning_starts} steps'}{scratch_text}. Tested model: **{a.select}**
 ({('the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; ' + ('only evaluations at the full residual scale count (not the zero-residual start)' if a.scale_ramp else 'the zero-residual start counts, so a residual agent that never beats the base there is tested as the base')) if a.select == 'best' else 'the final model'}).
 
 | agent | test success, mean over seeds | per seed | mean return | mean length |

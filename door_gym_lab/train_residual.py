@@ -50,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 
 import door_gym  # noqa: F401  (registers the env ids)
-from door_gym.wrappers import (RESIDUAL_MODES, FlatObservation, PeakForcePenalty, ResidualAgent, ResidualWrapper,
+from door_gym.wrappers import (RESIDUAL_MODES, FlatObservation, PeakForcePenalty, ResidualAgent, ResidualWrapper, TimeoutPenalty,
                                check_decision_steps, check_speed_range)
 
 try:
@@ -273,6 +273,8 @@ def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
     """Wrap a raw door_gym env as the agent sees it (residual or from scratch)."""
     if cfg.peak_force_penalty:
         env = PeakForcePenalty(env, cfg.peak_force_penalty)
+    if cfg.timeout_penalty:
+        env = TimeoutPenalty(env, cfg.timeout_penalty)
     if cfg.residual:
         return ResidualWrapper(env, base_policy=make_base_policy(cfg, env), scale=cfg.scale,
                                include_base_action=cfg.include_base_action,
@@ -556,6 +558,10 @@ class TrainConfig:
     peak_force_penalty: float = 0.0
     """Reward shaping (both agents): - w per new peak force above half the env's limit, w in total
     at the limit (``door_gym.wrappers.PeakForcePenalty``; 0: off)."""
+    timeout_penalty: float = 0.0
+    """Reward shaping (both agents): - this on a step where the episode times out without success
+    (``door_gym.wrappers.TimeoutPenalty``; the env's failure weight, 5, ranks timeouts with
+    failures; 0: off)."""
     include_base_action: bool = True
     include_direction: bool = True
     obs_scale: Any = "default"
@@ -621,6 +627,9 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.scale_ramp must be an int >= 0, got {self.scale_ramp!r}")
         if self.scale_ramp and not self.residual:
             raise ValueError("TrainConfig.scale_ramp needs residual=True (a from-scratch agent has no residual scale)")
+        if not (isinstance(self.timeout_penalty, (int, float)) and self.timeout_penalty >= 0
+                and math.isfinite(self.timeout_penalty)):
+            raise ValueError(f"TrainConfig.timeout_penalty must be a finite number >= 0, got {self.timeout_penalty!r}")
         if not (self.zero_reg >= 0 and math.isfinite(self.zero_reg)):
             raise ValueError(f"TrainConfig.zero_reg must be a finite number >= 0, got {self.zero_reg!r}")
         if self.zero_reg and self.algo != "td3":
@@ -880,6 +889,8 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
                    help="reward - w * mean(agent action^2) (residual runs)")
     p.add_argument("--peak-force-penalty", type=float, default=d["peak_force_penalty"],
                    help="reward shaping (both agents): - w per new peak force above half the env's limit (w in total at the limit)")
+    p.add_argument("--timeout-penalty", type=float, default=d["timeout_penalty"],
+                   help="reward shaping (both agents): - this when an episode times out without success (0: off)")
     p.add_argument("--base-controller", default=d["base_controller"], help="ClassicalPolicy controller of the base policy")
     p.add_argument("--no-base-action-obs", dest="include_base_action", action="store_false", help="do not observe the base action")
     p.add_argument("--no-direction-obs", dest="include_direction", action="store_false", help="do not observe the base direction estimate")

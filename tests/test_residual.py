@@ -585,3 +585,48 @@ def test_decision_steps_hold_the_agent_action_and_the_loaded_agent_does_the_same
         TrainConfig(residual=False, decision_steps=5)
     with pytest.raises(ValueError, match="decision_steps"):
         TrainConfig(decision_steps=0)
+
+
+def test_constant_speed_rule_and_discounted_returns():
+    """ConstantSpeed(base, k) sends clip(k * base action) every step; the force-brake report's
+    discounted return is sum_t gamma^t r_t."""
+    from door_gym_lab.force_brake import ConstantSpeed, _discounted
+
+    env = gym.make(ENV_ID)
+    base, ref = ClassicalPolicy.for_env(env, controller="c2"), ClassicalPolicy.for_env(env, controller="c2")
+    rule = ConstantSpeed(base, 0.7)
+    obs, _ = env.reset(seed=5)
+    rule.reset()
+    ref.reset()
+    for _ in range(10):
+        a, _ = rule.predict(obs)
+        b, _ = ref.predict(obs)
+        np.testing.assert_allclose(a, np.clip(0.7 * np.asarray(b, np.float64), -1, 1).astype(np.float32))
+        obs, *_ = env.step(a)
+    for bad in (-0.1, 1.3, float("nan")):
+        with pytest.raises(ValueError, match="factor"):
+            ConstantSpeed(base, bad)
+    assert _discounted([1.0, 2.0, 4.0], 0.5) == pytest.approx(1.0 + 1.0 + 1.0)
+    assert _discounted([1.0, 2.0, 4.0], 1.0) == pytest.approx(7.0)
+
+
+def test_timeout_penalty_charges_only_a_truncation_without_success():
+    from door_gym.wrappers import TimeoutPenalty
+
+    plain = gym.make(ENV_ID, max_episode_steps=3)
+    shaped = TimeoutPenalty(gym.make(ENV_ID, max_episode_steps=3), 5.0)
+    plain.reset(seed=2)
+    shaped.reset(seed=2)
+    zero = np.zeros(10, np.float32)
+    for t in range(3):
+        _, r0, te0, tr0, i0 = plain.step(zero)
+        _, r1, te1, tr1, i1 = shaped.step(zero)
+        assert (te0, tr0) == (te1, tr1) == (False, t == 2)
+        assert r1 == pytest.approx(r0 - (5.0 if t == 2 else 0.0), abs=1e-12)
+        assert ("timeout_penalty" in i1) == (t == 2)
+    with pytest.raises(ValueError, match="timeout penalty"):
+        TimeoutPenalty(gym.make(ENV_ID), -1.0)
+    from door_gym_lab.train_residual import TrainConfig
+
+    with pytest.raises(ValueError, match="timeout_penalty"):
+        TrainConfig(timeout_penalty=float("nan"))
