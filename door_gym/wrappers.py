@@ -523,6 +523,7 @@ class ResidualAgent:
         self.decision_steps = check_decision_steps(decision_steps)
         self._held = None  # the model's action held between decisions, and the calls since it
         self._since = None
+        self.last_residual = None
         self.residual = bool(residual)
         self.mode = mode
         self.speed_range = _check_mode(mode, speed_range)
@@ -602,6 +603,7 @@ class ResidualAgent:
         agent_obs = self._builder.flat(d, base, direction, prev)
         residual, _ = self.model.predict(agent_obs, deterministic=deterministic)
         residual = self._hold(np.asarray(residual, np.float64), episode_start)
+        self.last_residual = residual  # the model's action used for this call (held or new)
         if self.mode == "speed":
             k = speed_factor(residual[..., :1], self.scale[0], self.speed_range)  # (1,) or (n, 1)
             action = np.clip(k * base.astype(np.float64), -1.0, 1.0)

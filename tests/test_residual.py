@@ -630,3 +630,22 @@ def test_timeout_penalty_charges_only_a_truncation_without_success():
 
     with pytest.raises(ValueError, match="timeout_penalty"):
         TrainConfig(timeout_penalty=float("nan"))
+
+
+def test_residual_speed_report_records_the_held_speed_factor(tmp_path):
+    """door_gym_lab.residual_speed: per-step speed factors of a trained speed residual, within its
+    range and constant within each decision."""
+    pytest.importorskip("torch")
+    from door_gym_lab.residual_speed import speed_factors
+    from door_gym_lab.train_residual import train
+
+    cfg = {**TINY, "steps": 60, "critic_warmup": 0, "seed": 1, "algo": "td3", "residual_mode": "speed",
+           "scale": 1.0, "decision_steps": 4, "speed_range": (0.5, 1.25), "zero_init": False}
+    train(cfg, tmp_path / "run")
+    (rec,) = speed_factors(str(tmp_path / "run"), [7])
+    k = np.asarray(rec["k"])
+    assert len(k) == rec["length"] > 4 and np.all((k >= 0.5) & (k <= 1.25))
+    n = len(k) // 4 * 4
+    blocks = k[:n].reshape(-1, 4)
+    assert np.all(blocks == blocks[:, :1])
+    assert len(np.unique(blocks[:, 0])) > 1  # an untrained, not zero-initialised actor: the factor changes
