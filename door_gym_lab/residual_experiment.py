@@ -124,7 +124,7 @@ def summarize(res: dict[str, Any]) -> dict[str, Any]:
 
 
 def plot(curves: dict[str, list[dict[str, Any]]], base_eval_rate: float, base_test_rate: float, path: Path,
-         title: str) -> None:
+         title: str, xlabel: str = "env steps") -> None:
     """Left: periodic evaluation success per training seed; right: training-episode moving average."""
     import matplotlib
 
@@ -142,7 +142,7 @@ def plot(curves: dict[str, list[dict[str, Any]]], base_eval_rate: float, base_te
     for ax in axes:
         ax.axhline(base_eval_rate if ax is axes[0] else base_test_rate, color="k", ls="--",
                    label="base policy (c2)")
-        ax.set_xlabel("env steps")
+        ax.set_xlabel(xlabel)
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success rate")
@@ -443,7 +443,10 @@ def main(argv=None) -> int:
     # 4. plot, JSON and report
     curves = {name: [sm["curve"] for sm in runs] for name, runs in results.items()}
     plot(curves, base_eval["success_rate"], base_test["success_rate"], Path(a.plot),
-         f"{a.env}: residual {A} vs base policy vs {A} from scratch ({a.steps} env steps per run)")
+         f"{a.env}: residual {A} vs base policy vs {A} from scratch ({a.steps} env steps per run)" if a.decision_steps == 1
+         else (f"{a.env}: residual {A} ({a.steps} decisions of {a.decision_steps} control steps) vs base policy "
+               f"vs {A} from scratch"),
+         xlabel="env steps" if a.decision_steps == 1 else "agent steps (residual: decisions; from scratch: env steps)")
     total_min = (time.perf_counter() - t_start) / 60
     res_runs, scr_runs = results[f"residual {A}"], results[f"{A} from scratch"]
     res_rates = [sm["success_rate"] for sm in res_runs]
