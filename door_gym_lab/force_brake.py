@@ -29,33 +29,24 @@ from typing import Any
 import numpy as np
 
 
-class ForceBrake:
-    """Base policy (SB3-style ``predict``) x the force-brake speed factor; raw observations."""
+class _SpeedRule:
+    """Base policy (SB3-style ``predict``) x a speed factor chosen by a rule (:meth:`_factor`) on
+    the whole base action; raw observations. ``factor`` is the last step's."""
 
-    def __init__(self, base_policy, f_stop: float, width: float, lead: float = 0.0, k_min: float = 0.0) -> None:
-        if not (width > 0 and math.isfinite(width) and math.isfinite(f_stop)):
-            raise ValueError(f"f_stop must be finite and width > 0, got {f_stop!r}, {width!r}")
-        if not (lead >= 0 and math.isfinite(lead)) or not -1.0 <= k_min <= 1.0:
-            raise ValueError(f"lead must be >= 0 and k_min in [-1, 1], got {lead!r}, {k_min!r}")
+    def __init__(self, base_policy) -> None:
         self.base_policy = base_policy
-        self.f_stop, self.width, self.lead, self.k_min = float(f_stop), float(width), float(lead), float(k_min)
-        self._prev: float | None = None
         self.factor = 1.0
+
+    def _reset_rule(self) -> None:
+        """Forget the rule's memory at an episode start (none by default)."""
+
+    def _factor(self, obs, episode_start) -> float:
+        raise NotImplementedError
 
     def reset(self) -> None:
-        self._prev = None
-        self.factor = 1.0
+        self._reset_rule()
         if hasattr(self.base_policy, "reset"):
             self.base_policy.reset()
-
-    @classmethod
-    def parse_rule(cls, rule) -> tuple[float, ...]:
-        """``"60,20,2"`` or a sequence -> ``(f_stop, width, lead[, k_min])`` (checked)."""
-        values = tuple(float(x) for x in (rule.split(",") if isinstance(rule, str) else rule))
-        if len(values) not in (3, 4):
-            raise ValueError(f"a force-brake rule is f_stop,width,lead[,k_min] (3 or 4 numbers), got {rule!r}")
-        cls(None, *values)  # the value checks
-        return values
 
     @property
     def diagnostics(self):
@@ -68,41 +59,56 @@ class ForceBrake:
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
         action, _ = self.base_policy.predict(obs, state, episode_start, deterministic)
+        self.factor = self._factor(obs, episode_start)
+        return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
+
+
+class ForceBrake(_SpeedRule):
+    """Base policy x the force-brake speed factor (the module doc's rule); raw observations."""
+
+    def __init__(self, base_policy, f_stop: float, width: float, lead: float = 0.0, k_min: float = 0.0) -> None:
+        if not (width > 0 and math.isfinite(width) and math.isfinite(f_stop)):
+            raise ValueError(f"f_stop must be finite and width > 0, got {f_stop!r}, {width!r}")
+        if not (lead >= 0 and math.isfinite(lead)) or not -1.0 <= k_min <= 1.0:
+            raise ValueError(f"lead must be >= 0 and k_min in [-1, 1], got {lead!r}, {k_min!r}")
+        super().__init__(base_policy)
+        self.f_stop, self.width, self.lead, self.k_min = float(f_stop), float(width), float(lead), float(k_min)
+        self._prev: float | None = None
+
+    def _reset_rule(self) -> None:
+        self._prev = None
+        self.factor = 1.0
+
+    @classmethod
+    def parse_rule(cls, rule) -> tuple[float, ...]:
+        """``"60,20,2"`` or a sequence -> ``(f_stop, width, lead[, k_min])`` (checked)."""
+        values = tuple(float(x) for x in (rule.split(",") if isinstance(rule, str) else rule))
+        if len(values) not in (3, 4):
+            raise ValueError(f"a force-brake rule is f_stop,width,lead[,k_min] (3 or 4 numbers), got {rule!r}")
+        cls(None, *values)  # the value checks
+        return values
+
+    def _factor(self, obs, episode_start) -> float:
         f = float(np.linalg.norm(np.asarray(obs["wrench_ee"], dtype=float)[:3]))
         if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
             self._prev = None
         f_pred = f if self._prev is None else f + self.lead * max(0.0, f - self._prev)
         self._prev = f
-        self.factor = min(1.0, max(self.k_min, (self.f_stop - f_pred) / self.width))
-        return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
+        return min(1.0, max(self.k_min, (self.f_stop - f_pred) / self.width))
 
 
-class ConstantSpeed:
-    """Base policy (SB3-style ``predict``) x a constant speed factor ``factor`` in [0, 1.25]: the
-    speed residual's action space with the simplest fixed rule, a uniformly slower (or faster)
-    pipeline; raw observations."""
+class ConstantSpeed(_SpeedRule):
+    """Base policy x a constant speed factor ``factor`` in [0, 1.25]: the speed residual's action
+    space with the simplest fixed rule, a uniformly slower (or faster) pipeline; raw observations."""
 
     def __init__(self, base_policy, factor: float) -> None:
         if not (math.isfinite(factor) and 0.0 <= factor <= 1.25):
             raise ValueError(f"factor must be a speed factor in [0, 1.25], got {factor!r}")
-        self.base_policy = base_policy
+        super().__init__(base_policy)
         self.factor = float(factor)
 
-    def reset(self) -> None:
-        if hasattr(self.base_policy, "reset"):
-            self.base_policy.reset()
-
-    @property
-    def diagnostics(self):
-        return getattr(self.base_policy, "diagnostics", None)
-
-    def set_wall_map(self, wall_map, env_index: int = 0) -> None:
-        if hasattr(self.base_policy, "set_wall_map"):
-            self.base_policy.set_wall_map(wall_map, env_index)
-
-    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        action, _ = self.base_policy.predict(obs, state, episode_start, deterministic)
-        return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
+    def _factor(self, obs, episode_start) -> float:
+        return self.factor
 
 
 #: Discounts per control step at which :func:`run` reports the mean discounted return.
