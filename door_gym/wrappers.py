@@ -336,13 +336,19 @@ class ResidualWrapper(gym.Wrapper):
     def include_prev_wrench(self) -> bool:
         return self._builder.include_prev_wrench
 
-    def _observation(self, obs):
+    def _remember(self, obs):
+        """Keep ``obs`` as the raw observation and its wrench for the next step's ``prev_wrench``;
+        returns the previous wrench (None without ``include_prev_wrench``)."""
         self._raw_obs = obs
         prev = None
         if self._builder.include_prev_wrench:
             wrench = _as_dict(obs)["wrench_ee"]
             prev = wrench if self._prev_wrench is None else self._prev_wrench
             self._prev_wrench = wrench
+        return prev
+
+    def _observation(self, obs):
+        prev = self._remember(obs)
         if self.flat:
             return self._builder.flat(obs, self._base_action, self._direction, prev)
         return self._builder.dict(obs, self._base_action, self._direction, prev)
@@ -373,7 +379,7 @@ class ResidualWrapper(gym.Wrapper):
             n += 1
             if terminated or truncated or n >= self.decision_steps:
                 break
-            self._observation(obs)  # the previous-wrench memory advances every env step
+            self._remember(obs)  # the previous-wrench memory advances every env step
         if self.decision_steps > 1:
             info["env_steps"] = n
             reward = total
@@ -566,26 +572,15 @@ class ResidualAgent:
         self._prev_wrench = wrench.copy()
         return prev
 
-    def _hold(self, residual: np.ndarray, episode_start) -> np.ndarray:
-        """``residual`` where a decision is due (episode start, or ``decision_steps`` calls since
-        the last one), the held action elsewhere."""
-        if self.decision_steps == 1:
-            return residual
-        rows = residual.reshape(-1, residual.shape[-1])
-        n = rows.shape[0]
-        if self._held is None or self._held.shape != rows.shape:
-            due = np.ones(n, bool)
-        else:
-            due = self._since >= self.decision_steps
-            if episode_start is not None:
-                starts = np.asarray(episode_start, bool).reshape(-1)
-                due = due | (starts if starts.size == n else np.full(n, bool(starts[0])))
-        held = rows.copy() if self._held is None or self._held.shape != rows.shape else self._held.copy()
-        held[due] = rows[due]
-        since = np.zeros(n, int) if self._since is None or self._since.shape != (n,) else self._since.copy()
-        since[due] = 0
-        self._held, self._since = held, since + 1
-        return held.reshape(residual.shape)
+    def _due(self, n: int, episode_start) -> np.ndarray:
+        """(n,) bool: where a decision is due (an episode start, no held action yet, or
+        ``decision_steps`` calls since the last one)."""
+        if self._held is None or self._held.shape[0] != n:
+            return np.ones(n, bool)
+        due = self._since >= self.decision_steps
+        if episode_start is not None:
+            due = due | np.broadcast_to(np.asarray(episode_start, bool).reshape(-1), (n,))
+        return due
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         d = _as_dict(observation)
@@ -600,9 +595,20 @@ class ResidualAgent:
         else:
             direction = _direction(self.base_policy)
         prev = self._previous_wrench(d["wrench_ee"], episode_start) if self._builder.include_prev_wrench else None
-        agent_obs = self._builder.flat(d, base, direction, prev)
-        residual, _ = self.model.predict(agent_obs, deterministic=deterministic)
-        residual = self._hold(np.asarray(residual, np.float64), episode_start)
+        if self.decision_steps == 1:
+            residual, _ = self.model.predict(self._builder.flat(d, base, direction, prev), deterministic=deterministic)
+            residual = np.asarray(residual, np.float64)
+        else:  # the model is asked only where a decision is due; its action is held in between
+            n = base.shape[0] if batched else 1
+            due = self._due(n, episode_start)
+            if due.any():
+                new, _ = self.model.predict(self._builder.flat(d, base, direction, prev), deterministic=deterministic)
+                new = np.asarray(new, np.float64).reshape(n, -1)
+                if self._held is None or self._held.shape != new.shape:
+                    self._held, self._since = new.copy(), np.zeros(n, int)
+                self._held[due], self._since[due] = new[due], 0
+            self._since += 1
+            residual = self._held.copy() if batched else self._held[0].copy()
         self.last_residual = residual  # the model's action used for this call (held or new)
         if self.mode == "speed":
             k = speed_factor(residual[..., :1], self.scale[0], self.speed_range)  # (1,) or (n, 1)

@@ -126,7 +126,7 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
     import gymnasium as gym
 
     import door_gym  # noqa: F401
-    from door_gym_lab.hard_baseline import outcome
+    from door_gym_lab.hard_baseline import outcome, play_episode
     from policies.classical import ClassicalPolicy
 
     env = gym.make(env_id, **(env_kwargs or {}))
@@ -139,14 +139,8 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
         policy = ForceBrake(base, *rule)
     wins, outcomes, peaks, returns = 0, Counter(), [], {g: [] for g in GAMMAS}
     for seed in seeds:
-        obs, info = env.reset(seed=seed)
-        policy.reset()
-        done, rewards = False, []
-        while not done:
-            action, _ = policy.predict(obs)
-            obs, r, terminated, truncated, info = env.step(action)
-            rewards.append(float(r))
-            done = terminated or truncated
+        rewards: list[float] = []
+        info = play_episode(env, policy, seed, rewards)
         for g in GAMMAS:
             returns[g].append(_discounted(rewards, g))
         wins += bool(info["is_success"])

@@ -5,15 +5,17 @@ from __future__ import annotations
 from typing import Any
 
 
-def play_episode(env, policy, seed: int) -> dict[str, Any]:
+def play_episode(env, policy, seed: int, rewards: list | None = None) -> dict[str, Any]:
     """One seeded episode of ``policy`` (``reset()`` and an SB3-style ``predict``) on ``env``;
-    returns the last step's ``info``."""
+    returns the last step's ``info`` (and appends every step's reward to ``rewards`` if given)."""
     obs, info = env.reset(seed=seed)
     policy.reset()
     done = False
     while not done:
         action, _ = policy.predict(obs)
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, r, terminated, truncated, info = env.step(action)
+        if rewards is not None:
+            rewards.append(float(r))
         done = terminated or truncated
     return info
 
