@@ -255,7 +255,8 @@ class ClassicalPolicy:
 
 
 def _bind_to_env(config: ClassicalPolicyConfig, env: Any, adopt_dt: bool) -> ClassicalPolicyConfig:
-    """Check (or adopt) the env's control period; take its force limit for the force regulation."""
+    """Check (or adopt) the env's control period; take its force limit for the force regulation
+    (and, with ``RecoveryConfig.probe_force_fraction``, for the probes' early stop)."""
     import dataclasses
 
     base = getattr(env, "unwrapped", env)
@@ -270,6 +271,10 @@ def _bind_to_env(config: ClassicalPolicyConfig, env: Any, adopt_dt: bool) -> Cla
     safety = getattr(getattr(base, "config", None), "safety", None)
     if safety is not None and math.isfinite(safety.max_force):
         config = dataclasses.replace(config, force=dataclasses.replace(config.force, force_limit=float(safety.max_force)))
+        fraction = config.recovery.probe_force_fraction
+        if fraction is not None:
+            config = dataclasses.replace(config, recovery=dataclasses.replace(
+                config.recovery, probe_force=fraction * float(safety.max_force)))
     return config
 
 

@@ -461,6 +461,11 @@ class RecoveryConfig:
     """[m/s] speed of each probe."""
     probe_force: float = 50.0
     """[N] rise of the force (vector change since the probe started) that ends a probe early."""
+    probe_force_fraction: float | None = None
+    """(v2.4 default preset: 0.5; None: off, v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
+    or ``for_env``), ``probe_force`` becomes this fraction of the env's force limit
+    (``SafetyConfig.max_force``): 50 N at the standard 100 N, 30 N at 60 N. A fixed 50 N let a probe
+    across a stiff rail reach a 60 N limit (with the Hard wrench delay of 0.1 s) before it stopped."""
     free_ratio: float = 0.6
     """A probe whose hand moved this fraction of ``probe_distance`` found a free axis."""
     min_displacement: float = 0.002
@@ -493,6 +498,8 @@ class RecoveryConfig:
                              f"(a free first pull must count as moved), got {self.start_free_ratio} * {self.probe_distance}")
         if not isinstance(self.probe_at_start, bool):
             raise ValueError(f"RecoveryConfig.probe_at_start must be a bool, got {self.probe_at_start!r}")
+        if self.probe_force_fraction is not None and not 0.0 < self.probe_force_fraction <= 1.0:
+            raise ValueError(f"RecoveryConfig.probe_force_fraction must be None or in (0, 1], got {self.probe_force_fraction!r}")
 
 
 @dataclass(frozen=True)
@@ -691,6 +698,12 @@ V2_MECHANISM_TYPE = MechanismTypeConfig(enabled=True, rotation_ratio=0.25)
 #: excessive_force failures (tuning seeds base 8: 2 of 30, both joint-limit hits; 30/30 with the
 #: horizon). A 0.05 rad margin as well lost dishwashers to the smaller workspace (1-3 of 30).
 V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
+#: v2.4: the probe's early stop at half the env's force limit (``probe_force_fraction``), 50 N at the
+#: standard and Hard ids' 100 N as before (their results unchanged), 35 N on GentleAnyMechanism-v1 (70 N) and
+#: 30 N with the residual experiment's 60 N. The Gentle failures at 60 N were probes across a sliding door's
+#: or lid's rail that reached the limit before |F| had risen by a fixed 50 N (tuning seeds 20000-20099,
+#: ``max_force=60``, c2: 79/100 opened at 50 N; fractions 0.4 / 0.5 / 0.6: 84 / 84 / 80).
+V2_RECOVERY = RecoveryConfig(enabled=True, probe_at_start=True, probe_force_fraction=0.5)
 
 
 @dataclass(frozen=True)
@@ -717,7 +730,7 @@ class ClassicalPolicyConfig:
     joint_qp: JointQPConfig = field(default_factory=lambda: V2_JOINT_QP)
     limits: RobotLimits = field(default_factory=RobotLimits)
     mechanism_type: MechanismTypeConfig = field(default_factory=lambda: V2_MECHANISM_TYPE)
-    recovery: RecoveryConfig = field(default_factory=lambda: RecoveryConfig(enabled=True, probe_at_start=True))
+    recovery: RecoveryConfig = field(default_factory=lambda: V2_RECOVERY)
     force: ForceRegulationConfig = field(default_factory=lambda: V2_FORCE)
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
     unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))
@@ -803,10 +816,18 @@ class ClassicalPolicyConfig:
         return replace(base, online=replace(base.online, cutoff_hz=1.0 / (20.0 * base.control_dt)))
 
     @classmethod
-    def v2_2(cls) -> "ClassicalPolicyConfig":
-        """The previous release's default (policy v2.2), for paired comparisons with v2.3: no Nyquist
-        notch, no rotation ratio, piqp for c2's LCQP and for the joint QP, clarabel for c4's SOCP."""
+    def v2_3(cls) -> "ClassicalPolicyConfig":
+        """The previous release's default (policy v2.3), for paired comparisons with v2.4: the probes'
+        early stop at a fixed ``probe_force`` (50 N) whatever the env's force limit."""
         base = cls()
+        return replace(base, recovery=replace(base.recovery, probe_force_fraction=None))
+
+    @classmethod
+    def v2_2(cls) -> "ClassicalPolicyConfig":
+        """The default of policy v2.2, for paired comparisons with v2.3: v2.3's preset (:meth:`v2_3`)
+        without the Nyquist notch and the rotation ratio, piqp for c2's LCQP and for the joint QP,
+        clarabel for c4's SOCP."""
+        base = cls.v2_3()
         return replace(base, force=replace(base.force, nyquist_notch=False),
                        mechanism_type=replace(base.mechanism_type, rotation_ratio=None),
                        joint_qp=replace(base.joint_qp, solver="piqp"),

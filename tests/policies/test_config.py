@@ -91,6 +91,8 @@ def test_q_mid():
         (lambda: JointQPConfig(limit_horizon=0.0), "limit_horizon"),
         (lambda: RecoveryConfig(start_free_ratio=0.0), "start_free_ratio"),
         (lambda: RecoveryConfig(probe_at_start=1), "probe_at_start"),
+        (lambda: RecoveryConfig(probe_force_fraction=0.0), "probe_force_fraction"),
+        (lambda: RecoveryConfig(probe_force_fraction=1.5), "probe_force_fraction"),
     ],
 )
 def test_bad_values_name_the_field(factory, field):

@@ -402,7 +402,31 @@ def test_v23_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
     assert cfg.splitter.socp_backend == "exact"
     thesis = ClassicalPolicyConfig.thesis()
     assert not thesis.force.enabled and not thesis.mechanism_type.enabled
-    assert ClassicalPolicyConfig.v2_2() == _v22(cfg)
+    assert ClassicalPolicyConfig.v2_2() == _v22(ClassicalPolicyConfig.v2_3())
+
+
+def test_v24_binds_the_probe_force_to_the_env_force_limit():
+    """v2.4: RecoveryConfig.probe_force_fraction 0.5 of the env's limit; 50 N at the standard 100 N
+    (as v2.3: the standard and Hard results do not change), 30 N at 60 N; v2.3's preset keeps 50 N."""
+    import gymnasium as gym
+
+    import door_gym  # noqa: F401
+
+    cfg = ClassicalPolicyConfig()
+    assert cfg.recovery.probe_force_fraction == 0.5
+    assert ClassicalPolicyConfig.v2_3() == dataclasses.replace(
+        cfg, recovery=dataclasses.replace(cfg.recovery, probe_force_fraction=None))
+    for env_id, kwargs, v24, v23 in (("door_gym/AnyMechanism-v1", {}, 50.0, 50.0),
+                                     ("door_gym/HardAnyMechanism-v1", {}, 50.0, 50.0),
+                                     ("door_gym/GentleAnyMechanism-v1", {"max_force": 60.0}, 30.0, 50.0)):
+        env = gym.make(env_id, **kwargs)
+        assert ClassicalPolicy.for_env(env).config.recovery.probe_force == pytest.approx(v24)
+        assert ClassicalPolicy(ClassicalPolicyConfig(), env=env).config.recovery.probe_force == pytest.approx(v24)
+        assert ClassicalPolicy.for_env(env, ClassicalPolicyConfig.v2_3()).config.recovery.probe_force == v23
+        # the planner's recovery uses the bound value
+        assert ClassicalPolicy.for_env(env)._planners[0].recovery.config.probe_force == pytest.approx(v24)
+        env.close()
+    assert ClassicalPolicy().config.recovery.probe_force == 50.0  # unbound: the dataclass value
 
 
 def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
@@ -473,3 +497,25 @@ def test_nyquist_notch_removes_the_period_two_force_oscillation_on_a_stiff_slide
         peaks[notch] = (info["peak_force"], alternations)
     assert peaks[False][0] > 85.0 and peaks[True][0] < 75.0, peaks
     assert peaks[True][1] < peaks[False][1], peaks
+
+
+def test_v24_probe_stops_before_a_60n_limit_on_a_stiff_rail():
+    """The v2.4 measurement in one episode: a sliding lid of the Gentle distribution at a 60 N limit
+    (tuning seed 20007). v2.3's search before the first pull probes across the rail until |F| has
+    risen by 50 N and ends the episode on the force limit (61 N at step 28, still probing); with the
+    early stop at 30 N the search finds the axis and the lid is opening by step 60 (peak ~37 N)."""
+    env = gym.make("door_gym/GentleAnyMechanism-v1", max_force=60.0)
+    out = {}
+    for name, cfg in (("v2.3", ClassicalPolicyConfig.v2_3()), ("v2.4", ClassicalPolicyConfig())):
+        policy = ClassicalPolicy.for_env(env, cfg)
+        obs, info = env.reset(seed=20007)
+        policy.reset()
+        for _ in range(60):
+            action, _ = policy.predict(obs)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        out[name] = (info["failure_reason"], info["peak_force"], info["opening_fraction"], policy.diagnostics["phase"])
+    env.close()
+    assert out["v2.3"][0] == "excessive_force" and out["v2.3"][3] == "probing"
+    assert out["v2.4"][0] is None and out["v2.4"][1] < 45.0 and out["v2.4"][2] > 0.05
