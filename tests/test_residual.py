@@ -649,3 +649,28 @@ def test_residual_speed_report_records_the_held_speed_factor(tmp_path):
     blocks = k[:n].reshape(-1, 4)
     assert np.all(blocks == blocks[:, :1])
     assert len(np.unique(blocks[:, 0])) > 1  # an untrained, not zero-initialised actor: the factor changes
+
+
+def test_force_brake_report_pairs_presets_on_the_same_seeds(capsys):
+    """``--presets default v2.3``: one base row per preset on the same seeds, the second paired with
+    the first (won / lost); on the Gentle 60 N lid of tuning seed 20007 the v2.3 probe loses the
+    episode on the force limit and v2.4's (the default) does not."""
+    from door_gym.registration import GENTLE_ID as GENTLE
+    from door_gym_lab import force_brake
+
+    r23 = force_brake.run(GENTLE, range(20007, 20008), None, {"max_force": 60.0}, preset="v2.3")
+    assert r23["successes"] == [False] and r23["outcomes"] == {"excessive_force": 1}
+    with pytest.raises(ValueError, match="preset"):
+        force_brake.run(ENV_ID, range(1), None, preset="v9")
+    force_brake.main(["--env-kwargs", '{"max_force": 60}', "--seed", "20007", "--episodes", "1",
+                      "--presets", "default", "v2.3", "--rules", "--failures"])
+    lines = capsys.readouterr().out.splitlines()
+    rows = [ln for ln in lines if ln.startswith("| base policy")]
+    assert len(rows) == 3 and "preset v2.3" in rows[1] and "preset v2.3" in rows[2]  # 2 rows + 1 failure
+    failure = rows[2].split(" | ")
+    assert failure[1:4] == ["20007", "sliding_lid", "excessive_force"] and failure[5] == "probing"
+    peak, lateral = (float(v) for v in failure[6].split(" / "))
+    assert peak > 60.0 and lateral > 0.9 * peak  # the force that ended it lay across the lid's rail
+    assert r23["failures"][0]["phase"] == "probing"
+    assert rows[0].split(" | ")[1] == "1/1" and rows[1].split(" | ")[1] == "0/1"
+    assert rows[1].split(" | ")[-2] == "+0 / -1"
