@@ -121,7 +121,7 @@ class GentleDoorEnv(HardDoorEnv):
     """The residual-RL benchmark distribution (``door_gym/GentleAnyMechanism-v1``): the hard task with
     :data:`GENTLE_MECHANISM`, :data:`GENTLE_RESET` and ``SafetyConfig.max_force`` =
     :data:`GENTLE_MAX_FORCE`. The classical policy fails it nearly always on the force limit: v2.0-v2.1
-    10-20 %, v2.2 6-8 %, v2.3 12 % on seeds 10000-10049 (the residual experiment adds ``max_force=60.0``; docs/residual_rl.md). Arguments as for :class:`HardDoorEnv`; ``overrides`` apply on top."""
+    10-20 %, v2.2 6-8 %, v2.3 12 %, v2.4 8 % on seeds 10000-10049 (the residual experiment adds ``max_force=60.0``; docs/residual_rl.md). Arguments as for :class:`HardDoorEnv`; ``overrides`` apply on top."""
 
     def __init__(self, config: EnvConfig | None = None, mechanism: dict[str, Any] | None = None,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
