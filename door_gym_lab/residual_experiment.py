@@ -224,6 +224,7 @@ def _train_and_test(job: dict[str, Any]) -> dict[str, Any]:
     with open(out / "eval.csv") as fh:
         ev = list(csv.DictReader(fh))
     tt, ma = moving_success(out / "monitor")
+    summary["train_episodes"] = int(len(tt))
     summary["curve"] = {"eval_t": [float(r["timesteps"]) for r in ev],
                         "eval_success": [float(r["success_rate"]) for r in ev],
                         "train_t": [float(x) for x in tt], "train_ma": [float(x) for x in ma]}
@@ -461,8 +462,10 @@ def main(argv=None) -> int:
         "training_seeds": seeds, "steps_per_run": a.steps,
         "scratch_steps_per_run": a.steps if a.scratch_steps is None else a.scratch_steps,
         "base": {"success": base_test["success_rate"], "ci95_wilson": list(base_test["ci95"])},
-        "residual": {"success": res_rates, "success_mean": res_m, "ci95_seeds": [res_lo, res_hi]},
-        "scratch": {"success": scr_rates, "success_mean": scr_m, "ci95_seeds": [scr_lo, scr_hi]},
+        "residual": {"success": res_rates, "success_mean": res_m, "ci95_seeds": [res_lo, res_hi],
+                     "train_episodes": [sm.get("train_episodes") for sm in res_runs]},
+        "scratch": {"success": scr_rates, "success_mean": scr_m, "ci95_seeds": [scr_lo, scr_hi],
+                    "train_episodes": [sm.get("train_episodes") for sm in scr_runs]},
         "failure_rate": {"base": base_fail, "residual_mean": res_fail},
         "residual_halves_base_failures": bool(halved),
         **({"braked_base": {"success": prior_test["success_rate"], "ci95_wilson": list(prior_test["ci95"]),
@@ -545,6 +548,9 @@ def main(argv=None) -> int:
                     f"; **{scratch_steps} env steps per from-scratch run** (fewer than the residual runs' "
                     f"{a.steps if a.decision_steps == 1 else f'up to {a.steps * a.decision_steps}'}, "
                     "for wall time: a from-scratch episode ends within a few steps, so nearly every step is a reset)")
+    episodes_text = (" Training episodes per run (its Monitor's count, seeds " + ", ".join(map(str, seeds)) + "): "
+                     + "; ".join(f"{name} {', '.join(str(sm.get('train_episodes')) for sm in runs)}"
+                                 for name, runs in results.items()) + ".")
     reused = [f"{name} seed {sd} ({sm['train_wall_s'] / 60:.0f} min)" for name, runs in results.items()
               for sd, sm in zip(seeds, runs) if sm.get("reused")]
     reuse_text = ("" if not reused else
@@ -599,7 +605,7 @@ Each run: {steps_text}, {A} (lr {a.lr:g}, gamma {a.gamma:g} per agent step{noise
 {mode_text}, observation {obs_text}, zero-initialised actor mean{f', initial std {a.init_std:g}' if a.algo in ('sac', 'ppo') else ''}{reg_text},
 critic warm-up {a.critic_warmup} {'epochs' if a.algo == 'ppo' else 'gradient steps'} on base-policy transitions{f', residual scale ramped from 0 over {a.scale_ramp} env steps after the warm-up (only full-scale evaluations can be the best model)' if a.scale_ramp else ''}{', LayerNorm in the critic (both agents)' if a.critic_layer_norm else ''}; the base policy is
 `ClassicalPolicy.for_env(env, controller="c2")` (bound to the env's {f_lim:g} N limit). From scratch: flat 41-value
-observation{'' if a.algo == 'ppo' else f', uniform random actions for the first {a.learning_starts} steps'}{scratch_text}. Tested model: **{a.select}**
+observation{'' if a.algo == 'ppo' else f', uniform random actions for the first {a.learning_starts} steps'}{scratch_text}.{episodes_text} Tested model: **{a.select}**
 ({('the best periodic evaluation on the validation seeds, which are disjoint from the test seeds; ' + ('only evaluations at the full residual scale count (not the zero-residual start)' if a.scale_ramp else 'the zero-residual start counts, so a residual agent that never beats the base there is tested as the base')) if a.select == 'best' else 'the final model'}).
 
 | agent | test success, mean over seeds | per seed | mean return | mean length |

@@ -674,3 +674,16 @@ def test_force_brake_report_pairs_presets_on_the_same_seeds(capsys):
     assert r23["failures"][0]["phase"] == "probing"
     assert rows[0].split(" | ")[1] == "1/1" and rows[1].split(" | ")[1] == "0/1"
     assert rows[1].split(" | ")[-2] == "+0 / -1"
+
+
+def test_training_curve_and_episode_count_from_the_monitor_csvs(tmp_path):
+    """moving_success reads every Monitor CSV of a run (episodes sorted by time): cumulative steps,
+    moving-average success; the experiment reports len(steps) as the run's training episodes."""
+    from door_gym_lab.residual_experiment import moving_success
+
+    (tmp_path / "env0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t,is_success\n1.0,3,0.1,True\n-5.0,1,0.3,False\n')
+    (tmp_path / "env1.monitor.csv").write_text('#{"t_start": 0}\nr,l,t,is_success\n1.0,2,0.2,True\n')
+    steps, ma = moving_success(tmp_path, window=2)
+    np.testing.assert_array_equal(steps, [3, 5, 6])  # by time: 3 (t 0.1), 2 (t 0.2), 1 (t 0.3)
+    np.testing.assert_allclose(ma, [1.0, 1.0, 0.5])
+    assert moving_success(tmp_path / "missing")[0].size == 0
