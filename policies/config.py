@@ -702,7 +702,7 @@ V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
 #: standard and Hard ids' 100 N as before (their results unchanged), 35 N on GentleAnyMechanism-v1 (70 N) and
 #: 30 N with the residual experiment's 60 N. The Gentle failures at 60 N were probes across a sliding door's
 #: or lid's rail that reached the limit before |F| had risen by a fixed 50 N (tuning seeds 20000-20099,
-#: ``max_force=60``, c2: 79/100 opened at 50 N; fractions 0.4 / 0.5 / 0.6: 84 / 84 / 80).
+#: ``max_force=60``, c2: 79/100 opened at 50 N, 84/100 at 0.5; see docs/policy.md for the fresh-seed check).
 V2_RECOVERY = RecoveryConfig(enabled=True, probe_at_start=True, probe_force_fraction=0.5)
 
 
