@@ -164,15 +164,15 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
         successes.append(bool(info["is_success"]))
         wins += bool(info["is_success"])
         outcomes[outcome(info)] += 1
-        peaks.append(float(info["peak_force"]))
+        peaks.append(float(info.get("peak_force", np.nan)))  # absent after physics_unstable
         if not info["is_success"]:
             failures.append({"seed": seed, "family": info["family"], "outcome": outcome(info), "steps": len(rewards),
-                             "phase": (policy.diagnostics or {}).get("phase"), "peak_force": float(info["peak_force"]),
-                             "peak_lateral_force": float(info["peak_lateral_force"]),
-                             "opening_fraction": float(info["opening_fraction"])})
+                             "phase": (policy.diagnostics or {}).get("phase"), "peak_force": float(info.get("peak_force", np.nan)),
+                             "peak_lateral_force": float(info.get("peak_lateral_force", np.nan)),
+                             "opening_fraction": float(info.get("opening_fraction", np.nan))})
     env.close()
     return {"success": wins / len(seeds), "wins": wins, "episodes": len(seeds), "outcomes": dict(outcomes),
-            "peak_force_median": float(np.median(peaks)), "peak_force_p95": float(np.percentile(peaks, 95)),
+            "peak_force_median": float(np.nanmedian(peaks)), "peak_force_p95": float(np.nanpercentile(peaks, 95)),
             "discounted_return": {g: float(np.mean(v)) for g, v in returns.items()}, "successes": successes,
             "failures": failures}
 

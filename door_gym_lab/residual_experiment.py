@@ -237,12 +237,12 @@ def fmt_rate(s: dict[str, Any]) -> str:
 
 
 def code_version() -> str:
-    """``<commit>`` plus the locally modified files under door_gym/ and policies/ (the code measured)."""
+    """``<commit>`` plus the locally modified files under door_gym/, policies/ and door_gym_lab/ (the code measured)."""
     import subprocess
 
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        st = subprocess.run(["git", "status", "--porcelain", "--", "door_gym", "policies"], capture_output=True,
+        st = subprocess.run(["git", "status", "--porcelain", "--", "door_gym", "policies", "door_gym_lab"], capture_output=True,
                             text=True, check=True).stdout.split("\n")
         dirty = [ln[3:] for ln in st if ln.strip()]
         return f"commit `{head}`" + (f" with local changes in {', '.join(f'`{d}`' for d in dirty)}" if dirty else "")
@@ -456,7 +456,7 @@ def main(argv=None) -> int:
     scr_m, scr_lo, scr_hi = seed_interval(scr_rates)
     base_fail = 1.0 - base_test["success_rate"]
     res_fail = 1.0 - res_m
-    halved = res_fail <= 0.5 * base_fail
+    halved = res_fail <= 0.5 * base_fail + 1e-9  # a tie counts (failure rates are ratios of counts)
     headline = {
         "env_id": a.env, "test_episodes": a.test_episodes, "test_seeds": [a.test_seed, a.test_seed + a.test_episodes - 1],
         "training_seeds": seeds, "steps_per_run": a.steps,

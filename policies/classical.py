@@ -53,7 +53,8 @@ class ClassicalPolicy:
         env: the door_gym env it will control (optional, recommended). Its control period
             (``env.unwrapped.dt``) must equal ``config.control_dt`` (a mismatch is a ``ValueError``;
             :meth:`for_env` adopts the env's instead), and the force regulation takes the env's
-            interaction force limit (``SafetyConfig.max_force``).
+            interaction force limit (``SafetyConfig.max_force``), as does the probes' early stop
+            (``RecoveryConfig.probe_force_fraction``: probe_force capped at that fraction of it).
 
     Walls: :meth:`set_wall_map` gives the split the env's map (``info["wall_map"]`` at reset);
     the base then keeps ``config.walls.margin`` from every wall (``policies.walls``).
@@ -272,9 +273,9 @@ def _bind_to_env(config: ClassicalPolicyConfig, env: Any, adopt_dt: bool) -> Cla
     if safety is not None and math.isfinite(safety.max_force):
         config = dataclasses.replace(config, force=dataclasses.replace(config.force, force_limit=float(safety.max_force)))
         fraction = config.recovery.probe_force_fraction
-        if fraction is not None:
+        if fraction is not None:  # a cap: min(probe_force, fraction x limit); binding twice changes nothing
             config = dataclasses.replace(config, recovery=dataclasses.replace(
-                config.recovery, probe_force=fraction * float(safety.max_force)))
+                config.recovery, probe_force=min(config.recovery.probe_force, fraction * float(safety.max_force))))
     return config
 
 

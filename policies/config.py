@@ -460,12 +460,14 @@ class RecoveryConfig:
     probe_speed: float = 0.025
     """[m/s] speed of each probe."""
     probe_force: float = 50.0
-    """[N] rise of the force (vector change since the probe started) that ends a probe early."""
+    """[N] rise of the force (vector change since the probe started) that ends a probe early (capped
+    by ``probe_force_fraction`` once the policy is bound to an env)."""
     probe_force_fraction: float | None = None
     """(v2.4 default preset: 0.5; None: off, v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
-    or ``for_env``), ``probe_force`` becomes this fraction of the env's force limit
-    (``SafetyConfig.max_force``): 50 N at the standard 100 N, 30 N at 60 N. A fixed 50 N let a probe
-    across a stiff rail reach a 60 N limit (with the Hard wrench delay of 0.1 s) before it stopped."""
+    or ``for_env``) with a finite force limit F_max (``SafetyConfig.max_force``), ``probe_force``
+    becomes min(probe_force, fraction x F_max): 50 N at the standard 100 N (as before), 30 N at 60 N,
+    still 50 N above 100 N; an unbound policy keeps ``probe_force``. A fixed 50 N let a probe into a
+    stiff constraint reach a 60 N limit (with the Hard wrench delay of 0.1 s) before it stopped."""
     free_ratio: float = 0.6
     """A probe whose hand moved this fraction of ``probe_distance`` found a free axis."""
     min_displacement: float = 0.002
@@ -498,7 +500,9 @@ class RecoveryConfig:
                              f"(a free first pull must count as moved), got {self.start_free_ratio} * {self.probe_distance}")
         if not isinstance(self.probe_at_start, bool):
             raise ValueError(f"RecoveryConfig.probe_at_start must be a bool, got {self.probe_at_start!r}")
-        if self.probe_force_fraction is not None and not 0.0 < self.probe_force_fraction <= 1.0:
+        if self.probe_force_fraction is not None and (isinstance(self.probe_force_fraction, bool)
+                                                      or not isinstance(self.probe_force_fraction, (int, float))
+                                                      or not 0.0 < self.probe_force_fraction <= 1.0):
             raise ValueError(f"RecoveryConfig.probe_force_fraction must be None or in (0, 1], got {self.probe_force_fraction!r}")
 
 
@@ -700,9 +704,10 @@ V2_MECHANISM_TYPE = MechanismTypeConfig(enabled=True, rotation_ratio=0.25)
 V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
 #: v2.4: the probe's early stop at half the env's force limit (``probe_force_fraction``), 50 N at the
 #: standard and Hard ids' 100 N as before (their results unchanged), 35 N on GentleAnyMechanism-v1 (70 N) and
-#: 30 N with the residual experiment's 60 N. The Gentle failures at 60 N were probes across a sliding door's
-#: or lid's rail that reached the limit before |F| had risen by a fixed 50 N (tuning seeds 20000-20099,
-#: ``max_force=60``, c2: 79/100 opened at 50 N, 84/100 at 0.5; see docs/policy.md for the fresh-seed check).
+#: 30 N with the residual experiment's 60 N (a cap: never above ``probe_force``). 12 of v2.3's 21 Gentle
+#: failures at 60 N ended in the probing search: probes into a slider's rail or a closed dishwasher that reached
+#: the limit before |F| had risen by a fixed 50 N (tuning seeds 20000-20099, ``max_force=60``, c2: 79/100
+#: opened with v2.3, 84/100 with v2.4; docs/policy.md has the fresh-seed check).
 V2_RECOVERY = RecoveryConfig(enabled=True, probe_at_start=True, probe_force_fraction=0.5)
 
 

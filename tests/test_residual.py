@@ -678,7 +678,7 @@ def test_force_brake_report_pairs_presets_on_the_same_seeds(capsys):
 
 def test_training_curve_and_episode_count_from_the_monitor_csvs(tmp_path):
     """moving_success reads every Monitor CSV of a run (episodes sorted by time): cumulative steps,
-    moving-average success; the experiment reports len(steps) as the run's training episodes."""
+    moving-average success (the experiment's count of training episodes is the length of these)."""
     from door_gym_lab.residual_experiment import moving_success
 
     (tmp_path / "env0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t,is_success\n1.0,3,0.1,True\n-5.0,1,0.3,False\n')

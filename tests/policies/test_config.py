@@ -93,6 +93,7 @@ def test_q_mid():
         (lambda: RecoveryConfig(probe_at_start=1), "probe_at_start"),
         (lambda: RecoveryConfig(probe_force_fraction=0.0), "probe_force_fraction"),
         (lambda: RecoveryConfig(probe_force_fraction=1.5), "probe_force_fraction"),
+        (lambda: RecoveryConfig(probe_force_fraction=True), "probe_force_fraction"),
     ],
 )
 def test_bad_values_name_the_field(factory, field):

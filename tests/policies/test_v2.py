@@ -388,14 +388,14 @@ def test_start_probe_sets_the_estimate_before_the_first_pull():
 
 def _v22(config: ClassicalPolicyConfig) -> ClassicalPolicyConfig:
     """``config`` with v2.3's changes undone (Nyquist notch off, no rotation_ratio, piqp for both
-    QPs): v2.2 (as ``ClassicalPolicyConfig.v2_2()`` for the default)."""
+    QPs): v2.2 (``ClassicalPolicyConfig.v2_2()`` is this of ``v2_3()``)."""
     return dataclasses.replace(config, force=dataclasses.replace(config.force, nyquist_notch=False),
                                mechanism_type=dataclasses.replace(config.mechanism_type, rotation_ratio=None),
                                joint_qp=dataclasses.replace(config.joint_qp, solver="piqp"),
                                splitter=dataclasses.replace(config.splitter, lcqp_backend="piqp", socp_backend="clarabel"))
 
 
-def test_v23_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
+def test_v23_and_later_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
     cfg = ClassicalPolicyConfig()
     assert cfg.force.nyquist_notch and cfg.mechanism_type.rotation_ratio == 0.25
     assert cfg.joint_qp.solver == "active_set" and cfg.splitter.lcqp_backend == "projection"
@@ -427,6 +427,22 @@ def test_v24_binds_the_probe_force_to_the_env_force_limit():
         assert ClassicalPolicy.for_env(env)._planners[0].recovery.config.probe_force == pytest.approx(v24)
         env.close()
     assert ClassicalPolicy().config.recovery.probe_force == 50.0  # unbound: the dataclass value
+    # a cap, never a raise: an explicit smaller probe_force is kept, a limit above 100 N keeps 50 N,
+    # an infinite limit leaves it alone, and binding twice changes nothing
+    from policies.classical import _bind_to_env
+
+    explicit = dataclasses.replace(cfg, recovery=dataclasses.replace(cfg.recovery, probe_force=20.0))
+    for limit, expected in ((100.0, 20.0), (30.0, 15.0)):
+        env = gym.make("door_gym/AnyMechanism-v1", max_force=limit)
+        assert _bind_to_env(explicit, env, adopt_dt=True).recovery.probe_force == pytest.approx(expected)
+        env.close()
+    env = gym.make("door_gym/AnyMechanism-v1", max_force=200.0)
+    once = _bind_to_env(cfg, env, adopt_dt=True)
+    assert once.recovery.probe_force == 50.0 and _bind_to_env(once, env, adopt_dt=True) == once
+    env.close()
+    env = gym.make("door_gym/AnyMechanism-v1", max_force=float("inf"))
+    assert _bind_to_env(cfg, env, adopt_dt=True).recovery.probe_force == 50.0
+    env.close()
 
 
 def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
