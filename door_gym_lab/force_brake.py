@@ -155,14 +155,13 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
         policy = ConstantSpeed(base, rule[0])
     else:
         policy = ForceBrake(base, *rule)
-    wins, outcomes, peaks, returns, successes, failures = 0, Counter(), [], {g: [] for g in GAMMAS}, [], []
+    outcomes, peaks, returns, successes, failures = Counter(), [], {g: [] for g in GAMMAS}, [], []
     for seed in seeds:
         rewards: list[float] = []
         info = play_episode(env, policy, seed, rewards)
         for g in GAMMAS:
             returns[g].append(_discounted(rewards, g))
         successes.append(bool(info["is_success"]))
-        wins += bool(info["is_success"])
         outcomes[outcome(info)] += 1
         peaks.append(float(info.get("peak_force", np.nan)))  # absent after physics_unstable
         if not info["is_success"]:
@@ -171,6 +170,7 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
                              "peak_lateral_force": float(info.get("peak_lateral_force", np.nan)),
                              "opening_fraction": float(info.get("opening_fraction", np.nan))})
     env.close()
+    wins = sum(successes)
     return {"success": wins / len(seeds), "wins": wins, "episodes": len(seeds), "outcomes": dict(outcomes),
             "peak_force_median": float(np.nanmedian(peaks)), "peak_force_p95": float(np.nanpercentile(peaks, 95)),
             "discounted_return": {g: float(np.mean(v)) for g, v in returns.items()}, "successes": successes,
