@@ -1,8 +1,10 @@
-"""Env speed benchmark: env steps/s (random actions, oracle) beside the raw physics ceiling, reset time.
+"""Env speed benchmark: env steps/s (random actions, oracle) beside the raw physics ceiling, reset
+time and its ratio to a step, and what RL sees: uniform random actions *including* resets, in both
+action modes, with the episodes' median length.
 
 Usage: ``python -m benchmarks.env_speed [--steps 3000] [--resets 100] [--out benchmarks/results]``;
-``--ids door_gym/RoomDoorWall-v1,door_gym/RoomDoorHallway-v1`` measures registered ids instead of the
-families (``DoorEnv(family=...)``), e.g. the ids with walls.
+``--ids door_gym/RoomDoorWall-v2,...`` measures registered ids instead of the families
+(``DoorEnv(family=...)``); ``--ids all`` every registered v2 id.
 Everything is measured in one run, so the ratios are meaningful on a noisy machine. The ceiling is
 the same compiled model stepped with ``mj_step(model, data, nstep=n_substeps)`` only.
 """
@@ -23,14 +25,39 @@ from door_gym.env import DoorEnv
 from door_gym.oracle import OraclePolicy
 
 
-def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: str | None = None) -> dict:
+def uniform_random_with_resets(family: str, env_id: str | None, mode: str, steps: int, seed: int = 0) -> dict:
+    """Uniform random actions in [-1, 1] (what an RL agent explores with), resets included in the
+    time: env steps per second of wall time, and the median episode length [steps]."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, action_mode=mode) if env_id is not None else gym.make(
+        door_gym.FAMILY_TO_ID[family], action_mode=mode)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    lengths, n, ep = [], 0, 0
+    t = time.perf_counter()
+    while n < steps:
+        _, _, term, trunc, _ = env.step(rng.uniform(-1.0, 1.0, env.action_space.shape))
+        n += 1
+        ep += 1
+        if term or trunc:
+            lengths.append(ep)
+            ep = 0
+            env.reset(seed=int(rng.integers(1 << 30)))
+    wall = time.perf_counter() - t
+    return {"steps_per_s": n / wall, "median_episode": float(np.median(lengths)) if lengths else float(ep),
+            "episodes": len(lengths)}
+
+
+def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: str | None = None,
+                 uniform_steps: int = 3000) -> dict:
     """One row: ``DoorEnv(family=family)``, or the registered ``env_id`` (then ``family`` is its name)."""
     if env_id is not None:
         import gymnasium as gym
 
         env = gym.make(env_id).unwrapped
     else:
-        env = DoorEnv(family=family)
+        env = gym.make(door_gym.FAMILY_TO_ID[family]).unwrapped
     rng = np.random.default_rng(seed)
     # Reset time.
     reset_times = []
@@ -88,7 +115,12 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
             obs, info = env.reset(seed=int(rng.integers(1 << 30)))
             oracle.reset()
     nsub = env.config.sim.n_substeps
+    uniform = {mode: uniform_random_with_resets(family, env_id, mode, uniform_steps, seed)
+               for mode in ("joint_velocity", "ee_velocity")} if uniform_steps else {}
+    step_ms = 1e3 / random_sps
     return {
+        **{f"uniform_{k}_{m}": v for m, row in uniform.items() for k, v in row.items()},
+        "reset_over_step": float(np.median(reset_times)) * 1e3 / step_ms,
         "family": family,
         "random_steps_per_s": random_sps,
         "oracle_env_steps_per_s": n / env_time,
@@ -102,31 +134,46 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--resets", type=int, default=100)
+    parser.add_argument("--uniform-steps", type=int, default=3000,
+                        help="uniform-random steps (resets included) per action mode; 0 skips them")
     parser.add_argument("--families", default=",".join(door_gym.FAMILIES))
-    parser.add_argument("--ids", default="", help="comma-separated registered ids to measure instead of --families")
+    parser.add_argument("--ids", default="", help="comma-separated registered ids to measure instead of --families; 'all': every v2 id")
     parser.add_argument("--out", default="benchmarks/results")
     args = parser.parse_args(argv)
     rows = []
-    names = args.ids.split(",") if args.ids else args.families.split(",")
+    if args.ids == "all":
+        from gymnasium.envs.registration import registry
+
+        names = sorted(i for i in registry if i.startswith("door_gym/") and i.endswith(f"-{door_gym.registration.VERSION}"))
+    else:
+        names = args.ids.split(",") if args.ids else args.families.split(",")
     for fam in names:
-        row = bench_family(fam, args.steps, args.resets, env_id=fam if args.ids else None)
+        row = bench_family(fam, args.steps, args.resets, env_id=fam if args.ids else None, uniform_steps=args.uniform_steps)
         rows.append(row)
-        print(f"{fam:13s} random {row['random_steps_per_s']:7.0f}/s  oracle env {row['oracle_env_steps_per_s']:7.0f}/s"
-              f"  raw {row['raw_ceiling_steps_per_s']:7.0f}/s  ratio {row['step_cost_vs_ceiling']:.2f}"
-              f"  reset median {row['reset_ms_median']:.1f} ms p95 {row['reset_ms_p95']:.1f} ms", flush=True)
+        print(f"{fam:30s} random {row['random_steps_per_s']:6.0f}/s ceiling/env {row['step_cost_vs_ceiling']:.2f}"
+              f"  reset median {row['reset_ms_median']:.2f} ms p95 {row['reset_ms_p95']:.2f} ms ({row['reset_over_step']:.1f} steps)"
+              + (f"  uniform+resets joint {row['uniform_steps_per_s_joint_velocity']:.0f}/s (median ep {row['uniform_median_episode_joint_velocity']:.0f})"
+                 f" ee {row['uniform_steps_per_s_ee_velocity']:.0f}/s (median ep {row['uniform_median_episode_ee_velocity']:.0f})"
+                 if args.uniform_steps else ""), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
             "mujoco": mujoco.__version__, "date": time.strftime("%Y-%m-%d %H:%M")}
     (out / "env_speed.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
-    lines = [f"| {'id' if args.ids else 'family'} | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env | reset median [ms] | reset p95 [ms] |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [f"| {'id' if args.ids else 'family'} | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env "
+             "| reset median [ms] | reset p95 [ms] | reset / step | uniform+resets joint [steps/s] | median episode joint "
+             "| uniform+resets ee [steps/s] | median episode ee |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        u = (f"{r['uniform_steps_per_s_joint_velocity']:.0f} | {r['uniform_median_episode_joint_velocity']:.0f} | "
+             f"{r['uniform_steps_per_s_ee_velocity']:.0f} | {r['uniform_median_episode_ee_velocity']:.0f}"
+             if args.uniform_steps else "- | - | - | -")
         lines.append(f"| {r['family']} | {r['random_steps_per_s']:.0f} | {r['oracle_env_steps_per_s']:.0f} | "
-                     f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.1f} | {r['reset_ms_p95']:.1f} |")
+                     f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.2f} | "
+                     f"{r['reset_ms_p95']:.2f} | {r['reset_over_step']:.1f} | {u} |")
     command = "python -m benchmarks.env_speed" + (f" --ids {args.ids} --out {args.out}" if args.ids else "")
     (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, `{command}`\n\n" + "\n".join(lines) + "\n")
     print(f"wrote {out / 'env_speed.json'} and {out / 'env_speed.md'}")

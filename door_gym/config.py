@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from door_gym.actions import ACTION_MODES, EEVelocityConfig, JointVelocityConfig
 from door_gym.model.robot import RobotConfig
 from door_gym.validation import check_real, check_reals
 
@@ -79,11 +80,19 @@ class ResetConfig:
     """Floor on sqrt(det(J J^T)) at the grasp (thesis values are 0.03 to 0.08)."""
     max_tries: int = 50
     """Placement attempts before reset raises RuntimeError."""
-    settle_time: float = 0.3
-    """Time to close the fingers and let the contact settle [s]."""
+    settle_time: float = 0.03
+    """Time to close the fingers and let the contact settle [s] (v1: 0.3 s from 3 mm open; since v2
+    the pads start at the handle's faces)."""
+    placement: str = "analytic"
+    """How the grasp posture is found: ``"analytic"`` (v2: the Panda's analytic IK over a q7 grid,
+    ``door_gym.reset.analytic_ik_candidates``) or ``"ik_search"`` (v1: damped least squares from
+    seed postures, ``door_gym.reset.projected_ik``). The sampled base pose and misalignment are
+    drawn alike; the arm posture and the redraw rate differ."""
 
     def __post_init__(self) -> None:
         check_reals(self)
+        if self.placement not in ("analytic", "ik_search"):
+            raise ValueError(f"placement must be 'analytic' or 'ik_search', got {self.placement!r}")
         if self.misalignment_side not in ("both", "open", "closed"):
             raise ValueError(f"misalignment_side must be 'both', 'open' or 'closed', got {self.misalignment_side!r}")
         for name in ("distance", "lateral", "yaw", "misalignment", "mechanism_yaw"):
@@ -305,10 +314,35 @@ class EnvConfig:
     handle_type: str = "bar"
     """``"bar"`` (a fixed grip bar), ``"lever"`` or ``"knob"`` (turned to release a latch; room and
     cabinet doors only: ``door_gym.model.mechanisms.sample_turn_handle``)."""
+    action_mode: str = "joint_velocity"
+    """``"joint_velocity"`` (10 values: arm joint velocities + base; the classical policy's) or
+    ``"ee_velocity"`` (9 values: the hand's twist + base, differential IK inside the env; for
+    learning agents). See ``door_gym.actions``."""
+    action_scale: float = 1.0
+    """Joint mode: the fraction of the joint and base speed limits that +-1 maps to, in (0, 1]."""
+    ee: EEVelocityConfig = field(default_factory=EEVelocityConfig)
+    """The ee mode's limits and differential IK (``door_gym.actions.EEVelocityConfig``)."""
+    max_episode_time: float | None = None
+    """Episode length [s] after which the env truncates (``truncated=True``), at any ``control_dt``;
+    None: no limit of the env's own. The registered ids set it (10-20 s); ``gym.make(id,
+    max_episode_steps=N)`` replaces it with a limit of N steps."""
 
     def __post_init__(self) -> None:
         from door_gym.model.mechanisms import FAMILIES
 
+        for name, cls in _SECTION_TYPES.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls) and not (name in ("walls", "hallway") and isinstance(value, bool)):
+                raise ValueError(f"{name} must be a {cls.__name__}" + (" or a bool" if name in ("walls", "hallway") else "")
+                                 + f", got {value!r} ({type(value).__name__}); pass its fields by name instead, "
+                                 f"e.g. gym.make(id, {_example_field(cls)}=...)")
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        JointVelocityConfig(action_scale=self.action_scale)  # validates action_scale
+        if self.max_episode_time is not None:
+            check_real("EnvConfig", "max_episode_time", self.max_episode_time)
+            if not self.max_episode_time > 0 or not np.isfinite(self.max_episode_time):
+                raise ValueError(f"max_episode_time must be a positive number of seconds or None, got {self.max_episode_time!r}")
         if self.family != "any" and self.family not in FAMILIES:
             raise ValueError(f"family must be one of {FAMILIES} or 'any', got {self.family!r}")
         if self.families is not None:
@@ -347,7 +381,7 @@ class EnvConfig:
             if getattr(self, name).enabled and bad:
                 raise ValueError(f"{name}.enabled needs families in {allowed}, got {bad} (family={self.family!r})")
 
-    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety", "walls", "hallway")
+    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety", "walls", "hallway", "ee")
 
     def with_overrides(self, **overrides: Any) -> "EnvConfig":
         """Return a copy with fields replaced by name, searching this class and its sections."""
@@ -372,3 +406,15 @@ class EnvConfig:
         if "mechanism_overrides" in top and isinstance(top["mechanism_overrides"], dict):
             top["mechanism_overrides"] = tuple(sorted(top["mechanism_overrides"].items()))
         return dataclasses.replace(self, **{**top, **replaced})
+
+
+#: Section name -> its dataclass (``EnvConfig`` checks each section's kind).
+_SECTION_TYPES: dict[str, type] = {
+    "robot": RobotConfig, "sim": SimConfig, "reset": ResetConfig, "sensors": SensorConfig, "reward": RewardConfig,
+    "termination": TerminationConfig, "safety": SafetyConfig, "walls": WallConfig, "hallway": HallwayConfig,
+    "ee": EEVelocityConfig,
+}
+
+
+def _example_field(cls: type) -> str:
+    return dataclasses.fields(cls)[0].name

@@ -21,7 +21,8 @@ from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
-from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE, action_scale  # noqa: E402  (the observation contract)
+from door_gym.actions import action_config  # noqa: E402
+from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE  # noqa: E402  (the observation contract)
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
 #: Keys ``reset(options=...)`` accepts.
@@ -51,6 +52,17 @@ class _Slices:
             setattr(self, name, _as_slice(getattr(r, name)))
 
 
+_SIZE_FIELDS: tuple[str, ...] = ()
+
+
+def _model_sizes(m: mujoco.MjModel) -> tuple[int, ...]:
+    """Every size field of ``m`` (``nq``, ``nv``, ``ngeom``, ..., ``nbuffer``): what an ``MjData``'s layout depends on."""
+    global _SIZE_FIELDS
+    if not _SIZE_FIELDS:
+        _SIZE_FIELDS = tuple(sorted(n for n in dir(m) if n.startswith("n") and isinstance(getattr(m, n, None), int)))
+    return tuple(getattr(m, n) for n in _SIZE_FIELDS)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """3-vector cross product (numpy's np.cross costs ~20 us per call)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -68,13 +80,27 @@ class DoorEnv(gym.Env):
     and "grasp" skills).
 
     ## Action space
-    ``Box(-1, 1, (10,), float32)``; values outside are clipped.
+    ``EnvConfig.action_mode`` (``door_gym.actions``); values outside [-1, 1] are clipped.
 
-    | index | command | scaling of +-1 | unit |
+    ``"joint_velocity"`` (default; the classical policy's): ``Box(-1, 1, (10,), float32)``
+
+    | index | command | scaling of +-1 (x ``action_scale``, default 1) | unit |
     |---|---|---|---|
     | 0-6 | arm joint velocity qdot_cmd_i | Panda qdot_max (2.175 x4, 2.61 x3) | rad/s |
     | 7, 8 | base linear velocity vx, vy (base frame) | ``base_max_speed`` (1.1) | m/s |
     | 9 | base yaw rate wz | ``base_max_yaw_rate`` (1.0) | rad/s |
+
+    ``"ee_velocity"`` (for learning agents): ``Box(-1, 1, (9,), float32)``, turned into joint
+    velocities by damped-least-squares differential IK at the control rate, joint position and
+    velocity limits respected, the impedance setpoint re-anchored on the measured joints, force
+    limiting on the wrist F/T (``EEVelocityConfig``, defaults below):
+
+    | index | command | scaling of +-1 | unit |
+    |---|---|---|---|
+    | 0-2 | hand (TCP) linear velocity, base axes, relative to the floor (the arm compensates the base) | ``max_linear_speed`` (0.1) | m/s |
+    | 3-5 | hand angular velocity, base axes | ``max_angular_speed`` (0.5) | rad/s |
+    | 6, 7 | base linear velocity vx, vy (base frame) | ``max_base_speed`` (0.1) | m/s |
+    | 8 | base yaw rate wz | ``max_base_yaw_rate`` (0.2) | rad/s |
 
     The arm runs joint impedance inside MuJoCo at the physics rate (thesis sec. 2.2, eq. 5.51-5.52):
     tau = Kp (q_des - q) + Kd (qdot_cmd - qdot) + g(q) + c(q, qdot), where q_des integrates qdot_cmd
@@ -108,7 +134,10 @@ class DoorEnv(gym.Env):
     they sum to the reward exactly.
 
     ## Episode end
-    Terminated on success or failure; truncated by the registration's ``max_episode_steps``.
+    Terminated on success or failure; truncated after ``EnvConfig.max_episode_time`` seconds (the
+    registered v2 ids: 10-20 s, ``door_gym.registration``) at any ``control_dt``, or after
+    ``max_episode_steps`` when ``gym.make`` is given one (it replaces the time limit; v1 ids: the
+    registration's step count).
     Success is a *controlled* opening: the mechanism opened past ``success_position`` (per family:
     see ``door_gym.model.mechanisms``) while both finger pads still touch the handle
     (``SafetyConfig.success_requires_grasp``) and no limit was exceeded. Failures, checked in this
@@ -161,6 +190,16 @@ class DoorEnv(gym.Env):
     of ``base_pose``), see :meth:`wall_map`.
 
     ## Version history
+    * v2, issue 22 (every id ``-v2``; the ``-v1`` ids stay registered and reproduce v1 bit for bit:
+      ``placement="ik_search"``, ``settle_time=0.3``, step-count limits): the time limit is in
+      seconds (``max_episode_time``); resets take a few milliseconds: the grasp posture comes from
+      the Panda's analytic IK over a q7 grid (``ResetConfig.placement="analytic"``), the finger pads
+      start at the handle and settle for 0.03 s (was 0.3 s from 3 mm open), the robot's part of the
+      scene is built once and copied, and a model of the last one's structure reuses its
+      ``MjData``; base pose, misalignment and mechanism are drawn as in v1, the arm's posture and
+      the redraw rate differ (docs/environment.md has the distributions before and after);
+      ``action_mode="ee_velocity"`` and the joint mode's ``action_scale``; a section given a value of
+      the wrong kind (``sensors=("lidar",)``) is a ``ValueError``.
     * v1.1, issue 9 (every id): the finger pads' contact is overdamped (``RobotConfig.pad_solref``
       (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered on a square bar (one pad
       off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of 40 room-door tuning
@@ -211,8 +250,8 @@ class DoorEnv(gym.Env):
         self.metadata = {**self.metadata, "render_modes": modes, "render_fps": int(round(1.0 / config.sim.control_dt))}
         all_families = FAMILIES if config.handle_type == "bar" else TURN_HANDLE_FAMILIES
         self._families = (config.families or all_families) if config.family == "any" else (config.family,)
-        self._action_scale = action_scale(config.robot)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(10,), dtype=np.float32)
+        self._action = action_config(config.action_mode, config.action_scale, config.ee).build(self)
+        self.action_space = self._action.space
         inf = np.inf
         dict_space = spaces.Dict({
             "arm_qpos": spaces.Box(PANDA_Q_MIN.astype(np.float32) - 0.1, PANDA_Q_MAX.astype(np.float32) + 0.1, dtype=np.float32),
@@ -245,6 +284,9 @@ class DoorEnv(gym.Env):
         self._renderer = None
         self._viewer = None
         self._needs_reset = True
+        met = config.max_episode_time
+        #: the time limit in control steps (None: off); the last step ends at or past max_episode_time
+        self._time_limit_steps = None if met is None else max(1, int(math.ceil(met / config.sim.control_dt - 1e-9)))
 
     @property
     def dt(self) -> float:
@@ -297,10 +339,27 @@ class DoorEnv(gym.Env):
         self._mech_pose = (mech_pos, mech_yaw)
         self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
                                                  walls=self.walls)
-        self._idx = SceneIndices.from_model(self.model, self.mechanism)
-        self._turn_handle = turn_handle_indices(self.model, self.mechanism)
-        self.data = mujoco.MjData(self.model)
+        self._reuse_or_make_data()
         return params
+
+    def _reuse_or_make_data(self) -> None:
+        """Indices and ``MjData`` for the new model. A model of the same structure as the last one
+        (same sizes, names and body tree: the same family and handle, differently sized) reuses the
+        last ``MjData`` (reset with ``mj_resetData``, which is what a new ``MjData`` starts from) and
+        the last indices; anything else builds them anew."""
+        m = self.model
+        key = (_model_sizes(m), bytes(m.names), m.body_parentid.tobytes(), m.geom_bodyid.tobytes(),
+               self.mechanism.joint_name, self.mechanism.handle_site_name)
+        cached = getattr(self, "_structure", None)
+        if cached is not None and cached[0] == key:
+            _, self._idx, self._turn_handle, data = cached
+            mujoco.mj_resetData(m, data)
+            self.data = data
+            return
+        self._idx = SceneIndices.from_model(m, self.mechanism)
+        self._turn_handle = turn_handle_indices(m, self.mechanism)
+        self.data = mujoco.MjData(m)
+        self._structure = (key, self._idx, self._turn_handle, self.data)
 
     def _place_robot(self, family: str, misalignment: float | None) -> None:
         """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""
@@ -321,6 +380,7 @@ class DoorEnv(gym.Env):
         self._odom_origin = (x0, y0, yaw0, np.cos(yaw0), np.sin(yaw0))
         self._quat_buf = np.empty(4)
         self._sl = _Slices(idx.robot)
+        self._act_adr = _as_slice(self.model.actuator_actadr[idx.robot.arm_p_act])
         self._jac_buf = np.zeros((6, self.model.nv))
         self._handle_in_grasp0 = self._handle_in_grasp()
         self._wrench_bias = np.concatenate([
@@ -388,7 +448,7 @@ class DoorEnv(gym.Env):
         if self._needs_reset or self.data is None:
             raise RuntimeError("step() called before reset() (or after the episode ended without reset)")
         action = self._check_action(action)
-        self._apply_action(action)
+        self._action.apply(self, action)
         mujoco.mj_step(self.model, self.data, nstep=self.config.sim.n_substeps)
         self._steps += 1
 
@@ -411,35 +471,38 @@ class DoorEnv(gym.Env):
             self._wrench_history.pop(0)
             obs = self._observation()
             info = self._info(terms, success, failure, contacts=contacts, slip=slip, fraction=fraction, force_ee=wrench[:3])
-        if terminated:
+        truncated = not terminated and self._time_limit_steps is not None and self._steps >= self._time_limit_steps
+        if terminated or truncated:
             self._needs_reset = True
         if self.render_mode == "human":
             self.render()
-        return obs, reward, terminated, False, info
+        return obs, reward, terminated, truncated, info
 
-    @staticmethod
-    def _check_action(action) -> np.ndarray:
+    @property
+    def placement(self):
+        """This episode's reset placement (``door_gym.reset.Placement``: base pose, arm posture, the
+        drawn distance, lateral offset, yaw and misalignment, tries); None before the first reset."""
+        return getattr(self, "_placement", None)
+
+    @property
+    def max_episode_time(self) -> float | None:
+        """The env's own time limit [s] (``EnvConfig.max_episode_time``), None when off or replaced
+        by a step limit (``gym.make(..., max_episode_steps=N)``, see :meth:`use_step_limit`)."""
+        return None if self._time_limit_steps is None else self._time_limit_steps * self.dt
+
+    def use_step_limit(self) -> None:
+        """Turn the env's own time limit off: a ``TimeLimit`` wrapper of ``max_episode_steps`` takes
+        over. ``gym.make`` calls this when it is given ``max_episode_steps`` (the step limit wins)."""
+        self._time_limit_steps = None
+
+    def _check_action(self, action) -> np.ndarray:
         action = np.asarray(action, dtype=np.float64)
-        if action.shape != (10,):
-            raise ValueError(f"action must have shape (10,), got {action.shape}")
+        n = self._action.size
+        if action.shape != (n,):
+            raise ValueError(f"action must have shape ({n},) in action_mode {self.config.action_mode!r}, got {action.shape}")
         if not np.isfinite(action).all():
             raise ValueError(f"action must be finite (no NaN or inf), got {action}")
         return np.minimum(np.maximum(action, -1.0), 1.0)
-
-    def _apply_action(self, action: np.ndarray) -> None:
-        """Commands for the control period: joint velocities to the impedance actuators, the base
-        command rotated into the world, the Coriolis compensation held over the period."""
-        d, sl = self.data, self._sl
-        cmd = action * self._action_scale
-        qdot_cmd = cmd[:7]
-        d.ctrl[sl.arm_p_act] = qdot_cmd
-        d.ctrl[sl.arm_d_act] = qdot_cmd
-        yaw = d.qpos[sl.base_qpos][2]
-        c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy = cmd[7], cmd[8]
-        d.ctrl[sl.base_act] = (c * vx - s * vy, s * vx + c * vy, cmd[9])
-        # Coriolis/centrifugal compensation, held over the control period (gravity: gravcomp).
-        d.qfrc_applied[sl.arm_dof] = d.qfrc_bias[sl.arm_dof] - d.qfrc_gravcomp[sl.arm_dof]
 
     def _is_unstable(self) -> bool:
         d = self.data
@@ -534,6 +597,11 @@ class DoorEnv(gym.Env):
         t_w_g = t_w + _cross(p_s - p_g, f_w)
         rg = d.site_xmat[r.grasp_site].reshape(3, 3)
         return np.concatenate([rg.T @ f_w, rg.T @ t_w_g])
+
+    def measured_wrench(self) -> np.ndarray:
+        """The wrist wrench as the robot measures it (6,): the delayed, biased reading of
+        ``SensorConfig`` without its white noise, grasp frame [N, N m] (the ee controller's input)."""
+        return self._wrench_history[0] + self._wrench_bias
 
     def _observation(self):
         d, r = self.data, self._idx.robot

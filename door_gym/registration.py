@@ -1,84 +1,126 @@
 """The registered Gymnasium ids (entry points as strings: registering imports no env code).
 
-| id | family | max_episode_steps (x 0.05 s) |
+Every id exists as ``-v2`` (current) and ``-v1`` (kept for the results measured on it). v2 ends an
+episode after ``max_episode_time`` seconds at any ``control_dt`` (``gym.make(id,
+max_episode_steps=N)`` replaces that with N steps); v1 after the same seconds as a step count at
+its 0.05 s control period (``max_episode_steps``), with v1's reset. See ``DoorEnv``'s version history.
+
+| id | family | episode [s] (v1: steps x 0.05 s) |
 |---|---|---|
-| ``door_gym/Drawer-v1`` | drawer in a cabinet | 300 |
-| ``door_gym/SlidingDoor-v1`` | sliding door | 300 |
-| ``door_gym/SlidingLid-v1`` | sliding container lid | 200 |
-| ``door_gym/RoomDoor-v1`` | hinged room door (vertical axis) | 400 |
-| ``door_gym/Dishwasher-v1`` | dishwasher door (horizontal axis, opens down) | 300 |
-| ``door_gym/CabinetDoor-v1`` | cabinet door (small vertical hinge) | 300 |
-| ``door_gym/AnyMechanism-v1`` | a family drawn per episode | 400 |
-| ``door_gym/Hard<Stem>-v1`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
-| ``door_gym/RoomDoorLever-v1``, ``RoomDoorKnob-v1``, ``CabinetDoorKnob-v1`` | the hinged doors with a lever / knob that must be turned to release a latch | 400, 400, 300 |
-| ``door_gym/AnyVariant-v1`` | one of the handle and wall variants per episode (``door_gym.variants``) | 400 |
-| ``door_gym/GentleAnyMechanism-v1`` | hard, heavier, wider misalignment, 70 N force limit (``door_gym.hard.GentleDoorEnv``; the residual-RL benchmark) | 400 |
-| ``door_gym/RoomDoorWall-v1`` | room door in a wall (``walls=True``, ``WallConfig``) | 400 |
-| ``door_gym/SlidingDoorWall-v1`` | sliding door on a track against a wall (``walls=True``) | 300 |
-| ``door_gym/RoomDoorHallway-v1`` | room door in a wall at the end of a hallway (``hallway=True``, ``HallwayConfig``) | 400 |
+| ``door_gym/Drawer-v2`` | drawer in a cabinet | 15 |
+| ``door_gym/SlidingDoor-v2`` | sliding door | 15 |
+| ``door_gym/SlidingLid-v2`` | sliding container lid | 10 |
+| ``door_gym/RoomDoor-v2`` | hinged room door (vertical axis) | 20 |
+| ``door_gym/Dishwasher-v2`` | dishwasher door (horizontal axis, opens down) | 15 |
+| ``door_gym/CabinetDoor-v2`` | cabinet door (small vertical hinge) | 15 |
+| ``door_gym/AnyMechanism-v2`` | a family drawn per episode | 20 |
+| ``door_gym/Hard<Stem>-v2`` | the same stems on the hard distribution (``door_gym.hard``) | as above |
+| ``door_gym/RoomDoorLever-v2``, ``RoomDoorKnob-v2``, ``CabinetDoorKnob-v2`` | the hinged doors with a lever / knob that must be turned to release a latch | 20, 20, 15 |
+| ``door_gym/AnyVariant-v2`` | one of the handle and wall variants per episode (``door_gym.variants``) | 20 |
+| ``door_gym/GentleAnyMechanism-v2`` | hard, heavier, wider misalignment, 70 N force limit (``door_gym.hard.GentleDoorEnv``; the residual-RL benchmark) | 20 |
+| ``door_gym/RoomDoorWall-v2`` | room door in a wall (``walls=True``, ``WallConfig``) | 20 |
+| ``door_gym/SlidingDoorWall-v2`` | sliding door on a track against a wall (``walls=True``) | 15 |
+| ``door_gym/RoomDoorHallway-v2`` | room door in a wall at the end of a hallway (``hallway=True``, ``HallwayConfig``) | 20 |
 
 The wall ids' reset ``info`` carries ``wall_map`` (the walls in the odometry frame, see
 ``DoorEnv.wall_map``); every other id is unchanged by the walls (``walls=False``, the default).
+Any id takes ``action_mode="ee_velocity"`` (``door_gym.actions``) for learning agents.
 """
 
 from __future__ import annotations
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
 
-#: Registered id stem -> (family, default max_episode_steps).
-ENV_IDS: dict[str, tuple[str, int]] = {
-    "Drawer": ("drawer", 300),
-    "SlidingDoor": ("sliding_door", 300),
-    "SlidingLid": ("sliding_lid", 200),
-    "RoomDoor": ("room_door", 400),
-    "Dishwasher": ("dishwasher", 300),
-    "CabinetDoor": ("cabinet_door", 300),
-    "AnyMechanism": ("any", 400),
+#: Registered id stem -> (family, episode length [s]).
+ENV_IDS: dict[str, tuple[str, float]] = {
+    "Drawer": ("drawer", 15.0),
+    "SlidingDoor": ("sliding_door", 15.0),
+    "SlidingLid": ("sliding_lid", 10.0),
+    "RoomDoor": ("room_door", 20.0),
+    "Dishwasher": ("dishwasher", 15.0),
+    "CabinetDoor": ("cabinet_door", 15.0),
+    "AnyMechanism": ("any", 20.0),
 }
-VERSION = "v1"
+#: The current version of every id; ``V1`` ids stay registered (see ``VERSIONS``).
+VERSION = "v2"
+#: What each registered version sets beyond the id's own kwargs. v2: the time limit in seconds
+#: (``EnvConfig.max_episode_time``) and v2's reset; v1: a step limit (the seconds at its 0.05 s
+#: control period) and v1's reset (``placement="ik_search"``, 0.3 s settle), bit for bit as before.
+VERSIONS = ("v1", "v2")
+_V1_RESET = {"placement": "ik_search", "settle_time": 0.3}
+CONTROL_DT_V1 = 0.05
 #: family (or "any") -> standard id.
 FAMILY_TO_ID: dict[str, str] = {fam: f"door_gym/{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
 #: family (or "any") -> hard id.
 HARD_IDS: dict[str, str] = {fam: f"door_gym/Hard{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
+#: The v1 ids (kept registered for the results measured on them).
+FAMILY_TO_ID_V1: dict[str, str] = {fam: f"door_gym/{stem}-v1" for stem, (fam, _) in ENV_IDS.items()}
+HARD_IDS_V1: dict[str, str] = {fam: f"door_gym/Hard{stem}-v1" for stem, (fam, _) in ENV_IDS.items()}
 
-#: Handle variants: id stem -> (family, handle_type, max_episode_steps).
-HANDLE_IDS: dict[str, tuple[str, str, int]] = {
-    "RoomDoorLever": ("room_door", "lever", 400),
-    "RoomDoorKnob": ("room_door", "knob", 400),
-    "CabinetDoorKnob": ("cabinet_door", "knob", 300),
+#: Handle variants: id stem -> (family, handle_type, episode length [s]).
+HANDLE_IDS: dict[str, tuple[str, str, float]] = {
+    "RoomDoorLever": ("room_door", "lever", 20.0),
+    "RoomDoorKnob": ("room_door", "knob", 20.0),
+    "CabinetDoorKnob": ("cabinet_door", "knob", 15.0),
 }
 
 #: The residual-RL benchmark distribution (door_gym.hard.GentleDoorEnv).
 GENTLE_ID = f"door_gym/GentleAnyMechanism-{VERSION}"
+GENTLE_ID_V1 = "door_gym/GentleAnyMechanism-v1"
 
-#: The ids with walls (issue 12): id -> (family, max_episode_steps, the env kwargs that turn walls on).
-WALL_IDS: dict[str, tuple[str, int, dict]] = {
-    f"door_gym/RoomDoorWall-{VERSION}": ("room_door", 400, {"walls": True}),
-    f"door_gym/SlidingDoorWall-{VERSION}": ("sliding_door", 300, {"walls": True}),
-    f"door_gym/RoomDoorHallway-{VERSION}": ("room_door", 400, {"walls": True, "hallway": True}),
+#: The wall stems: stem -> (family, episode length [s], the env kwargs that turn walls on).
+WALL_STEMS: dict[str, tuple[str, float, dict]] = {
+    "RoomDoorWall": ("room_door", 20.0, {"walls": True}),
+    "SlidingDoorWall": ("sliding_door", 15.0, {"walls": True}),
+    "RoomDoorHallway": ("room_door", 20.0, {"walls": True, "hallway": True}),
 }
+#: The ids with walls (issue 12): id -> (family, episode length [s], kwargs), current version.
+WALL_IDS: dict[str, tuple[str, float, dict]] = {f"door_gym/{stem}-{VERSION}": v for stem, v in WALL_STEMS.items()}
 
 #: One of the handle and wall variants drawn per episode (door_gym.variants.AnyVariantDoorEnv).
 ANY_VARIANT_ID = f"door_gym/AnyVariant-{VERSION}"
 
+#: Applied by ``gym.make`` outside its ``TimeLimit``: a ``max_episode_steps`` given to ``gym.make``
+#: replaces the env's own time limit (the step limit wins).
+_STEP_LIMIT_WINS = WrapperSpec("StepLimitWins", "door_gym.registration:step_limit_wins", {})
+
+
+def step_limit_wins(env):
+    """If ``gym.make`` put a ``TimeLimit`` around the env (``max_episode_steps=N``), turn the env's
+    own time limit off so that the N steps decide; returns ``env`` itself (no wrapper is added)."""
+    from gymnasium.wrappers import TimeLimit
+
+    inner = env
+    while hasattr(inner, "env"):
+        if isinstance(inner, TimeLimit):
+            env.unwrapped.use_step_limit()
+            break
+        inner = inner.env
+    return env
+
+
+def _register(env_id: str, entry: str, seconds: float, kwargs: dict) -> None:
+    if env_id in registry:
+        return
+    if env_id.endswith("-v1"):
+        register(id=env_id, entry_point=entry, max_episode_steps=int(round(seconds / CONTROL_DT_V1)),
+                 kwargs={**kwargs, **_V1_RESET})
+    else:
+        register(id=env_id, entry_point=entry, max_episode_steps=None, kwargs={**kwargs, "max_episode_time": seconds},
+                 additional_wrappers=(_STEP_LIMIT_WINS,))
+
 
 def register_all() -> None:
-    """Register every id once (idempotent)."""
-    for stem, (family, steps) in ENV_IDS.items():
-        for env_id, entry in ((f"door_gym/{stem}-{VERSION}", "door_gym.env:DoorEnv"),
-                              (f"door_gym/Hard{stem}-{VERSION}", "door_gym.hard:HardDoorEnv")):
-            if env_id not in registry:
-                register(id=env_id, entry_point=entry, max_episode_steps=steps, kwargs={"family": family})
-    for stem, (family, handle, steps) in HANDLE_IDS.items():
-        env_id = f"door_gym/{stem}-{VERSION}"
-        if env_id not in registry:
-            register(id=env_id, entry_point="door_gym.env:DoorEnv", max_episode_steps=steps,
-                     kwargs={"family": family, "handle_type": handle})
-    if GENTLE_ID not in registry:
-        register(id=GENTLE_ID, entry_point="door_gym.hard:GentleDoorEnv", max_episode_steps=400, kwargs={"family": "any"})
-    for env_id, (family, steps, kwargs) in WALL_IDS.items():
-        if env_id not in registry:
-            register(id=env_id, entry_point="door_gym.env:DoorEnv", max_episode_steps=steps,
-                     kwargs={"family": family, **kwargs})
-    if ANY_VARIANT_ID not in registry:
-        register(id=ANY_VARIANT_ID, entry_point="door_gym.variants:AnyVariantDoorEnv", max_episode_steps=400)
+    """Register every id of every version once (idempotent)."""
+    for version in VERSIONS:
+        for stem, (family, seconds) in ENV_IDS.items():
+            _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds, {"family": family})
+            _register(f"door_gym/Hard{stem}-{version}", "door_gym.hard:HardDoorEnv", seconds, {"family": family})
+        for stem, (family, handle, seconds) in HANDLE_IDS.items():
+            _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds,
+                      {"family": family, "handle_type": handle})
+        _register(f"door_gym/GentleAnyMechanism-{version}", "door_gym.hard:GentleDoorEnv", 20.0, {"family": "any"})
+        for stem, (family, seconds, kwargs) in WALL_STEMS.items():
+            _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds, {"family": family, **kwargs})
+        _register(f"door_gym/AnyVariant-{version}", "door_gym.variants:AnyVariantDoorEnv", 20.0,
+                  {"variant_version": version})

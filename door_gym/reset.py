@@ -24,7 +24,7 @@ import numpy as np
 
 from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import MechanismDescription
-from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START
+from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START, PANDA_TCP_OFFSET
 from door_gym.model.scene import SceneIndices
 
 # IK seeds [rad]: the two wrist-rolled postures most grasp solutions lie near (measured over all
@@ -47,6 +47,9 @@ class Placement:
     misalignment: float  # [rad], signed by the mechanism's convention (:func:`misalignment_side`)
     misalignment_side: str  # "opening", "hinge" or "symmetric"
     tries: int
+    distance: float = float("nan")  # [m] handle to base centre along the mechanism's normal (the draw)
+    lateral: float = float("nan")  # [m] the base's lateral offset (the draw)
+    yaw_offset: float = float("nan")  # [rad] the base's yaw from facing the handle (the draw)
 
 
 def _rot_y(angle: float) -> np.ndarray:
@@ -180,6 +183,57 @@ def projected_ik(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, 
     return False
 
 
+#: q7 values [rad] at which the analytic IK is solved (He & Liu 2021: q7 is the redundancy parameter);
+#: 24 values over the joint's range less the placement margin, ordered from the middle out.
+_Q7_GRID = np.linspace(PANDA_Q_MIN[6] + 0.1, PANDA_Q_MAX[6] - 0.1, 24)
+_Q7_GRID = _Q7_GRID[np.argsort(np.abs(_Q7_GRID - 0.5 * (PANDA_Q_MIN[6] + PANDA_Q_MAX[6])), kind="stable")]
+
+
+#: The grasp frame (TCP) in the flange frame: the Franka Hand turned -45 deg about z, the TCP
+#: ``PANDA_TCP_OFFSET`` beyond the flange (as ``door_gym.model.robot`` builds the hand).
+FLANGE_TO_TCP = np.array([[math.cos(-math.pi / 4), -math.sin(-math.pi / 4), 0.0, 0.0],
+                          [math.sin(-math.pi / 4), math.cos(-math.pi / 4), 0.0, 0.0],
+                          [0.0, 0.0, 1.0, PANDA_TCP_OFFSET], [0.0, 0.0, 0.0, 1.0]])
+TCP_TO_FLANGE = np.linalg.inv(FLANGE_TO_TCP)
+
+#: Candidates of the analytic IK checked per grasp orientation (the nearest to the preferred postures).
+_MAX_CANDIDATES = 8
+
+
+def analytic_ik_candidates(target_link0: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray,
+                           preferred: tuple[np.ndarray, ...] = _IK_SEEDS) -> np.ndarray:
+    """Every analytic IK solution (``frankik``, He & Liu 2021) of the grasp-frame pose
+    ``target_link0`` (4x4, in the Panda's ``link0`` frame) over the q7 grid that lies within
+    [q_lo, q_hi], sorted by distance to the nearest ``preferred`` posture (the postures the
+    damped-least-squares search of v1 converged to). (k, 7), possibly empty.
+
+    Frames (checked in tests/door_gym/test_reset.py): ``frankik.fk(q)`` is our grasp site's pose in
+    link0 (flange 0.107 m along link7's z, then the hand's -45 deg about z and the TCP 0.1034 m
+    beyond), but ``frankik.ik_full`` takes the *flange* pose, so the target is brought back by the
+    hand's offset first (:data:`FLANGE_TO_TCP`)."""
+    import frankik
+
+    flange = target_link0 @ TCP_TO_FLANGE
+    sols = [frankik.ik_full(flange, _IK_SEEDS[0], float(q7)) for q7 in _Q7_GRID]
+    q = np.concatenate(sols, axis=0)
+    q = q[np.isfinite(q).all(axis=1)]
+    q = q[((q >= q_lo) & (q <= q_hi)).all(axis=1)]
+    if not len(q):
+        return q
+    dist = np.min([np.sum((q - p) ** 2, axis=1) for p in preferred], axis=0)
+    return q[np.argsort(dist, kind="stable")]
+
+
+def _link0_target(base_pose, mount: np.ndarray, p_world: np.ndarray, r_world: np.ndarray) -> np.ndarray:
+    """The world grasp pose (p, R) in the link0 frame of a base at ``base_pose`` (x, y, yaw)."""
+    c, s = math.cos(base_pose[2]), math.sin(base_pose[2])
+    rz_t = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    t = np.eye(4)
+    t[:3, :3] = rz_t @ r_world
+    t[:3, 3] = rz_t @ (p_world - np.array([base_pose[0], base_pose[1], 0.0])) - mount
+    return t
+
+
 def _robot_env_contact(data: mujoco.MjData, idx: SceneIndices) -> bool:
     n = data.ncon
     if n == 0:
@@ -219,6 +273,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
     side_dir, side_name = misalignment_side(model, data, mech, r_ref, p_h)
     margin = rc.joint_margin
     lo, hi = PANDA_Q_MIN + margin, PANDA_Q_MAX - margin
+    mount = np.asarray(config.robot.arm_mount, dtype=float)
     last_reason = "no try"
     for attempt in range(1, rc.max_tries + 1):
         phi = rc.draw_misalignment(rng) if misalignment is None else float(misalignment)
@@ -231,7 +286,8 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         # turned by the misalignment phi from the door normal.
         base_xy = p_h[:2] + dist * normal[:2] + lateral * side[:2]
         base_yaw = float(np.arctan2(-normal[1], -normal[0]) + yaw_off)
-        seeds = _IK_SEEDS + tuple(rng.uniform(lo, hi) for _ in range(2))
+        analytic = rc.placement == "analytic"
+        seeds = () if analytic else _IK_SEEDS + tuple(rng.uniform(lo, hi) for _ in range(2))
         if idx.wall_geoms.size and _base_near_wall(model, data, idx, (base_xy[0], base_xy[1], base_yaw),
                                                    config.walls.placement_margin):
             last_reason = f"base within {config.walls.placement_margin} m of a wall"
@@ -239,12 +295,17 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
         found = None
         for flip in (flip_first, not flip_first):
             target_rot = grasp_rotation(r_ref, phi, flip, side_dir)
+            if analytic:
+                seeds = analytic_ik_candidates(_link0_target((base_xy[0], base_xy[1], base_yaw), mount, p_h, target_rot),
+                                               lo, hi)[:_MAX_CANDIDATES]
+                if not len(seeds):
+                    last_reason = "IK found no solution within the joint limits"
             for seed in seeds:
                 data.qpos[:] = model.qpos0
                 data.qpos[r.base_qpos] = [base_xy[0], base_xy[1], base_yaw]
                 data.qpos[r.arm_qpos] = seed
                 data.qpos[r.finger_qpos] = 0.04
-                if not projected_ik(model, data, idx, p_h, target_rot, lo, hi):
+                if not analytic and not projected_ik(model, data, idx, p_h, target_rot, lo, hi):
                     last_reason = "IK found no solution within the joint limits"
                     continue
                 mujoco.mj_forward(model, data)
@@ -265,7 +326,8 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
             continue
         data.time = 0.0
         mujoco.mj_forward(model, data)
-        return Placement(np.array([base_xy[0], base_xy[1], base_yaw]), found, phi, side_name, attempt)
+        return Placement(np.array([base_xy[0], base_xy[1], base_yaw]), found, phi, side_name, attempt,
+                         float(dist), float(lateral), float(yaw_off))
     raise PlacementError(f"no feasible placement in {rc.max_tries} tries (last: {last_reason})")
 
 
@@ -274,7 +336,10 @@ def _close_and_settle(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndi
     """Close the fingers with the grasp force and let the contact settle (arm holds q)."""
     r = idx.robot
     grip = getattr(mech.params, "handle_radius", 0.0125)
-    data.qpos[r.finger_qpos] = min(0.04, grip + 0.003)
+    # v1 ("ik_search") opened the fingers 3 mm wider than the handle and let them close over 0.3 s;
+    # "analytic" starts the pads at the handle's faces so that the grip settles in a few substeps.
+    gap = 0.003 if config.reset.placement == "ik_search" else 0.0002
+    data.qpos[r.finger_qpos] = min(0.04, grip + gap)
     data.qvel[:] = 0.0
     data.act[:] = 0.0
     mujoco.mj_forward(model, data)

@@ -13,14 +13,15 @@ from typing import Any
 
 from door_gym.config import EnvConfig
 from door_gym.env import DoorEnv
-from door_gym.registration import HANDLE_IDS, VERSION, WALL_IDS
+from door_gym.registration import HANDLE_IDS, VERSION, WALL_STEMS
 
 
-def variant_overrides() -> dict[str, dict[str, Any]]:
-    """Variant id -> the ``EnvConfig`` overrides that make it (family included)."""
-    out = {f"door_gym/{stem}-{VERSION}": {"family": family, "handle_type": handle}
+def variant_overrides(version: str = VERSION) -> dict[str, dict[str, Any]]:
+    """Variant id (of ``version``) -> the ``EnvConfig`` overrides that make it (family included)."""
+    out = {f"door_gym/{stem}-{version}": {"family": family, "handle_type": handle}
            for stem, (family, handle, _) in HANDLE_IDS.items()}
-    out.update({env_id: {"family": family, **kwargs} for env_id, (family, _, kwargs) in WALL_IDS.items()})
+    out.update({f"door_gym/{stem}-{version}": {"family": family, **kwargs}
+                for stem, (family, _, kwargs) in WALL_STEMS.items()})
     return out
 
 
@@ -28,12 +29,13 @@ class AnyVariantDoorEnv(DoorEnv):
     """A :class:`DoorEnv` that draws one of :func:`variant_overrides`'s variants per episode.
 
     Args: as :class:`DoorEnv`; ``variants`` (optional) restricts the draw to some of the ids;
-    ``overrides`` apply to every variant (on top of its own)."""
+    ``overrides`` apply to every variant (on top of its own); ``variant_version`` names the variants'
+    ids (the v1 registration keeps v1's names)."""
 
     def __init__(self, config: EnvConfig | None = None, variants: tuple[str, ...] | None = None,
                  render_mode: str | None = None, width: int = 640, height: int = 480,
-                 family: str | None = None, **overrides: Any) -> None:
-        table = variant_overrides()
+                 family: str | None = None, variant_version: str = VERSION, **overrides: Any) -> None:
+        table = variant_overrides(variant_version)
         names = tuple(variants) if variants is not None else tuple(table)
         bad = [v for v in names if v not in table]
         if bad or not names:

@@ -178,7 +178,7 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
 
 
 def main(argv=None) -> int:
-    from door_gym.registration import GENTLE_ID
+    from door_gym.registration import GENTLE_ID_V1 as GENTLE_ID  # the residual runs' results are on v1
 
     p = argparse.ArgumentParser(prog="python -m door_gym_lab.force_brake", description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default=GENTLE_ID)

@@ -46,7 +46,7 @@ import numpy as np
 
 import door_gym  # noqa: F401
 from policies.classical import ClassicalPolicy
-from door_gym.registration import GENTLE_ID
+from door_gym.registration import GENTLE_ID_V1 as GENTLE_ID  # the residual runs' results are on v1
 from door_gym_lab.train_residual import evaluate, load_agent, make_vec_env, train, wrap_env, resolve_config
 
 BEGIN, END = "<!-- BEGIN RESULTS -->", "<!-- END RESULTS -->"

@@ -437,6 +437,22 @@ def warmup_end_step(cfg: TrainConfig) -> int:
     return int(cfg.learning_starts) + int(round(cfg.critic_warmup * cfg.train_freq * cfg.n_envs / cfg.gradient_steps))
 
 
+def check_budget(cfg: TrainConfig) -> None:
+    """Warn when an off-policy run ends before its actor starts to learn (``steps`` at or below
+    :func:`warmup_end_step`): such a run trains nothing and its model is its untrained start."""
+    if cfg.algo == "ppo":
+        return
+    end = warmup_end_step(cfg)
+    if cfg.steps <= end:
+        import warnings
+
+        msg = (f"steps={cfg.steps} ends before the actor trains: learning_starts={cfg.learning_starts} plus "
+               f"critic_warmup={cfg.critic_warmup} gradient steps end at env step {end}; the saved model will be "
+               f"its untrained start (raise --steps or lower --learning-starts / --critic-warmup)")
+        warnings.warn(msg, UserWarning, stacklevel=3)
+        print(f"WARNING: {msg}", flush=True)
+
+
 class ScaleCurriculum(BaseCallback):
     """Residual-scale curriculum: scale(t) = scale * clip((t - start) / ramp, 0, 1) on every training
     env (``ResidualWrapper.set_scale``) and on the evaluation env, t the env steps so far."""
@@ -765,6 +781,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: str | bool | None = None,
     """Train per ``cfg`` (a :class:`TrainConfig`, or a dict of its fields) into ``out``; returns the
     model. ``on_eval(row)`` gets every periodic evaluation (see :class:`SeededEvalCallback`)."""
     cfg = resolve_config(cfg)
+    check_budget(cfg)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(int(cfg.threads))
@@ -871,7 +888,8 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--env", dest="env_id", default=d["env_id"], help="gymnasium id")
     p.add_argument("--env-kwargs", default="{}", help="JSON dict of gym.make overrides, e.g. '{\"randomization\": 0.5}'")
     p.add_argument("--algo", choices=list(ALGOS), default=d["algo"])
-    p.add_argument("--residual", type=_onoff, default=True, help="on: residual on the base policy; off: RL from scratch")
+    p.add_argument("--residual", type=_onoff, default=True, metavar="{on,off}",
+                   help="on: residual on the base policy; off: RL from scratch (default: on)")
     p.add_argument("--scale", type=float, default=d["scale"], help="residual scale (env action = clip(base + scale * agent))")
     p.add_argument("--residual-mode", choices=list(RESIDUAL_MODES), default=d["residual_mode"],
                    help="additive: a correction of the 10 action entries; speed: one speed factor on the whole base action")
@@ -913,11 +931,12 @@ def parse_args(argv=None) -> tuple[TrainConfig, str, Any, bool]:
     p.add_argument("--n-steps", type=int, default=d["n_steps"], help="PPO rollout length per env")
     p.add_argument("--n-epochs", type=int, default=d["n_epochs"], help="PPO epochs per rollout")
     p.add_argument("--ppo-batch-size", type=int, default=d["ppo_batch_size"])
-    p.add_argument("--zero-init", type=_onoff, default=None, help="zero residual at start (default: on with --residual on)")
+    p.add_argument("--zero-init", type=_onoff, default=None, metavar="{on,off}",
+                   help="zero residual at start (default: on with --residual on, off with --residual off)")
     p.add_argument("--init-std", type=float, default=d["init_std"], help="initial policy std with --zero-init (SAC, PPO)")
     p.add_argument("--critic-warmup", type=int, default=None,
                    help="critic-only gradient steps (PPO: epochs) before the actor moves (default: 5000 residual, 0 scratch)")
-    p.add_argument("--policy-warmup", type=_onoff, default=None,
+    p.add_argument("--policy-warmup", type=_onoff, default=None, metavar="{on,off}",
                    help="collect with the policy, not uniform noise, before learning_starts (default: on residual)")
     p.add_argument("--critic-layer-norm", action="store_true", help="SAC/TD3: LayerNorm after every hidden layer of the critic")
     p.add_argument("--zero-reg", type=float, default=d["zero_reg"],

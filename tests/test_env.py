@@ -105,7 +105,7 @@ def test_oracle_opens_every_family_with_friction_grasp(family):
     assert env.unwrapped.config.grasp == "friction"
     obs, info = env.reset(seed=0)
     oracle = OraclePolicy()
-    for _ in range(env.spec.max_episode_steps):
+    for _ in range(10**5):  # the env's own time limit ends the episode
         obs, r, term, trunc, info = env.step(oracle.act(obs, info))
         if term or trunc:
             break

@@ -99,7 +99,7 @@ def test_oracle_opens_every_variant(env_id):
     env = gym.make(env_id, randomization=0.0)
     obs, info = env.reset(seed=0)
     oracle = OraclePolicy()
-    for _ in range(env.spec.max_episode_steps):
+    for _ in range(10**5):  # the env's own time limit ends the episode
         obs, r, term, trunc, info = env.step(oracle.act(obs, info))
         if term or trunc:
             break
@@ -194,7 +194,7 @@ def test_any_variant_id_draws_each_variant_reproducibly():
         obs, info = env.reset(seed=s)
         seen.add(info["variant"])
         cfg = env.unwrapped.config
-        assert info["family"] == cfg.family == variant_overrides()[info["variant"]]["family"]
+        assert info["family"] == cfg.family == variant_overrides("v1")[info["variant"]]["family"]
         assert ("wall_map" in info) == cfg.walls.enabled
         assert info["latched"] == (cfg.handle_type != "bar")
     assert len(seen) >= 4
@@ -203,7 +203,7 @@ def test_any_variant_id_draws_each_variant_reproducibly():
     assert ia["variant"] == ib["variant"] and all(np.array_equal(a[k], b[k]) for k in a)
     with pytest.raises(ValueError, match="variants"):
         AnyVariantDoorEnv(variants=("door_gym/Drawer-v1",))
-    check_env(AnyVariantDoorEnv(variants=("door_gym/RoomDoorKnob-v1", "door_gym/RoomDoorHallway-v1")),
+    check_env(AnyVariantDoorEnv(variants=("door_gym/RoomDoorKnob-v2", "door_gym/RoomDoorHallway-v2")),
               skip_render_check=True)
 
 

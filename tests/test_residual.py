@@ -655,7 +655,7 @@ def test_force_brake_report_pairs_presets_on_the_same_seeds(capsys):
     """``--presets default v2.3``: one base row per preset on the same seeds, the second paired with
     the first (won / lost); on the Gentle 60 N lid of tuning seed 20007 the v2.3 probe loses the
     episode on the force limit and v2.4's (the default) does not."""
-    from door_gym.registration import GENTLE_ID as GENTLE
+    from door_gym.registration import GENTLE_ID_V1 as GENTLE
     from door_gym_lab import force_brake
 
     r23 = force_brake.run(GENTLE, range(20007, 20008), None, {"max_force": 60.0}, preset="v2.3")

@@ -14,7 +14,7 @@ from door_gym.model.walls import WALL_PREFIX
 from env_helpers import assert_same, check_random_action_health, rollout
 
 WALL_IDS = sorted(door_gym.WALL_IDS)
-HALLWAY = "door_gym/RoomDoorHallway-v1"
+HALLWAY = "door_gym/RoomDoorHallway-v2"
 
 
 def _wall_geoms(model):
@@ -31,7 +31,7 @@ def test_wall_ids_pass_check_env_and_reset_with_the_handle_grasped(env_id):
     obs, info = env.reset(seed=3)
     assert env.observation_space.contains(obs)
     assert info["grasp_contacts"] == 2 and info["slip"] < 1e-3
-    assert env.spec.max_episode_steps >= 300
+    assert env.unwrapped.max_episode_time >= 15.0
     assert info["wall_map"]["segments"].ndim == 3 and info["wall_map"]["segments"].shape[1:] == (2, 2)
 
 
@@ -50,7 +50,7 @@ def test_same_seed_same_walls_and_trajectory_other_seed_differs(env_id):
 
 
 def test_standard_ids_have_no_walls_and_no_map():
-    for env_id in ("door_gym/RoomDoor-v1", "door_gym/SlidingDoor-v1", "door_gym/AnyMechanism-v1"):
+    for env_id in ("door_gym/RoomDoor-v2", "door_gym/SlidingDoor-v2", "door_gym/AnyMechanism-v2"):
         env = gym.make(env_id)
         _, info = env.reset(seed=0)
         assert "wall_map" not in info

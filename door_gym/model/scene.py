@@ -5,6 +5,7 @@ Ids used at every step are looked up here once (:class:`SceneIndices`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -77,6 +78,23 @@ class SceneIndices:
         )
 
 
+@functools.lru_cache(maxsize=8)
+def _robot_scene_spec(robot_config: RobotConfig, timestep: float, impratio: float) -> mujoco.MjSpec:
+    """Options, floor, light and the robot: the part of every scene that no mechanism changes
+    (copied by :func:`build_scene`, never compiled itself)."""
+    spec = mujoco.MjSpec()
+    configure_options(spec, timestep, impratio)
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], rgba=[0.55, 0.6, 0.65, 1],
+        contype=COLLIDE_ENV, conaffinity=COLLIDE_ENV | COLLIDE_ARM | COLLIDE_BASE,
+    )
+    spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.7, 0.7, 0.7])
+    add_robot(spec, robot_config)
+    return spec
+
+
 def build_scene(
     robot_config: RobotConfig,
     mech_params: MechanismParams,
@@ -87,18 +105,11 @@ def build_scene(
     walls: WallLayout | None = None,
 ) -> tuple[mujoco.MjModel, MechanismDescription]:
     """Compile the scene. The robot's base starts at the world origin; the env places it.
-    ``walls`` (root frame of the mechanism) are posed like the mechanism."""
-    spec = mujoco.MjSpec()
+    ``walls`` (root frame of the mechanism) are posed like the mechanism. The floor, light and
+    robot part of the spec is built once per (robot config, timestep, impratio) and copied
+    (:func:`_robot_scene_spec`); the compiled model is the same as building it all anew."""
+    spec = _robot_scene_spec(robot_config, float(timestep), float(impratio)).copy()
     spec.modelname = f"door_gym_{mech_params.family}"
-    configure_options(spec, timestep, impratio)
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
-    spec.worldbody.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], rgba=[0.55, 0.6, 0.65, 1],
-        contype=COLLIDE_ENV, conaffinity=COLLIDE_ENV | COLLIDE_ARM | COLLIDE_BASE,
-    )
-    spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.7, 0.7, 0.7])
-    add_robot(spec, robot_config)
     mech = add_mechanism(spec, mech_params, np.asarray(mech_pos, dtype=float), float(mech_yaw))
     if walls is not None:
         add_walls(spec, walls, mech_pos, float(mech_yaw))

@@ -15,7 +15,9 @@ from policies.recovery import BlockedPullRecovery
 
 
 def _episode(family, seed, control_dt, config=None, misalignment=None, phases=None):
-    env = gym.make(door_gym.FAMILY_TO_ID[family], control_dt=control_dt,
+    # The v1 ids: these scenarios (seeds, misalignments) were chosen on v1's reset; on v2 the arm's
+    # start posture differs (analytic IK), so the same seed is another episode.
+    env = gym.make(door_gym.registration.FAMILY_TO_ID_V1[family], control_dt=control_dt,
                    max_episode_steps=int(round(15.0 / control_dt)))
     policy = ClassicalPolicy.for_env(env, config)
     policy.reset()
@@ -76,17 +78,17 @@ def test_thesis_preset_is_rate_dependent_by_design():
 
 
 def test_control_period_mismatch_is_a_clear_error():
-    env = gym.make(door_gym.FAMILY_TO_ID["drawer"], control_dt=0.02)
+    env = gym.make(door_gym.registration.FAMILY_TO_ID_V1["drawer"], control_dt=0.02)
     with pytest.raises(ValueError, match="control_dt"):
         ClassicalPolicy(env=env)
     policy = ClassicalPolicy.for_env(env)
     assert policy.config.control_dt == pytest.approx(0.02)
-    env = gym.make(door_gym.FAMILY_TO_ID["drawer"], max_force=60.0)
+    env = gym.make(door_gym.registration.FAMILY_TO_ID_V1["drawer"], max_force=60.0)
     assert ClassicalPolicy(env=env).config.force.force_limit == 60.0
 
 
 def _observation():
-    env = gym.make(door_gym.FAMILY_TO_ID["drawer"])
+    env = gym.make(door_gym.registration.FAMILY_TO_ID_V1["drawer"])
     obs, _ = env.reset(seed=0)
     return env, obs
 
@@ -364,7 +366,7 @@ def test_start_probe_sets_the_estimate_before_the_first_pull():
     """RecoveryConfig.probe_at_start (v2.2 default): a sliding lid grasped with the pull turned
     0.6 rad toward its closed stop. The search runs as phase "probing" before the online loop, and
     the online loop starts along the lid's axis instead of along e0 (dot = -sin 0.6 = -0.56)."""
-    env = gym.make(door_gym.FAMILY_TO_ID["sliding_lid"])
+    env = gym.make(door_gym.registration.FAMILY_TO_ID_V1["sliding_lid"])
     policy = ClassicalPolicy.for_env(env)
     policy.reset()
     obs, info = env.reset(seed=5, options={"misalignment": -0.6})
@@ -456,7 +458,7 @@ def test_joint_limit_horizon_keeps_the_arm_off_its_hard_stops():
     from door_gym_lab.evaluate import episode_seed
 
     def run(config):
-        env = gym.make(door_gym.FAMILY_TO_ID["room_door"])
+        env = gym.make(door_gym.registration.FAMILY_TO_ID_V1["room_door"])
         policy = ClassicalPolicy.for_env(env, config)
         policy.reset()
         obs, info = env.reset(seed=episode_seed(8, "room_door", 8))
@@ -492,7 +494,7 @@ def test_nyquist_notch_removes_the_period_two_force_oscillation_on_a_stiff_slide
     two force samples the same episode peaks near 66 N."""
     from door_gym_lab.evaluate import episode_seed
 
-    env = gym.make(door_gym.FAMILY_TO_ID["sliding_door"])
+    env = gym.make(door_gym.registration.FAMILY_TO_ID_V1["sliding_door"])
     peaks = {}
     for notch in (False, True):  # on v2.2, the release the notch was measured on (v2.3 has it on)
         cfg = _v22(ClassicalPolicyConfig())

@@ -1,0 +1,106 @@
+"""What RL training gets from the env: SB3 PPO's fps and vectorization over worker processes.
+
+Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--out benchmarks/results]``.
+
+* **SB3 PPO fps**: PPO (``MlpPolicy``, SB3 defaults, 1 torch thread) from scratch on
+  ``door_gym/Drawer-v2`` in the ee mode (``flat_obs=True``), ``--ppo-steps`` env steps; fps = env
+  steps / wall time of ``learn`` (rollouts and updates), as SB3's logger reports it.
+* **AsyncVectorEnv**: uniform random actions on ``door_gym/AnyMechanism-v2`` (ee mode) in a single
+  env and in ``gymnasium.vector.AsyncVectorEnv`` with 2 worker processes; *real transitions* per
+  second. With Gymnasium's next-step autoreset, the step after an episode's end only resets that
+  sub-env: such reset-only steps are not counted.
+
+Everything runs in one process tree in one run (ratios are meaningful on a noisy machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import door_gym  # noqa: F401
+
+VEC_ID = "door_gym/AnyMechanism-v2"
+PPO_ID = "door_gym/Drawer-v2"
+
+
+def _make(env_id: str, mode: str = "ee_velocity"):
+    import door_gym  # noqa: F401  (registers the ids in a worker process)
+
+    return gym.make(env_id, action_mode=mode, flat_obs=True)
+
+
+def single_env_rate(env_id: str, steps: int, seed: int = 0, mode: str = "ee_velocity") -> float:
+    env = _make(env_id, mode)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    t = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t)
+
+
+def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: str = "ee_velocity") -> float:
+    """Real transitions per second of an ``AsyncVectorEnv`` (reset-only autoreset steps excluded)."""
+    from functools import partial
+
+    envs = gym.vector.AsyncVectorEnv([partial(_make, env_id, mode) for _ in range(workers)])
+    rng = np.random.default_rng(seed)
+    envs.reset(seed=seed)
+    done = np.zeros(workers, dtype=bool)
+    real = 0
+    t = time.perf_counter()
+    while real < steps:
+        _, _, term, trunc, _ = envs.step(rng.uniform(-1, 1, envs.action_space.shape))
+        real += int(np.sum(~done))  # a sub-env that ended last step only reset now
+        done = term | trunc
+    wall = time.perf_counter() - t
+    envs.close()
+    return real / wall
+
+
+def ppo_fps(steps: int, seed: int = 0) -> float:
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", _make(PPO_ID), seed=seed, verbose=0, n_steps=2048)
+    t = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    return model.num_timesteps / (time.perf_counter() - t)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--ppo-steps", type=int, default=8192)
+    ap.add_argument("--vec-steps", type=int, default=3000)
+    ap.add_argument("--out", default="benchmarks/results")
+    args = ap.parse_args(argv)
+    single = single_env_rate(VEC_ID, args.vec_steps)
+    vec = async_rate(VEC_ID, args.vec_steps)
+    fps = ppo_fps(args.ppo_steps)
+    row = {"single_env_steps_per_s": single, "async2_real_transitions_per_s": vec, "async2_over_single": vec / single,
+           "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps}
+    meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
+            "command": "python -m benchmarks.rl_speed"}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "rl_speed.json").write_text(json.dumps({"meta": meta, "row": row}, indent=2))
+    md = (f"Measured {meta['date']}, `{meta['command']}`\n\n"
+          "| single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | SB3 PPO fps (Drawer-v2, ee) |\n"
+          "|---|---|---|---|\n"
+          f"| {single:.0f} | {vec:.0f} | {vec / single:.2f} | {fps:.0f} |\n")
+    (out / "rl_speed.md").write_text(md)
+    print(md)
+
+
+if __name__ == "__main__":
+    main()

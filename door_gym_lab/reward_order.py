@@ -1,0 +1,99 @@
+"""The reward's order, measured: the classical policy > idle (0) > a slam, per family and action mode.
+
+``python -m door_gym_lab.reward_order [--seeds 3] [--out docs/reward_order.md]`` plays, on every
+family's v2 id and in both action modes, three policies from the same seeded resets:
+
+* ``classical``: the classical pipeline (``ClassicalPolicy``, c2); in the ee mode its joint-velocity
+  action is turned into the ee action that makes the same hand and base motion
+  (``EEVelocityAction.from_joint_command``);
+* ``idle``: the zero action;
+* ``slam``: the classical action x30, clipped to the action box (in the ee mode: the ee action of the
+  classical motion x30, clipped): the same direction at full speed.
+
+The reward's design (``door_gym.config.RewardConfig``): progress pays 10 for a full opening and the
+success bonus 10, while any failure costs 5; a slam buys the progress up to the moment it trips a
+limit, which is less than the failure it ends in, so its return is negative; idling earns and
+costs nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import door_gym
+from door_gym.registration import ENV_IDS, VERSION
+
+POLICIES = ("classical", "idle", "slam")
+MODES = ("joint_velocity", "ee_velocity")
+SLAM_GAIN = 30.0
+
+
+def episode_return(env_id: str, mode: str, policy: str, seed: int, **kwargs) -> tuple[float, dict]:
+    """Undiscounted return of one episode and its last info."""
+    from policies import ClassicalPolicy
+
+    env = gym.make(env_id, action_mode=mode, **kwargs)
+    base = env.unwrapped
+    classical = ClassicalPolicy.for_env(gym.make(env_id, **kwargs)) if policy != "idle" else None
+    obs, info = env.reset(seed=seed)
+    if classical is not None:
+        classical.reset()
+    total = 0.0
+    while True:
+        if classical is None:
+            action = np.zeros(env.action_space.shape)
+        else:
+            joint_action, _ = classical.predict(_joint_obs(obs))
+            action = base._action.from_joint_command(base, joint_action) if mode == "ee_velocity" else joint_action
+            if policy == "slam":
+                action = np.clip(SLAM_GAIN * np.asarray(action, float), -1.0, 1.0)
+        obs, reward, term, trunc, info = env.step(action)
+        total += float(reward)
+        if term or trunc:
+            env.close()
+            return total, info
+
+
+def _joint_obs(obs):
+    return obs  # the observation is the same in both modes (the classical policy reads it as is)
+
+
+def measure(seeds: int = 3, seed0: int = 0, modes=MODES, families=None) -> dict:
+    """{mode: {family: {policy: mean return}}} over ``seeds`` seeded episodes."""
+    fams = [f for f in ENV_IDS if f != "AnyMechanism"] if families is None else families
+    out: dict = {}
+    for mode in modes:
+        out[mode] = {}
+        for stem in fams:
+            env_id = f"door_gym/{stem}-{VERSION}"
+            out[mode][stem] = {p: float(np.mean([episode_return(env_id, mode, p, seed0 + s)[0] for s in range(seeds)]))
+                               for p in POLICIES}
+            print(mode, stem, {k: round(v, 2) for k, v in out[mode][stem].items()}, flush=True)
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seed0", type=int, default=0)
+    ap.add_argument("--out", default="docs/reward_order.md")
+    args = ap.parse_args(argv)
+    res = measure(args.seeds, args.seed0)
+    lines = [f"Measured {time.strftime('%Y-%m-%d %H:%M')} by `python -m door_gym_lab.reward_order --seeds {args.seeds}` "
+             f"(seeds {args.seed0}-{args.seed0 + args.seeds - 1}, v2 ids): mean undiscounted return.", "",
+             "| action mode | family | classical | idle | slam (x30) | order holds |", "|---|---|---|---|---|---|"]
+    for mode, per in res.items():
+        for stem, r in per.items():
+            ok = r["classical"] > r["idle"] > r["slam"]
+            lines.append(f"| {mode} | {stem} | {r['classical']:.2f} | {r['idle']:.2f} | {r['slam']:.2f} | {'yes' if ok else 'NO'} |")
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

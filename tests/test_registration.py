@@ -1,0 +1,66 @@
+"""door_gym.registration: v2's time limit in seconds, v1 kept, max_episode_steps still wins."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import door_gym
+from door_gym.env import DoorEnv
+
+
+def _length(env, action=None):
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape) if action is None else action
+    for n in range(1, 10**6):
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            return n, trunc
+
+
+@pytest.mark.parametrize("control_dt", [0.01, 0.05, 0.1])
+def test_time_limit_is_in_seconds_at_any_control_period(control_dt):
+    env = gym.make("door_gym/SlidingLid-v2", control_dt=control_dt)  # 10 s
+    n, truncated = _length(env)
+    assert truncated and n == int(round(10.0 / control_dt))
+    assert env.unwrapped.max_episode_time == pytest.approx(10.0)
+
+
+def test_max_episode_steps_given_to_make_wins_over_the_time_limit():
+    short = gym.make("door_gym/SlidingLid-v2", max_episode_steps=7)
+    assert _length(short) == (7, True)
+    long = gym.make("door_gym/SlidingLid-v2", control_dt=0.1, max_episode_steps=150)  # 15 s > the 10 s limit
+    assert _length(long) == (150, True)
+    assert long.unwrapped.max_episode_time is None
+
+
+def test_max_episode_time_override_and_none():
+    env = gym.make("door_gym/Drawer-v2", max_episode_time=0.5)
+    assert _length(env) == (10, True)
+    plain = DoorEnv(family="drawer")  # the dataclass default: no limit of the env's own
+    assert plain.max_episode_time is None
+
+
+def test_bad_max_episode_time_raises():
+    for bad in (0.0, -1.0, float("nan"), "15"):
+        with pytest.raises(ValueError, match="max_episode_time"):
+            DoorEnv(max_episode_time=bad)
+
+
+def test_v1_ids_stay_registered_with_their_step_limits_and_reset():
+    env = gym.make("door_gym/Drawer-v1")
+    assert env.spec.max_episode_steps == 300
+    cfg = env.unwrapped.config
+    assert cfg.reset.placement == "ik_search" and cfg.reset.settle_time == 0.3 and cfg.max_episode_time is None
+    assert door_gym.FAMILY_TO_ID["drawer"] == "door_gym/Drawer-v2"
+
+
+def test_every_v2_id_resets_with_the_handle_grasped_and_a_time_limit():
+    from gymnasium.envs.registration import registry
+
+    ids = sorted(i for i in registry if i.startswith("door_gym/") and i.endswith("-v2"))
+    assert len(ids) >= 20
+    for env_id in ids:
+        env = gym.make(env_id)
+        _, info = env.reset(seed=1)
+        assert info["grasp_contacts"] == 2, env_id
+        assert env.unwrapped.max_episode_time in (10.0, 15.0, 20.0), env_id
