@@ -80,9 +80,10 @@ class ResetConfig:
     """Floor on sqrt(det(J J^T)) at the grasp (thesis values are 0.03 to 0.08)."""
     max_tries: int = 50
     """Placement attempts before reset raises RuntimeError."""
-    settle_time: float = 0.03
+    settle_time: float = 0.01
     """Time to close the fingers and let the contact settle [s] (v1: 0.3 s from 3 mm open; since v2
-    the pads start at the handle's faces)."""
+    the pads start 0.2 mm from the handle's faces and the grip settles within 5 physics steps: the
+    wrist reads < 0.1 N at reset and 0 after one idle step on 40 seeds of every family)."""
     placement: str = "analytic"
     """How the grasp posture is found: ``"analytic"`` (v2: the Panda's analytic IK over a q7 grid,
     ``door_gym.reset.analytic_ik_candidates``) or ``"ik_search"`` (v1: damped least squares from

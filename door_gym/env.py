@@ -53,6 +53,8 @@ class _Slices:
 
 
 _SIZE_FIELDS: tuple[str, ...] = ()
+#: Scene structures (family x handle x walls) whose ``MjData`` an env keeps for reuse.
+_MAX_STRUCTURES = 16
 
 
 def _model_sizes(m: mujoco.MjModel) -> tuple[int, ...]:
@@ -61,6 +63,12 @@ def _model_sizes(m: mujoco.MjModel) -> tuple[int, ...]:
     if not _SIZE_FIELDS:
         _SIZE_FIELDS = tuple(sorted(n for n in dir(m) if n.startswith("n") and isinstance(getattr(m, n, None), int)))
     return tuple(getattr(m, n) for n in _SIZE_FIELDS)
+
+
+def _sizes_key(m: mujoco.MjModel) -> tuple[int, ...]:
+    """The sizes that differ between door_gym's scene structures (a cheap first check; a match is
+    confirmed with every size of :func:`_model_sizes`)."""
+    return (m.nbuffer, m.nq, m.nv, m.nu, m.na, m.nbody, m.ngeom, m.nsite, m.njnt, m.neq, m.nsensordata, m.narena)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -194,7 +202,7 @@ class DoorEnv(gym.Env):
       ``placement="ik_search"``, ``settle_time=0.3``, step-count limits): the time limit is in
       seconds (``max_episode_time``); resets take a few milliseconds: the grasp posture comes from
       the Panda's analytic IK over a q7 grid (``ResetConfig.placement="analytic"``), the finger pads
-      start at the handle and settle for 0.03 s (was 0.3 s from 3 mm open), the robot's part of the
+      start at the handle and settle for 0.01 s (was 0.3 s from 3 mm open), the robot's part of the
       scene is built once and copied, and a model of the last one's structure reuses its
       ``MjData``; base pose, misalignment and mechanism are drawn as in v1, the arm's posture and
       the redraw rate differ (docs/environment.md has the distributions before and after);
@@ -344,22 +352,29 @@ class DoorEnv(gym.Env):
 
     def _reuse_or_make_data(self) -> None:
         """Indices and ``MjData`` for the new model. A model of the same structure as the last one
-        (same sizes, names and body tree: the same family and handle, differently sized) reuses the
-        last ``MjData`` (reset with ``mj_resetData``, which is what a new ``MjData`` starts from) and
+        (same sizes, names and body tree: the same family and handle, differently sized) reuses that
+        model's last ``MjData`` (up to ``_MAX_STRUCTURES`` structures are kept) (reset with ``mj_resetData``, which is what a new ``MjData`` starts from) and
         the last indices; anything else builds them anew."""
         m = self.model
-        key = (_model_sizes(m), bytes(m.names), m.body_parentid.tobytes(), m.geom_bodyid.tobytes(),
+        key = (_sizes_key(m), bytes(m.names), m.body_parentid.tobytes(), m.geom_bodyid.tobytes(),
                self.mechanism.joint_name, self.mechanism.handle_site_name)
-        cached = getattr(self, "_structure", None)
-        if cached is not None and cached[0] == key:
-            _, self._idx, self._turn_handle, data = cached
+        cache = self.__dict__.setdefault("_structures", {})
+        hit = cache.get(key)
+        if hit is not None and (hit[0] is None or hit[0] == _model_sizes(m)):
+            if hit[0] is not None:  # every size compared once per structure; the key holds the rest
+                cache[key] = hit = (None,) + hit[1:]
+            _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
             mujoco.mj_resetData(m, data)
             self.data = data
             return
         self._idx = SceneIndices.from_model(m, self.mechanism)
         self._turn_handle = turn_handle_indices(m, self.mechanism)
         self.data = mujoco.MjData(m)
-        self._structure = (key, self._idx, self._turn_handle, self.data)
+        self._sl = _Slices(self._idx.robot)
+        self._act_adr = _as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
+        if len(cache) >= _MAX_STRUCTURES:
+            cache.pop(next(iter(cache)))
+        cache[key] = (_model_sizes(m), self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
 
     def _place_robot(self, family: str, misalignment: float | None) -> None:
         """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""
@@ -379,8 +394,6 @@ class DoorEnv(gym.Env):
         x0, y0, yaw0 = self._base_pose0
         self._odom_origin = (x0, y0, yaw0, np.cos(yaw0), np.sin(yaw0))
         self._quat_buf = np.empty(4)
-        self._sl = _Slices(idx.robot)
-        self._act_adr = _as_slice(self.model.actuator_actadr[idx.robot.arm_p_act])
         self._jac_buf = np.zeros((6, self.model.nv))
         self._handle_in_grasp0 = self._handle_in_grasp()
         self._wrench_bias = np.concatenate([
@@ -758,4 +771,5 @@ class DoorEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         state["_viewer"] = None
+        state["_structures"] = {}  # the reuse cache: rebuilt on demand (the same episodes, see _reuse_or_make_data)
         return state

@@ -52,6 +52,11 @@ class Placement:
     yaw_offset: float = float("nan")  # [rad] the base's yaw from facing the handle (the draw)
 
 
+def _cross(a, b) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~30 us a call, a tenth of a reset's budget)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _rot_y(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -67,7 +72,7 @@ def grasp_reference(handle_rot: np.ndarray, normal: np.ndarray) -> np.ndarray:
     x = np.asarray(normal, dtype=float)
     y = handle_rot[:, 1] - (handle_rot[:, 1] @ x) * x
     y /= np.linalg.norm(y)
-    return np.column_stack([x, y, np.cross(x, y)])
+    return np.column_stack([x, y, _cross(x, y)])
 
 
 def misalignment_side(model: mujoco.MjModel, data: mujoco.MjData, mech: MechanismDescription,
@@ -116,7 +121,7 @@ def grasp_rotation(handle_rot: np.ndarray, misalignment: float, flip: bool,
     x_h, z_h = handle_rot[:, 0], handle_rot[:, 2]
     z = -x_h
     y = -z_h if flip else z_h
-    x = np.cross(y, z)
+    x = _cross(y, z)
     rot = np.column_stack([x, y, z]) @ _rot_y(misalignment)
     if side is not None and misalignment != 0.0 and (-rot[:, 2] @ side) * misalignment < 0.0:
         rot = np.column_stack([x, y, z]) @ _rot_y(-misalignment)
@@ -268,7 +273,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
     if np.linalg.norm(normal) < 1e-6:
         raise PlacementError("mechanism has no horizontal outward normal")
     normal /= np.linalg.norm(normal)
-    side = np.cross([0.0, 0.0, 1.0], normal)
+    side = np.array([-normal[1], normal[0], 0.0])  # z x normal
     r_ref = grasp_reference(r_h, normal)
     side_dir, side_name = misalignment_side(model, data, mech, r_ref, p_h)
     margin = rc.joint_margin

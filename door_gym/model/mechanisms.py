@@ -435,7 +435,7 @@ def _panel_bottom_kw(kw: dict) -> float:
 
 
 def _panel_bottom(p: MechanismParams) -> float:
-    return _panel_bottom_kw(dataclasses.asdict(p))
+    return _panel_bottom_kw({f.name: getattr(p, f.name) for f in dataclasses.fields(p)})  # shallow: asdict deep-copies
 
 
 # --------------------------------------------------------------------------------------------------
