@@ -84,6 +84,8 @@ class ResetConfig:
     """Time to close the fingers and let the contact settle [s] (v1: 0.3 s from 3 mm open; since v2
     the pads start 0.2 mm from the handle's faces and the grip settles within 5 physics steps: the
     wrist reads < 0.1 N at reset and 0 after one idle step on 40 seeds of every family)."""
+    finger_gap: float = 0.0002
+    """The finger pads start this far from the handle's faces before they close [m] (v1: 0.003)."""
     placement: str = "analytic"
     """How the grasp posture is found: ``"analytic"`` (v2: the Panda's analytic IK over a q7 grid,
     ``door_gym.reset.analytic_ik_candidates``) or ``"ik_search"`` (v1: damped least squares from
@@ -104,6 +106,8 @@ class ResetConfig:
             raise ValueError(f"distance must be positive, got {self.distance}")
         if self.max_tries < 1:
             raise ValueError(f"max_tries must be >= 1, got {self.max_tries}")
+        if not 0.0 <= self.finger_gap <= 0.02:
+            raise ValueError(f"finger_gap must be in [0, 0.02] m, got {self.finger_gap!r}")
         if self.settle_time < 0 or self.joint_margin < 0 or self.min_manipulability < 0 or self.mechanism_offset < 0:
             raise ValueError("settle_time, joint_margin, min_manipulability and mechanism_offset must be >= 0")
 

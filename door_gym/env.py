@@ -199,7 +199,7 @@ class DoorEnv(gym.Env):
 
     ## Version history
     * v2, issue 22 (every id ``-v2``; the ``-v1`` ids stay registered and reproduce v1 bit for bit:
-      ``placement="ik_search"``, ``settle_time=0.3``, step-count limits): the time limit is in
+      ``placement="ik_search"``, ``finger_gap=0.003``, ``settle_time=0.3``, step-count limits): the time limit is in
       seconds (``max_episode_time``); resets take a few milliseconds: the grasp posture comes from
       the Panda's analytic IK over a q7 grid (``ResetConfig.placement="analytic"``), the finger pads
       start at the handle and settle for 0.01 s (was 0.3 s from 3 mm open), the robot's part of the

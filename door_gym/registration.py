@@ -45,9 +45,9 @@ ENV_IDS: dict[str, tuple[str, float]] = {
 VERSION = "v2"
 #: What each registered version sets beyond the id's own kwargs. v2: the time limit in seconds
 #: (``EnvConfig.max_episode_time``) and v2's reset; v1: a step limit (the seconds at its 0.05 s
-#: control period) and v1's reset (``placement="ik_search"``, 0.3 s settle), bit for bit as before.
+#: control period) and v1's reset (``placement="ik_search"``, 3 mm finger gap, 0.3 s settle), bit for bit.
 VERSIONS = ("v1", "v2")
-_V1_RESET = {"placement": "ik_search", "settle_time": 0.3}
+_V1_RESET = {"placement": "ik_search", "settle_time": 0.3, "finger_gap": 0.003}
 CONTROL_DT_V1 = 0.05
 #: family (or "any") -> standard id.
 FAMILY_TO_ID: dict[str, str] = {fam: f"door_gym/{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}

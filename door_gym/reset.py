@@ -201,7 +201,8 @@ FLANGE_TO_TCP = np.array([[math.cos(-math.pi / 4), -math.sin(-math.pi / 4), 0.0,
                           [0.0, 0.0, 1.0, PANDA_TCP_OFFSET], [0.0, 0.0, 0.0, 1.0]])
 TCP_TO_FLANGE = np.linalg.inv(FLANGE_TO_TCP)
 
-#: Candidates of the analytic IK checked per grasp orientation (the nearest to the preferred postures).
+#: Candidates of the analytic IK kept per grasp orientation (the nearest to the preferred postures),
+#: then tried most manipulable first.
 _MAX_CANDIDATES = 8
 
 
@@ -227,6 +228,22 @@ def analytic_ik_candidates(target_link0: np.ndarray, q_lo: np.ndarray, q_hi: np.
         return q
     dist = np.min([np.sum((q - p) ** 2, axis=1) for p in preferred], axis=0)
     return q[np.argsort(dist, kind="stable")]
+
+
+def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, candidates: np.ndarray,
+                       base_pose) -> list[np.ndarray]:
+    """The candidates, most manipulable first (sqrt(det(J J^T)) from kinematics only: what v1's
+    search, pulled toward the middle of the joint ranges, tended to; collisions are checked later)."""
+    r = idx.robot
+    scored = []
+    for q in candidates:
+        data.qpos[:] = model.qpos0
+        data.qpos[r.base_qpos] = base_pose
+        data.qpos[r.arm_qpos] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        scored.append((-arm_manipulability(model, data, idx), len(scored), q))
+    return [q for _, _, q in sorted(scored, key=lambda t: (t[0], t[1]))]
 
 
 def _link0_target(base_pose, mount: np.ndarray, p_world: np.ndarray, r_world: np.ndarray) -> np.ndarray:
@@ -305,6 +322,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
                                                lo, hi)[:_MAX_CANDIDATES]
                 if not len(seeds):
                     last_reason = "IK found no solution within the joint limits"
+                seeds = _by_manipulability(model, data, idx, seeds, (base_xy[0], base_xy[1], base_yaw))
             for seed in seeds:
                 data.qpos[:] = model.qpos0
                 data.qpos[r.base_qpos] = [base_xy[0], base_xy[1], base_yaw]
@@ -341,10 +359,9 @@ def _close_and_settle(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndi
     """Close the fingers with the grasp force and let the contact settle (arm holds q)."""
     r = idx.robot
     grip = getattr(mech.params, "handle_radius", 0.0125)
-    # v1 ("ik_search") opened the fingers 3 mm wider than the handle and let them close over 0.3 s;
-    # "analytic" starts the pads at the handle's faces so that the grip settles in a few substeps.
-    gap = 0.003 if config.reset.placement == "ik_search" else 0.0002
-    data.qpos[r.finger_qpos] = min(0.04, grip + gap)
+    # v1 opened the fingers 3 mm wider than the handle and let them close over 0.3 s; since v2 the
+    # pads start 0.2 mm from the handle's faces and the grip settles in a few physics steps.
+    data.qpos[r.finger_qpos] = min(0.04, grip + config.reset.finger_gap)
     data.qvel[:] = 0.0
     data.act[:] = 0.0
     mujoco.mj_forward(model, data)

@@ -22,7 +22,8 @@ FAMILIES = door_gym.FAMILIES
 
 
 def run_episode(family: str, controller: str, initial_estimation: bool, max_steps: int = 600):
-    env = DoorEnv(family=family, randomization=0.0, placement="ik_search", settle_time=0.3)  # v1's reset (seed chosen on it)
+    env = DoorEnv(family=family, randomization=0.0, placement="ik_search", settle_time=0.3,
+                  finger_gap=0.003)  # v1's reset (seed chosen on it)
     obs, info = env.reset(seed=0, options={"misalignment": np.radians(45.0)})
     assert env.config.grasp == "friction"
     policy = ClassicalPolicy(ClassicalPolicyConfig.tuned(), controller=controller,

@@ -50,7 +50,8 @@ def test_v1_ids_stay_registered_with_their_step_limits_and_reset():
     env = gym.make("door_gym/Drawer-v1")
     assert env.spec.max_episode_steps == 300
     cfg = env.unwrapped.config
-    assert cfg.reset.placement == "ik_search" and cfg.reset.settle_time == 0.3 and cfg.max_episode_time is None
+    assert cfg.reset.placement == "ik_search" and cfg.reset.settle_time == 0.3 and cfg.reset.finger_gap == 0.003
+    assert cfg.max_episode_time is None
     assert door_gym.FAMILY_TO_ID["drawer"] == "door_gym/Drawer-v2"
 
 

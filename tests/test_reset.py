@@ -109,7 +109,7 @@ def test_analytic_placement_draws_the_same_mechanism_and_first_base_pose_as_v1()
     from door_gym.env import DoorEnv
 
     for family in ("drawer", "room_door", "sliding_lid"):
-        v1 = DoorEnv(family=family, placement="ik_search", settle_time=0.3)
+        v1 = DoorEnv(family=family, placement="ik_search", settle_time=0.3, finger_gap=0.003)
         v2 = DoorEnv(family=family)
         for seed in range(4):
             _, i1 = v1.reset(seed=seed)
