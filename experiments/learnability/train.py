@@ -11,7 +11,8 @@ grasp, reset from seed ``--train-seed`` (0) once and unseeded after (the env's o
 90000-90009; at the end on the **test seeds 100000-100049**, which neither training nor validation
 uses. Observations are normalized by a running mean/std (SB3 ``VecNormalize``, saved beside the
 model). Writes ``progress.csv`` (validation), ``monitor.csv`` (training episodes), ``result.json``
-(the test score and the command) and ``learning_curve.png``.
+(the test score, the command and the code version) and ``learning_curve.png``; ``--evaluate-only``
+scores a finished run's model again with the current code (``test_rescored.json``).
 """
 
 from __future__ import annotations
@@ -95,6 +96,35 @@ def plot(out: Path, title: str) -> None:
     plt.close(fig)
 
 
+def code_version() -> str:
+    """The git commit of the tree (with ``+dirty`` for uncommitted changes to tracked files)."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def rescore(args) -> None:
+    """Score a finished run's model on the test seeds with the code as it is now."""
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    out = Path(args.out)
+    algo = SAC if args.algo == "sac" else PPO
+    model = algo.load(str(out / "model.zip"))
+    vecnorm = VecNormalize.load(str(out / "vecnormalize.pkl"), DummyVecEnv([lambda: make_env(args.env)]))
+    vecnorm.training = False
+    test = score(model, vecnorm, args.env, TEST_SEEDS)
+    result = {"env": args.env, "algo": args.algo, "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test": test,
+              "code_version": code_version(), "command": "python -m experiments.learnability.train " + " ".join(sys.argv[1:])}
+    (out / "test_rescored.json").write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="door_gym/Drawer-v2")
@@ -107,7 +137,11 @@ def main(argv=None) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--out", required=True)
     p.add_argument("--resume", action="store_true", help="continue from --out's last checkpoint")
+    p.add_argument("--evaluate-only", action="store_true",
+                   help="score --out's model.zip on the test seeds with the current code (writes test_rescored.json)")
     args = p.parse_args(argv)
+    if args.evaluate_only:
+        return rescore(args)
 
     import torch
     from stable_baselines3 import PPO, SAC
@@ -164,7 +198,7 @@ def main(argv=None) -> None:
     venv.training = False
     test = score(model, venv, args.env, TEST_SEEDS)
     result = {"env": args.env, "algo": args.algo, "steps": int(model.num_timesteps), "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]],
-              "test": test, "command": command, "wall_s_this_run": round(time.time() - t0)}
+              "test": test, "command": command, "wall_s_this_run": round(time.time() - t0), "code_version": code_version()}
     (out / "result.json").write_text(json.dumps(result, indent=2))
     plot(out, f"{args.algo.upper()} from scratch, {args.env} (ee_velocity)")
     print(json.dumps(result, indent=2))
