@@ -149,6 +149,18 @@ class RewardConfig:
     r = progress_weight * (f_t - f_{t-1}) - force_weight * max(0, |F| - force_free) / 100
         - action_weight * |a|^2 / 10 + success_bonus [on success] - failure_penalty [on failure]
     with f the opening fraction of the mechanism's full range and F the wrist force [N].
+
+    What each term is for: ``progress`` is the task (a potential: it pays 10 for the whole range,
+    whatever the path, and gives back what closing takes away); ``force`` discourages pressing
+    harder than a gentle pull (the first 20 N are free, so opening a stiff mechanism is not
+    punished; 100 N costs 0.08 a step); ``action`` is a small smoothness cost (at most 0.01 a step
+    at full command, normalized by the action's length: |a|^2 / 10 of the 10 or 9 values);
+    ``success`` pays for ending in a *controlled* opening (both pads still on the handle, no limit
+    exceeded); ``failure`` charges any limit exceeded. A failure costs 5 while a slam (the
+    classical action x30 in the joint mode) trips the force or speed limit within a few steps,
+    having bought at most a few tenths of the range (0.05-0.3 of 10), so its return is negative
+    (-5.0 to -5.3 on every family), below idling (0) and far below the classical policy (12-16):
+    ``python -m door_gym_lab.reward_order`` measures the order in both action modes (docs/reward_order.md).
     """
 
     progress_weight: float = 10.0

@@ -42,6 +42,14 @@ class SlidingLidDmEnvTest(_SmallRandomActions, test_utils.EnvironmentTestMixin, 
         return make_dm_env(SLIDING_LID, seed=2, max_episode_steps=6)
 
 
+class DrawerEEModeDmEnvTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """The ee action mode, with the mixin's own default actions (uniform over the action spec);
+    ``max_episode_time=0.3`` s: episodes end by the env's own truncation inside the sequence."""
+
+    def make_object_under_test(self):
+        return make_dm_env(DRAWER, seed=3, action_mode="ee_velocity", max_episode_time=0.3)
+
+
 # ------------------------------------------------------------------------------------ plain tests
 def small_actions(n, seed=0):
     rng = np.random.default_rng(seed)
