@@ -18,7 +18,7 @@ ray = pytest.importorskip("ray")
 from door_gym_lab import evaluate as E  # noqa: E402
 from door_gym_lab import ray_backend as R  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]  # the repository (tests/door_gym_lab/ -> .)
 SHORT = 25  # max_episode_steps, as in test_evaluate.py
 
 

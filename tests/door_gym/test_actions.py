@@ -149,8 +149,6 @@ def test_observations_stay_in_the_observation_space_for_ten_thousand_steps(mode)
 
 @pytest.mark.parametrize("mode", MODES)
 def test_dm_env_adapter_episode_in_both_modes(mode):
-    from dm_env import test_utils  # noqa: F401  (the conformance suite runs in tests/test_dm_env.py)
-
     from door_gym.dm_env_adapter import make_dm_env
 
     env = make_dm_env("door_gym/Drawer-v2", seed=0, action_mode=mode, max_episode_steps=5)

@@ -12,7 +12,7 @@ from door_gym.env import DoorEnv
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import PANDA_QDOT_MAX
 from door_gym.oracle import OraclePolicy
-from env_helpers import assert_same, rollout
+from tests.env_helpers import assert_same, rollout
 
 FAMILIES = door_gym.FAMILIES
 

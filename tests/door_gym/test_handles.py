@@ -12,7 +12,7 @@ from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import (TURN_HANDLE_FAMILIES, build_mechanism_only_model, handle_state, nominal_params,
                                        sample_params, sample_turn_handle)
 from door_gym.oracle import OraclePolicy
-from env_helpers import check_random_action_health
+from tests.env_helpers import check_random_action_health
 from policies import ClassicalPolicy
 from policies.config import UnlatchConfig
 from policies.unlatch import HandleUnlatcher

@@ -11,7 +11,7 @@ import door_gym
 from door_gym.config import EnvConfig, HallwayConfig, WallConfig
 from door_gym.env import DoorEnv
 from door_gym.model.walls import WALL_PREFIX
-from env_helpers import assert_same, check_random_action_health, rollout
+from tests.env_helpers import assert_same, check_random_action_health, rollout
 
 WALL_IDS = sorted(door_gym.WALL_IDS)
 HALLWAY = "door_gym/RoomDoorHallway-v2"
