@@ -7,7 +7,7 @@ end stop, a door frame) yield well under a millimetre. A steady push F into a so
 a penetration r = (1 - d)/d * (F/m) * (d_width tau)^2 (MuJoCo's constraint model at zero velocity,
 d the impedance, tau the solref time constant), so the stop is made stiff by the shortest time
 constant MuJoCo allows at our 2 ms timestep (tau = 2 dt, critical damping) and an impedance of
-0.99-0.999. Measured with a 100 N push along the motion at the handle (``tests/test_mechanisms.py``):
+0.99-0.999. Measured with a 100 N push along the motion at the handle (``tests/door_gym/test_mechanisms.py``):
 lid 0.39 mm, every other family <= 0.03 mm.
 """
 
