@@ -17,6 +17,7 @@ import platform
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 
@@ -28,7 +29,6 @@ from door_gym.oracle import OraclePolicy
 def uniform_random_with_resets(family: str, env_id: str | None, mode: str, steps: int, seed: int = 0) -> dict:
     """Uniform random actions in [-1, 1] (what an RL agent explores with), resets included in the
     time: env steps per second of wall time, and the median episode length [steps]."""
-    import gymnasium as gym
 
     env = gym.make(env_id, action_mode=mode) if env_id is not None else gym.make(
         door_gym.FAMILY_TO_ID[family], action_mode=mode)
@@ -49,12 +49,42 @@ def uniform_random_with_resets(family: str, env_id: str | None, mode: str, steps
             "episodes": len(lengths)}
 
 
+def _timed_random_steps(env, steps: int, rng: np.random.Generator, seed: int) -> tuple[float, float]:
+    """(env steps/s, raw mj_step steps/s) over ``steps`` small random actions (x0.1), resets excluded."""
+    import door_gym.env as env_module
+
+    physics_time = [0.0]
+    real_step = mujoco.mj_step
+
+    def timed_step(m, d, nstep=1):
+        t = time.perf_counter()
+        real_step(m, d, nstep=nstep)
+        physics_time[0] += time.perf_counter() - t
+
+    env.reset(seed=seed)
+    step_time, n = 0.0, 0
+    shape = env.action_space.shape
+    env_module.mujoco.mj_step = timed_step
+    try:
+        while n < steps:
+            a = rng.uniform(-0.1, 0.1, shape)
+            t = time.perf_counter()
+            _, _, term, trunc, _ = env.step(a)
+            step_time += time.perf_counter() - t
+            n += 1
+            if term or trunc:
+                t_reset = physics_time[0]
+                env.reset(seed=int(rng.integers(1 << 30)))
+                physics_time[0] = t_reset  # reset's settling is not part of the step timing
+    finally:
+        env_module.mujoco.mj_step = real_step
+    return n / step_time, n / physics_time[0]
+
+
 def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: str | None = None,
                  uniform_steps: int = 3000) -> dict:
     """One row: ``DoorEnv(family=family)``, or the registered ``env_id`` (then ``family`` is its name)."""
     if env_id is not None:
-        import gymnasium as gym
-
         env = gym.make(env_id).unwrapped
     else:
         env = gym.make(door_gym.FAMILY_TO_ID[family]).unwrapped
@@ -68,35 +98,9 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
     # Random actions (small, so that episodes last; resets excluded from the timing). The physics
     # inside env.step is timed too (mj_step wrapped), so the ceiling is measured on the very same
     # states, model and substeps.
-    import door_gym.env as env_module
-
-    physics_time = [0.0]
-    real_step = mujoco.mj_step
-
-    def timed_step(m, d, nstep=1):
-        t = time.perf_counter()
-        real_step(m, d, nstep=nstep)
-        physics_time[0] += time.perf_counter() - t
-
-    env.reset(seed=seed)
-    step_time, n = 0.0, 0
-    env_module.mujoco.mj_step = timed_step
-    try:
-        while n < steps:
-            a = rng.uniform(-0.1, 0.1, 10)
-            t = time.perf_counter()
-            _, _, term, trunc, _ = env.step(a)
-            step_time += time.perf_counter() - t
-            n += 1
-            if term or trunc:
-                physics_time[0] -= 0.0
-                t_reset = physics_time[0]
-                env.reset(seed=int(rng.integers(1 << 30)))
-                physics_time[0] = t_reset  # reset's settling is not part of the step timing
-    finally:
-        env_module.mujoco.mj_step = real_step
-    random_sps = n / step_time
-    raw_sps = n / physics_time[0]
+    random_sps, raw_sps = _timed_random_steps(env, steps, rng, seed)
+    ee_env = gym.make(env_id or door_gym.FAMILY_TO_ID[family], action_mode="ee_velocity").unwrapped
+    random_sps_ee, raw_sps_ee = _timed_random_steps(ee_env, steps, rng, seed)
     # Oracle: env.step time and oracle+env time.
     oracle = OraclePolicy()
     obs, info = env.reset(seed=seed)
@@ -121,6 +125,8 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
     return {
         **{f"uniform_{k}_{m}": v for m, row in uniform.items() for k, v in row.items()},
         "reset_over_step": float(np.median(reset_times)) * 1e3 / step_ms,
+        "random_steps_per_s_ee": random_sps_ee,
+        "step_cost_vs_ceiling_ee": raw_sps_ee / random_sps_ee,
         "family": family,
         "random_steps_per_s": random_sps,
         "oracle_env_steps_per_s": n / env_time,
@@ -165,15 +171,16 @@ def main(argv=None) -> None:
     (out / "env_speed.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     lines = [f"| {'id' if args.ids else 'family'} | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env "
              "| reset median [ms] | reset p95 [ms] | reset / step | uniform+resets joint [steps/s] | median episode joint "
-             "| uniform+resets ee [steps/s] | median episode ee |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| uniform+resets ee [steps/s] | median episode ee | random ee steps/s | ceiling/env ee |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         u = (f"{r['uniform_steps_per_s_joint_velocity']:.0f} | {r['uniform_median_episode_joint_velocity']:.0f} | "
              f"{r['uniform_steps_per_s_ee_velocity']:.0f} | {r['uniform_median_episode_ee_velocity']:.0f}"
              if args.uniform_steps else "- | - | - | -")
         lines.append(f"| {r['family']} | {r['random_steps_per_s']:.0f} | {r['oracle_env_steps_per_s']:.0f} | "
                      f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.2f} | "
-                     f"{r['reset_ms_p95']:.2f} | {r['reset_over_step']:.1f} | {u} |")
+                     f"{r['reset_ms_p95']:.2f} | {r['reset_over_step']:.1f} | {u} | {r['random_steps_per_s_ee']:.0f} | "
+                     f"{r['step_cost_vs_ceiling_ee']:.2f} |")
     command = "python -m benchmarks.env_speed" + (f" --ids {args.ids} --out {args.out}" if args.ids else "")
     (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, `{command}`\n\n" + "\n".join(lines) + "\n")
     print(f"wrote {out / 'env_speed.json'} and {out / 'env_speed.md'}")

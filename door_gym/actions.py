@@ -208,6 +208,11 @@ class EEVelocityAction:
         N beyond it; the same for torques with ``yield_torque``."""
         cfg = self.config
         w = env.measured_wrench()
+        # below both thresholds (the common case) nothing changes; the margin keeps the rotated
+        # vectors' rounding from ever deciding differently than the full check below
+        if (w[0] * w[0] + w[1] * w[1] + w[2] * w[2] < (0.999 * cfg.yield_force) ** 2
+                and w[3] * w[3] + w[4] * w[4] + w[5] * w[5] < (0.999 * cfg.yield_torque) ** 2):
+            return
         rg = env.data.site_xmat[env._idx.robot.grasp_site].reshape(3, 3)
         for part, limit, gain in ((slice(0, 3), cfg.yield_force, cfg.yield_gain),
                                   (slice(3, 6), cfg.yield_torque, cfg.yield_gain * cfg.yield_force / cfg.yield_torque)):
@@ -259,9 +264,13 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
     worst violation first), and the free joints re-solve the twist that remains (the saturation
     loop of SNS); at most one pass per joint. ``jac`` (6, n), ``v`` (6,), bounds (n,), lo <= 0 <= hi."""
     n = jac.shape[1]
-    qdot = np.zeros(n)
-    free = np.ones(n, dtype=bool)
     eye = lam2 * np.eye(jac.shape[0])
+    free = np.ones(n, dtype=bool)
+    jf = jac[:, free]  # the copy (and memory layout: BLAS rounds by layout) the loop's first pass uses
+    qdot = jf.T @ np.linalg.solve(jf @ jf.T + eye, v)  # the unconstrained solution (the common case)
+    if np.max(np.maximum(qdot - hi, lo - qdot)) <= 1e-12:  # the loop's own tolerance
+        return qdot
+    qdot = np.zeros(n)
     for _ in range(n):
         jf = jac[:, free]
         rest = v - jac[:, ~free] @ qdot[~free]
