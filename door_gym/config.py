@@ -160,7 +160,9 @@ class RewardConfig:
     classical action x30 in the joint mode) trips the force or speed limit within a few steps,
     having bought at most a few tenths of the range (0.05-0.3 of 10), so its return is negative
     (-5.0 to -5.3 on every family), below idling (0) and far below the classical policy (12-16):
-    ``python -m door_gym_lab.reward_order`` measures the order in both action modes (docs/reward_order.md).
+    ``python -m door_gym_lab.reward_order`` measures the order in both action modes (docs/reward_order.md;
+    in the ee mode with its default limits a saturated command is the thesis's pull speed and cannot
+    slam, with limits that can (0.6 m/s) the slam's return is negative again).
     """
 
     progress_weight: float = 10.0

@@ -14,6 +14,12 @@ The reward's design (``door_gym.config.RewardConfig``): progress pays 10 for a f
 success bonus 10, while any failure costs 5; a slam buys the progress up to the moment it trips a
 limit, which is less than the failure it ends in, so its return is negative; idling earns and
 costs nothing.
+
+The ee mode is measured twice: with its default limits (0.1 m/s, 0.5 rad/s, base 0.1 m/s), where
++-1 is the thesis's pull speed and a saturated command cannot slam (it opens like the classical
+policy: the action box is the safe envelope that keeps uniform random actions alive), and with
+:data:`FAST_EE` limits, where a saturated command exceeds the handle's speed limit as in the joint
+mode: there the reward ranks the slam below idling again.
 """
 
 from __future__ import annotations
@@ -29,7 +35,15 @@ import door_gym
 from door_gym.registration import ENV_IDS, VERSION
 
 POLICIES = ("classical", "idle", "slam")
-MODES = ("joint_velocity", "ee_velocity")
+#: The ee mode's limits raised to where a saturated command can slam (0.6 m/s > the handle's 0.5 m/s
+#: limit; the base's and the angular limits raised alike, within RobotConfig's).
+FAST_EE = {"max_linear_speed": 0.6, "max_angular_speed": 1.5, "max_base_speed": 0.6, "max_base_yaw_rate": 1.0}
+#: Row label -> (action mode, env kwargs).
+MODES: dict[str, tuple[str, dict]] = {
+    "joint_velocity": ("joint_velocity", {}),
+    "ee_velocity": ("ee_velocity", {}),
+    "ee_velocity, fast limits": ("ee_velocity", FAST_EE),
+}
 SLAM_GAIN = 30.0
 
 
@@ -63,17 +77,18 @@ def _joint_obs(obs):
     return obs  # the observation is the same in both modes (the classical policy reads it as is)
 
 
-def measure(seeds: int = 3, seed0: int = 0, modes=MODES, families=None) -> dict:
-    """{mode: {family: {policy: mean return}}} over ``seeds`` seeded episodes."""
+def measure(seeds: int = 3, seed0: int = 0, modes=tuple(MODES), families=None) -> dict:
+    """{mode label: {family: {policy: mean return}}} over ``seeds`` seeded episodes."""
     fams = [f for f in ENV_IDS if f != "AnyMechanism"] if families is None else families
     out: dict = {}
-    for mode in modes:
-        out[mode] = {}
+    for label in modes:
+        mode, kwargs = MODES[label]
+        out[label] = {}
         for stem in fams:
             env_id = f"door_gym/{stem}-{VERSION}"
-            out[mode][stem] = {p: float(np.mean([episode_return(env_id, mode, p, seed0 + s)[0] for s in range(seeds)]))
-                               for p in POLICIES}
-            print(mode, stem, {k: round(v, 2) for k, v in out[mode][stem].items()}, flush=True)
+            out[label][stem] = {p: float(np.mean([episode_return(env_id, mode, p, seed0 + s, **kwargs)[0]
+                                                  for s in range(seeds)])) for p in POLICIES}
+            print(label, stem, {k: round(v, 2) for k, v in out[label][stem].items()}, flush=True)
     return out
 
 
@@ -91,6 +106,9 @@ def main(argv=None) -> None:
         for stem, r in per.items():
             ok = r["classical"] > r["idle"] > r["slam"]
             lines.append(f"| {mode} | {stem} | {r['classical']:.2f} | {r['idle']:.2f} | {r['slam']:.2f} | {'yes' if ok else 'NO'} |")
+    lines += ["", "Fast limits: " + ", ".join(f"`{k}={v}`" for k, v in FAST_EE.items()) + ". With the default ee limits a "
+              "saturated command is the thesis's pull speed, so the x30 'slam' there is a fast, controlled opening "
+              "(docs/environment.md, action modes)."]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -81,7 +81,14 @@ class ClassicalPolicy:
         self.config = config
         self.robot = robot
         self.reference = reference
-        self._action_scale = action_scale(robot)
+        env_config = getattr(getattr(env, "unwrapped", env), "config", None) if env is not None else None
+        mode = getattr(env_config, "action_mode", "joint_velocity")
+        if mode != "joint_velocity":
+            raise ValueError(f"ClassicalPolicy commands joint velocities: the env's action_mode must be 'joint_velocity', "
+                             f"got {mode!r} (an ee-mode env can be driven with "
+                             f"env.unwrapped._action.from_joint_command(env.unwrapped, action))")
+        # the env's joint-mode action_scale (1 by default): +-1 maps to that fraction of the limits
+        self._action_scale = action_scale(robot) * float(getattr(env_config, "action_scale", 1.0))
         self._action_scale_list = self._action_scale.astype(float).tolist()
         self._kinematics: list[RobotKinematics] = []
         self._planners: list[WholeBodyPlanner] = []

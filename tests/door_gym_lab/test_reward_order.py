@@ -1,22 +1,23 @@
 """door_gym_lab.reward_order: the reward ranks the classical policy above idling above a slam.
 
 Pins docs/reward_order.md (seeds 0-2, every family's v2 id): in the joint mode the full order
-classical > idle > slam on every family; in the ee mode classical > idle on every family. (In the
-ee mode a full-scale command is bounded by the mode's speed limits and force limiting, so the
-"slam" there opens like the classical policy on four of six families: docs/environment.md.)"""
+classical > idle > slam on every family; in the ee mode classical > idle on every family, and with
+limits that let a saturated command slam (``FAST_EE``) the slam below idle. (With the default ee
+limits a full-scale command is the thesis's pull speed, so the "slam" there opens like the
+classical policy on four of six families: docs/environment.md.)"""
 
 import numpy as np
 import pytest
 
 from door_gym.registration import ENV_IDS, VERSION
-from door_gym_lab.reward_order import episode_return
+from door_gym_lab.reward_order import FAST_EE, episode_return
 
 FAMILIES = [stem for stem in ENV_IDS if stem != "AnyMechanism"]
 SEEDS = (0, 1, 2)
 
 
-def _mean(stem, mode, policy):
-    return float(np.mean([episode_return(f"door_gym/{stem}-{VERSION}", mode, policy, s)[0] for s in SEEDS]))
+def _mean(stem, mode, policy, **kwargs):
+    return float(np.mean([episode_return(f"door_gym/{stem}-{VERSION}", mode, policy, s, **kwargs)[0] for s in SEEDS]))
 
 
 @pytest.mark.slow
@@ -32,3 +33,10 @@ def test_joint_mode_ranks_classical_over_idle_over_slam(stem):
 def test_ee_mode_ranks_the_classical_motion_over_idle(stem):
     classical, idle = (_mean(stem, "ee_velocity", p) for p in ("classical", "idle"))
     assert abs(idle) < 1e-6 and classical > 1.0, (classical, idle)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem", FAMILIES)
+def test_ee_mode_with_limits_that_can_slam_ranks_the_slam_below_idle(stem):
+    slam = _mean(stem, "ee_velocity", "slam", **FAST_EE)
+    assert slam < -2.0, slam
