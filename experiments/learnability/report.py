@@ -16,10 +16,12 @@ RESULTS = HERE / "results"
 
 
 def _runs():
-    for d in sorted(p for p in RESULTS.iterdir() if p.is_dir() and (p / "result.json").exists()):
-        res = json.loads((d / "result.json").read_text())
+    for d in sorted(p for p in RESULTS.iterdir() if p.is_dir()):
         rescored = json.loads((d / "test_rescored.json").read_text()) if (d / "test_rescored.json").exists() else None
-        yield d, res, rescored
+        if (d / "result.json").exists():
+            yield d, json.loads((d / "result.json").read_text()), rescored
+        elif rescored is not None:  # a run stopped before its budget, scored from its last checkpoint
+            yield d, rescored, rescored
 
 
 def main() -> None:
@@ -34,10 +36,16 @@ def main() -> None:
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
     for d, res, rescored in _runs():
         final = rescored or res
+        if (d / "provenance.json").exists():  # what a run did not record itself (its launch commit)
+            res = {**res, **json.loads((d / "provenance.json").read_text())}
         fails = ", ".join(f"{k} {v}" for k, v in sorted(final["test"]["failures"].items()))
-        lines.append(f"| `{d.name}` | {res['env']} | {res['algo'].upper()} | {res['steps']} | "
-                     f"**{final['test']['success']:.2f}** | {fails or '-'} | {res.get('wall_s_this_run', 0) / 60:.0f} min | "
-                     f"{res.get('code_version', '?')} | {final.get('code_version', '?')} |")
+        steps = f"{res['steps']} (stopped)" if res.get("stopped") else str(res["steps"])
+        wall = res.get("wall_s_this_run")
+        if wall is None and (d / "monitor.csv").exists():  # a stopped run: its training time from the monitor
+            wall = float(pd.read_csv(d / "monitor.csv", skiprows=1)["t"].iloc[-1])
+        lines.append(f"| `{d.name}` | {res['env']} | {res['algo'].upper()} | {steps} | "
+                     f"**{final['test']['success']:.2f}** | {fails or '-'} | {(wall or 0) / 60:.0f} min | "
+                     f"{res.get('trained_on', res.get('code_version', '?'))} | {final.get('code_version', '?')} |")
         label = f"{res['env'].split('/')[-1]} {res['algo'].upper()}"
         mon = d / "monitor.csv"
         if mon.exists():

@@ -115,11 +115,12 @@ def rescore(args) -> None:
 
     out = Path(args.out)
     algo = SAC if args.algo == "sac" else PPO
-    model = algo.load(str(out / "model.zip"))
+    model = algo.load(str(out / ("checkpoint.zip" if args.checkpoint else "model.zip")))
     vecnorm = VecNormalize.load(str(out / "vecnormalize.pkl"), DummyVecEnv([lambda: make_env(args.env)]))
     vecnorm.training = False
     test = score(model, vecnorm, args.env, TEST_SEEDS)
-    result = {"env": args.env, "algo": args.algo, "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test": test,
+    result = {"env": args.env, "algo": args.algo, "steps": int(model.num_timesteps), "stopped": bool(args.checkpoint),
+              "test_seeds": [TEST_SEEDS[0], TEST_SEEDS[-1]], "test": test,
               "code_version": code_version(), "command": "python -m experiments.learnability.train " + " ".join(sys.argv[1:])}
     (out / "test_rescored.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
@@ -138,7 +139,9 @@ def main(argv=None) -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--resume", action="store_true", help="continue from --out's last checkpoint")
     p.add_argument("--evaluate-only", action="store_true",
-                   help="score --out's model.zip on the test seeds with the current code (writes test_rescored.json)")
+                   help="score --out's model.zip (or its last checkpoint with --checkpoint) on the test seeds with the "
+                        "current code (writes test_rescored.json)")
+    p.add_argument("--checkpoint", action="store_true", help="with --evaluate-only: score checkpoint.zip (a stopped run)")
     args = p.parse_args(argv)
     if args.evaluate_only:
         return rescore(args)

@@ -687,3 +687,32 @@ def test_training_curve_and_episode_count_from_the_monitor_csvs(tmp_path):
     np.testing.assert_array_equal(steps, [3, 5, 6])  # by time: 3 (t 0.1), 2 (t 0.2), 1 (t 0.3)
     np.testing.assert_allclose(ma, [1.0, 1.0, 0.5])
     assert moving_success(tmp_path / "missing")[0].size == 0
+
+
+def test_train_warns_when_the_budget_ends_before_the_actor_trains(capsys):
+    """A SAC run whose steps end inside learning_starts + critic warm-up trains nothing: a warning
+    says so (a 4k-step run used to save its untrained start silently)."""
+    from door_gym_lab.train_residual import check_budget, resolve_config, warmup_end_step
+
+    cfg = resolve_config({"algo": "sac", "steps": 4000, "learning_starts": 1000, "critic_warmup": 5000})
+    assert warmup_end_step(cfg) >= 4000
+    with pytest.warns(UserWarning, match="ends before the actor trains"):
+        check_budget(cfg)
+    assert "WARNING" in capsys.readouterr().out
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_budget(resolve_config({"algo": "sac", "steps": 50000, "learning_starts": 1000, "critic_warmup": 0}))
+        check_budget(resolve_config({"algo": "ppo", "steps": 100}))
+
+
+def test_train_residual_help_shows_on_off_flags_as_typed(capsys):
+    from door_gym_lab.train_residual import parse_args
+
+    with pytest.raises(SystemExit):
+        parse_args(["--help"])
+    text = capsys.readouterr().out
+    for flag in ("--residual {on,off}", "--zero-init {on,off}", "--policy-warmup {on,off}"):
+        assert flag in text, flag
+    assert "(default: on)" in text
