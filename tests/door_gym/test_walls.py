@@ -223,7 +223,11 @@ def test_the_evaluation_runner_gives_the_policy_the_map_and_the_base_keeps_off_t
     from door_gym_lab.evaluate import EpisodeTask, classical_spec, run_episode
     from policies import ClassicalPolicy
 
-    kwargs = {"hallway_width": [1.4, 1.5]}
+    from door_gym.registration import _V1_RESET
+
+    # seed 8 is a v1 scenario: with v2's reset (another arm posture) no seed of 0-29 brings the blind
+    # base within 1 cm of a wall in 200 steps, so the test keeps v1's reset
+    kwargs = {"hallway_width": [1.4, 1.5], **_V1_RESET}
     env = gym.make(HALLWAY, **kwargs)
     obs, info = env.reset(seed=8)
     pol = ClassicalPolicy.for_env(env, controller="c2")  # no set_wall_map: blind to the walls

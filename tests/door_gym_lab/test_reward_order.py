@@ -24,7 +24,7 @@ def _mean(stem, mode, policy, **kwargs):
 @pytest.mark.parametrize("stem", FAMILIES)
 def test_joint_mode_ranks_classical_over_idle_over_slam(stem):
     classical, idle, slam = (_mean(stem, "joint_velocity", p) for p in ("classical", "idle", "slam"))
-    assert abs(idle) < 1e-6, idle  # the zero action earns and costs nothing
+    assert abs(idle) < 1e-3, idle  # the zero action earns and costs (next to) nothing
     assert classical > 10.0 and slam < -4.0, (classical, idle, slam)  # a slam ends in a failure (-5)
 
 
@@ -32,7 +32,7 @@ def test_joint_mode_ranks_classical_over_idle_over_slam(stem):
 @pytest.mark.parametrize("stem", FAMILIES)
 def test_ee_mode_ranks_the_classical_motion_over_idle(stem):
     classical, idle = (_mean(stem, "ee_velocity", p) for p in ("classical", "idle"))
-    assert abs(idle) < 1e-6 and classical > 1.0, (classical, idle)
+    assert abs(idle) < 1e-3 and classical > 1.0, (classical, idle)  # idle: the lid creeps by ~1e-6
 
 
 @pytest.mark.slow
