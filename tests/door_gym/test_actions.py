@@ -134,6 +134,7 @@ def test_ee_mode_keeps_the_joints_inside_their_margins_under_random_actions():
             env.reset(seed=int(rng.integers(1000)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", MODES)
 def test_observations_stay_in_the_observation_space_for_ten_thousand_steps(mode):
     env = gym.make("door_gym/AnyMechanism-v2", action_mode=mode, flat_obs=True)

@@ -165,6 +165,7 @@ def test_every_joint_limit_uses_the_stiff_stop():
 
 
 # ----------------------------------------------------------- observation space
+@pytest.mark.slow
 def test_observations_stay_inside_the_space_random_and_policy():
     """10^4 steps of random actions and of the classical policy, all families."""
     env = gym.make(door_gym.FAMILY_TO_ID["drawer"].replace("Drawer", "AnyMechanism"))

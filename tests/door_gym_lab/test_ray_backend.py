@@ -28,6 +28,7 @@ def _same(a, b):
     return a == b
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_process_pools_records(monkeypatch):
     cfg = E.EvalConfig(families=("drawer", "room_door"), controllers=("c2",), episodes=2, max_steps=SHORT, seed=5)
     tasks = cfg.tasks()
@@ -89,6 +90,7 @@ def test_worker_env_vars_carry_the_drivers_thread_settings():
         R.runtime_env("auto", working_dir=ROOT / "docs")
 
 
+@pytest.mark.slow
 def test_cli_backend_ray(tmp_path):
     out = tmp_path / "ev"
     cmd = [sys.executable, "-m", "scripts.evaluate", "--backend", "ray", "--workers", "2", "--families", "drawer",

@@ -109,6 +109,7 @@ def test_hard_env_is_seeded_and_harder():
     assert i3["family"] == "drawer" and e3.unwrapped.config.sensors.wrench_delay_steps == 0
 
 
+@pytest.mark.slow
 def test_short_sac_training_save_load_and_critic_warmup(tmp_path):
     th = pytest.importorskip("torch")
     from door_gym_lab.train_residual import load_agent, train
@@ -152,6 +153,7 @@ def test_short_sac_training_save_load_and_critic_warmup(tmp_path):
     np.testing.assert_allclose(a_agent, np.clip(wrapped.base_action + agent.scale * a_model, -1, 1), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_vectorized_training_and_batched_agent(tmp_path):
     pytest.importorskip("torch")
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -257,6 +259,7 @@ def test_experiment_seed_interval_and_summaries():
     assert _force_stats(runs)["drawer"] == "20 / 29"
 
 
+@pytest.mark.slow
 def test_layer_norm_critic_and_scale_curriculum(tmp_path):
     """TD3 with a LayerNorm critic and a residual-scale ramp: the critic has the LayerNorms, the
     training env's scale follows scale * clip((t - start) / ramp, 0, 1), evaluations during the
@@ -392,6 +395,7 @@ def test_peak_force_penalty_charges_each_new_peak_above_half_the_limit_once():
         PeakForcePenalty(gym.make(raw.spec.id), weight=-1.0)
 
 
+@pytest.mark.slow
 def test_td3_zero_regularisation_and_n_step_returns(tmp_path):
     """zero_reg (TD3+BC-style pull toward the zero residual) keeps the actor's output near zero
     where the plain TD3 actor loss lets it follow the critic; n_step > 1 uses SB3's n-step buffer."""

@@ -60,6 +60,7 @@ def test_grid_values_are_parsed_by_field_type_and_validated():
     assert (sweep.base.steps, sweep.base.eval_episodes, sweep.base.batch_size, sweep.base.threads) == (500, 3, 32, 1)
 
 
+@pytest.mark.slow
 def test_two_trial_sweep_end_to_end(tmp_path):
     ray = pytest.importorskip("ray")
     from door_gym_lab.train_residual import load_agent

@@ -36,6 +36,7 @@ def run_episode(family: str, controller: str, initial_estimation: bool, max_step
     return info, policy
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("initial_estimation", [False, True], ids=["e0", "probing"])
 @pytest.mark.parametrize("controller", ["c1", "c2", "c3", "c4"])
 def test_policy_opens_every_family(controller, initial_estimation):
