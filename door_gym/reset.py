@@ -236,13 +236,14 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
     search, pulled toward the middle of the joint ranges, tended to; collisions are checked later)."""
     r = idx.robot
     scored = []
+    jac = np.zeros((6, model.nv))  # one buffer for every candidate's Jacobian
     for q in candidates:
         data.qpos[:] = model.qpos0
         data.qpos[r.base_qpos] = base_pose
         data.qpos[r.arm_qpos] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
-        scored.append((-arm_manipulability(model, data, idx), len(scored), q))
+        scored.append((-arm_manipulability(model, data, idx, jac), len(scored), q))
     return [q for _, _, q in sorted(scored, key=lambda t: (t[0], t[1]))]
 
 

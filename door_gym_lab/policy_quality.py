@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from door_gym.registration import VERSION
 from door_gym_lab.evaluate import CONTROLLERS, FAMILY_ORDER, EvalConfig, run_evaluation
 
 
@@ -99,7 +100,7 @@ def main(argv=None) -> int:
         "not used for tuning), env randomization 1.0, grasp misalignment drawn two-sided from +-45 deg "
         "(+-60 deg on Hard), Algorithm 1 (ch. 3, initial direction estimation) off.",
         "Success = a controlled opening: past the family's target, hand on the handle, |F| <= 100 N and handle "
-        "speed <= 0.5 m/s throughout (door_gym v1). <n_true, n_est> is eq. 7.1 over all runs (successful or not).",
+        f"speed <= 0.5 m/s throughout (door_gym {VERSION}). <n_true, n_est> is eq. 7.1 over all runs (successful or not).",
         "Presets: `default` = the v2 pipeline (physical units, type gate, the probing search before the first pull "
         "and the blocked-pull recovery, force regulation with lateral/rotational compliance, the joint-limit horizon, "
         "the unlatching phase; the search's iterations, phase `probing`, are outside eq. 7.1 like Algorithm 1's); "
@@ -115,7 +116,7 @@ def main(argv=None) -> int:
                                             seed=args.seed, workers=args.workers, preset=preset, variant=variant,
                                             out=f"{args.out}/{variant or 'standard'}_{preset}", save_series=False))
             wall = time.perf_counter() - t0
-            ids = "door_gym/Hard<Stem>-v1" if variant else "door_gym/<Stem>-v1"
+            ids = f"door_gym/Hard<Stem>-{VERSION}" if variant else f"door_gym/<Stem>-{VERSION}"
             section = _section(f"## Preset `{preset}` on `{ids}`", res, controllers, wall, args.workers)
             lines += section
             print("\n".join(section), flush=True)
