@@ -153,7 +153,8 @@ class PolicySpec:
     kind: str = "classical"
     label: str = "c2"
     controller: str | None = "c2"
-    initial_estimation: bool = False
+    initial_estimation: bool | None = None
+    """Algorithm 1 (ch. 3) on/off; None: the preset's own choice (``real_robot``: on, the others: off)."""
     preset: str = "default"
     """Base ``ClassicalPolicyConfig``: "default" (``ClassicalPolicyConfig()``) or the name of one of
     its classmethod presets (e.g. "tuned", "real_robot"); the overrides below apply on top."""
@@ -216,7 +217,8 @@ class PolicySpec:
             online = rep(online, mixing=float(self.mixing))
         if self.cutoff_scale is not None:  # f_c / f0, or / the preset's cutoff_hz (OnlineEstimationConfig.cutoff_scale)
             online = rep(online, cutoff_scale=float(self.cutoff_scale))
-        initial = rep(cfg.initial, enabled=bool(self.initial_estimation))
+        # None keeps the preset's own choice (it used to force False: --preset real_robot lost its ch. 8 probing)
+        initial = cfg.initial if self.initial_estimation is None else rep(cfg.initial, enabled=bool(self.initial_estimation))
         cfg = rep(cfg, splitter=splitter, online=online, initial=initial)
         if self.n_total is not None:
             cfg = rep(cfg, n_total=int(self.n_total), duration=None)
@@ -846,7 +848,7 @@ class EvalConfig:
     seed: int = 0
     workers: int = 2
     randomization: float = 1.0
-    initial_estimation: bool = False
+    initial_estimation: bool | None = None
     preset: str = "default"
     """``ClassicalPolicyConfig`` preset of the classical controllers ("default", "tuned", ...)."""
     misalignment_deg: float | tuple[float, float] | None = None
@@ -937,6 +939,10 @@ class EvalResults:
     """The mp4 files written (``config.video``)."""
 
 
+def _onoff_preset(value: bool | None) -> str:
+    return "the preset's" if value is None else ("on" if value else "off")
+
+
 def _workers_text(config: EvalConfig) -> str:
     text = f"{config.workers} worker(s)"
     if config.backend == "ray":
@@ -980,7 +986,7 @@ def run_evaluation(config: EvalConfig) -> EvalResults:
     wall = time.perf_counter() - t0
     mis = "env's random draw" if config.misalignment_deg is None else f"{config.misalignment_deg} deg"
     note = (f"{len(records)} episodes, {config.episodes} per cell, base seed {config.seed}, policy preset {config.preset}, randomization "
-            f"{config.randomization}, initial estimation {'on' if config.initial_estimation else 'off'}, grasp "
+            f"{config.randomization}, initial estimation {_onoff_preset(config.initial_estimation)}, grasp "
             f"misalignment {mis}; {wall:.1f} s wall with {_workers_text(config)}.")
     summary = summary_markdown(agg, note=note)
     out = None
@@ -1044,7 +1050,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-working-dir", default=None, metavar="DIR",
                    help="--backend ray with --address: upload this checkout to the cluster (runtime_env working_dir)")
     p.add_argument("--randomization", type=float, default=1.0, help="mechanism randomization scale in [0, 1]")
-    p.add_argument("--initial-estimation", choices=("on", "off"), default="off", help="Algorithm 1 probing (sec. 7.1: off, e0 = [0,0,-1])")
+    p.add_argument("--initial-estimation", choices=("on", "off", "preset"), default="preset",
+                   help="Algorithm 1 probing: on, off (sec. 7.1: e0 = [0,0,-1]) or the preset's own choice "
+                        "(default: real_robot on, every other preset off)")
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
     p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default (v2), thesis, tuned, real_robot")
     p.add_argument("--variant", default="", choices=VARIANTS,
@@ -1079,7 +1087,7 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
         raise SystemExit("nothing to evaluate: give --controllers and/or --policy")
     return EvalConfig(
         families=parse_families(args.families), controllers=controllers, episodes=args.episodes, seed=args.seed,
-        workers=args.workers, randomization=args.randomization, initial_estimation=args.initial_estimation == "on",
+        workers=args.workers, randomization=args.randomization, initial_estimation={"on": True, "off": False, "preset": None}[args.initial_estimation],
         preset=args.preset,
         variant=args.variant,
         misalignment_deg=_misalignment(args.misalignment_deg), mixing=args.mixing, cutoff_scale=args.cutoff_scale,

@@ -348,3 +348,14 @@ def test_backend_options_are_validated_and_missing_ray_is_a_clear_error(monkeypa
         E.run_tasks(E.EvalConfig(**small).tasks(), backend="ray")
     with pytest.raises(SystemExit, match="distributed"):
         E.main(["--families", "drawer", "--controllers", "c1", "--episodes", "1", "--out", "", "--backend", "ray"])
+
+
+def test_a_presets_initial_estimation_is_kept_unless_the_spec_sets_it():
+    """--preset real_robot keeps its ch. 8 probing (Algorithm 1 on); the default preset keeps it
+    off; an explicit on/off still wins (the evaluation used to force it off for every preset)."""
+    from door_gym_lab.evaluate import PolicySpec
+
+    assert PolicySpec(preset="real_robot").classical_config().initial.enabled is True
+    assert PolicySpec(preset="default").classical_config().initial.enabled is False
+    assert PolicySpec(preset="real_robot", initial_estimation=False).classical_config().initial.enabled is False
+    assert PolicySpec(preset="default", initial_estimation=True).classical_config().initial.enabled is True
