@@ -70,7 +70,7 @@ def test_pickle_round_trip_continues_identically():
 @pytest.mark.parametrize("family", FAMILIES)
 def test_random_actions_no_nan_no_warning(family):
     # Physics health under violent commands: the v1 safety limits would end most of these episodes
-    # in their first step (they are tested in test_env_v1.py), so they are switched off here.
+    # in their first step (they are tested in test_misalignment_safety_limits_and_end_stops.py), so they are switched off here.
     env = DoorEnv(family=family, max_force=np.inf, max_handle_speed=np.inf)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
