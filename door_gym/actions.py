@@ -266,16 +266,9 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
     n = jac.shape[1]
     eye = lam2 * np.eye(jac.shape[0])
     free = np.ones(n, dtype=bool)
-    jf = jac[:, free]  # the copy (and memory layout: BLAS rounds by layout) the loop's first pass uses
-    qdot = jf.T @ np.linalg.solve(jf @ jf.T + eye, v)  # the unconstrained solution (the common case)
-    if np.max(np.maximum(qdot - hi, lo - qdot)) <= 1e-12:  # the loop's own tolerance
-        return qdot
-    qdot = np.zeros(n)
+    jf = jac[:, free]  # a C-ordered copy, as every later pass uses (BLAS rounds by memory layout)
+    qdot = jf.T @ np.linalg.solve(jf @ jf.T + eye, v)  # the unconstrained solution: the common case
     for _ in range(n):
-        jf = jac[:, free]
-        rest = v - jac[:, ~free] @ qdot[~free]
-        sol = jf.T @ np.linalg.solve(jf @ jf.T + eye, rest)
-        qdot[free] = sol
         over = np.maximum(qdot - hi, lo - qdot)
         over[~free] = 0.0
         worst = int(np.argmax(over))
@@ -285,6 +278,8 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
         free[worst] = False
         if not free.any():
             break
+        jf = jac[:, free]
+        qdot[free] = jf.T @ np.linalg.solve(jf @ jf.T + eye, v - jac[:, ~free] @ qdot[~free])
     return np.clip(qdot, lo, hi)
 
 

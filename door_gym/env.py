@@ -19,7 +19,7 @@ from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, Mechanism
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
-from door_gym.reset import PlacementError, arm_manipulability, place_robot
+from door_gym.reset import PlacementError, arm_manipulability, cross3 as _cross, place_robot
 
 from door_gym.actions import action_config  # noqa: E402
 from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE  # noqa: E402  (the observation contract)
@@ -69,11 +69,6 @@ def _sizes_key(m: mujoco.MjModel) -> tuple[int, ...]:
     """The sizes that differ between door_gym's scene structures (a cheap first check; a match is
     confirmed with every size of :func:`_model_sizes`)."""
     return (m.nbuffer, m.nq, m.nv, m.nu, m.na, m.nbody, m.ngeom, m.nsite, m.njnt, m.neq, m.nsensordata, m.narena)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """3-vector cross product (numpy's np.cross costs ~20 us per call)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 class DoorEnv(gym.Env):

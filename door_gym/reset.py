@@ -52,8 +52,8 @@ class Placement:
     yaw_offset: float = float("nan")  # [rad] the base's yaw from facing the handle (the draw)
 
 
-def _cross(a, b) -> np.ndarray:
-    """3-vector cross product (np.cross costs ~30 us a call, a tenth of a reset's budget)."""
+def cross3(a, b) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~20-30 us a call; used by the reset and the env's step)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
@@ -72,7 +72,7 @@ def grasp_reference(handle_rot: np.ndarray, normal: np.ndarray) -> np.ndarray:
     x = np.asarray(normal, dtype=float)
     y = handle_rot[:, 1] - (handle_rot[:, 1] @ x) * x
     y /= np.linalg.norm(y)
-    return np.column_stack([x, y, _cross(x, y)])
+    return np.column_stack([x, y, cross3(x, y)])
 
 
 def misalignment_side(model: mujoco.MjModel, data: mujoco.MjData, mech: MechanismDescription,
@@ -121,7 +121,7 @@ def grasp_rotation(handle_rot: np.ndarray, misalignment: float, flip: bool,
     x_h, z_h = handle_rot[:, 0], handle_rot[:, 2]
     z = -x_h
     y = -z_h if flip else z_h
-    x = _cross(y, z)
+    x = cross3(y, z)
     rot = np.column_stack([x, y, z]) @ _rot_y(misalignment)
     if side is not None and misalignment != 0.0 and (-rot[:, 2] @ side) * misalignment < 0.0:
         rot = np.column_stack([x, y, z]) @ _rot_y(-misalignment)

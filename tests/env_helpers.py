@@ -42,3 +42,16 @@ def check_random_action_health(env, seed, steps):
         assert all(w.number == 0 for w in env.data.warning), [w.number for w in env.data.warning]
         if term or trunc:
             env.reset(seed=int(rng.integers(1 << 30)))
+
+
+def run_oracle(env, seed=0):
+    """The privileged oracle from ``reset(seed)`` until the env ends the episode (its own time
+    limit at the latest); returns the last info."""
+    from door_gym.oracle import OraclePolicy
+
+    obs, info = env.reset(seed=seed)
+    oracle = OraclePolicy()
+    while True:
+        obs, _, term, trunc, info = env.step(oracle.act(obs, info))
+        if term or trunc:
+            return info

@@ -12,7 +12,7 @@ from door_gym.env import DoorEnv
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import PANDA_QDOT_MAX
 from door_gym.oracle import OraclePolicy
-from tests.env_helpers import assert_same, rollout
+from tests.env_helpers import run_oracle, assert_same, rollout
 
 FAMILIES = door_gym.FAMILIES
 
@@ -103,12 +103,7 @@ def test_reward_terms_sum_to_reward():
 def test_oracle_opens_every_family_with_friction_grasp(family):
     env = gym.make(door_gym.FAMILY_TO_ID[family], randomization=0.0)
     assert env.unwrapped.config.grasp == "friction"
-    obs, info = env.reset(seed=0)
-    oracle = OraclePolicy()
-    for _ in range(10**5):  # the env's own time limit ends the episode
-        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
-        if term or trunc:
-            break
+    info = run_oracle(env, seed=0)
     assert info["is_success"], info["failure_reason"]
     assert info["opening_fraction"] >= env.unwrapped.mechanism.params.success_fraction - 1e-9
 

@@ -12,7 +12,7 @@ from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import (TURN_HANDLE_FAMILIES, build_mechanism_only_model, handle_state, nominal_params,
                                        sample_params, sample_turn_handle)
 from door_gym.oracle import OraclePolicy
-from tests.env_helpers import check_random_action_health
+from tests.env_helpers import run_oracle, check_random_action_health
 from policies import ClassicalPolicy
 from policies.config import UnlatchConfig
 from policies.unlatch import HandleUnlatcher
@@ -97,12 +97,7 @@ WALL_VARIANT_IDS = ["door_gym/RoomDoorWall-v1", "door_gym/SlidingDoorWall-v1", "
 def test_oracle_opens_every_variant(env_id):
     """It turns a latched handle about its true hinge first; it keeps the base clear of the walls."""
     env = gym.make(env_id, randomization=0.0)
-    obs, info = env.reset(seed=0)
-    oracle = OraclePolicy()
-    for _ in range(10**5):  # the env's own time limit ends the episode
-        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
-        if term or trunc:
-            break
+    info = run_oracle(env, seed=0)
     assert info["is_success"], info["failure_reason"]
 
 
