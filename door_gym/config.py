@@ -15,6 +15,7 @@ import numpy as np
 
 from door_gym.actions import ACTION_MODES, EEVelocityConfig, JointVelocityConfig
 from door_gym.model.robot import RobotConfig
+from door_gym.perception import PERCEPTION, DepthCameraConfig, LidarConfig, RGBCameraConfig
 from door_gym.validation import check_real, check_reals
 
 
@@ -341,6 +342,17 @@ class EnvConfig:
     """Joint mode: the fraction of the joint and base speed limits that +-1 maps to, in (0, 1]."""
     ee: EEVelocityConfig = field(default_factory=EEVelocityConfig)
     """The ee mode's limits and differential IK (``door_gym.actions.EEVelocityConfig``)."""
+    perception: tuple[str, ...] = ()
+    """Exteroceptive observation keys, any subset of ``door_gym.perception.PERCEPTION``: ``"lidar"``
+    (base scans), ``"wrist_depth"`` (hand depth image), ``"rgb"`` (``head_rgb``/``wrist_rgb``
+    images); default none (the proprioceptive observation). ``flat_obs=True`` appends the lidar
+    ranges; it cannot hold images."""
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    """The base scanners (``door_gym.perception.LidarConfig``), used with ``"lidar"`` in ``perception``."""
+    wrist_depth: DepthCameraConfig = field(default_factory=DepthCameraConfig)
+    """The hand depth camera (``door_gym.perception.DepthCameraConfig``)."""
+    rgb: RGBCameraConfig = field(default_factory=RGBCameraConfig)
+    """The RGB cameras (``door_gym.perception.RGBCameraConfig``)."""
     max_episode_time: float | None = None
     """Episode length [s] after which the env truncates (``truncated=True``), at any ``control_dt``;
     None: no limit of the env's own. The registered ids set it (10-20 s); ``gym.make(id,
@@ -355,6 +367,14 @@ class EnvConfig:
                 raise ValueError(f"{name} must be a {cls.__name__}" + (" or a bool" if name in ("walls", "hallway") else "")
                                  + f", got {value!r} ({type(value).__name__}); pass its fields by name instead, "
                                  f"e.g. gym.make(id, {_example_field(cls)}=...)")
+        names = self.perception
+        if isinstance(names, str) or not isinstance(names, (tuple, list)) or any(n not in PERCEPTION for n in names) \
+                or len(set(names)) != len(names):
+            raise ValueError(f"perception must be a tuple of distinct names from {PERCEPTION} (or empty), got {names!r}")
+        object.__setattr__(self, "perception", tuple(n for n in PERCEPTION if n in names))  # canonical order
+        if self.flat_obs and ("wrist_depth" in self.perception or "rgb" in self.perception):
+            raise ValueError(f"flat_obs=True cannot hold images (perception={self.perception}); use the Dict "
+                             "observation (SB3: MultiInputPolicy; door_gym.wrappers.DepthImageObservation)")
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         JointVelocityConfig(action_scale=self.action_scale)  # validates action_scale
@@ -400,7 +420,8 @@ class EnvConfig:
             if getattr(self, name).enabled and bad:
                 raise ValueError(f"{name}.enabled needs families in {allowed}, got {bad} (family={self.family!r})")
 
-    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety", "walls", "hallway", "ee")
+    _SECTIONS = ("robot", "sim", "reset", "sensors", "reward", "termination", "safety", "walls", "hallway", "ee",
+                 "lidar", "wrist_depth", "rgb")
 
     def with_overrides(self, **overrides: Any) -> "EnvConfig":
         """Return a copy with fields replaced by name, searching this class and its sections."""
@@ -431,7 +452,7 @@ class EnvConfig:
 _SECTION_TYPES: dict[str, type] = {
     "robot": RobotConfig, "sim": SimConfig, "reset": ResetConfig, "sensors": SensorConfig, "reward": RewardConfig,
     "termination": TerminationConfig, "safety": SafetyConfig, "walls": WallConfig, "hallway": HallwayConfig,
-    "ee": EEVelocityConfig,
+    "ee": EEVelocityConfig, "lidar": LidarConfig, "wrist_depth": DepthCameraConfig, "rgb": RGBCameraConfig,
 }
 
 

@@ -19,6 +19,7 @@ from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, Mechanism
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
+from door_gym.perception import RGBCameras, perception_sensors, perception_space
 from door_gym.reset import PlacementError, arm_manipulability, cross3 as _cross, place_robot
 
 from door_gym.actions import action_config  # noqa: E402
@@ -267,10 +268,14 @@ class DoorEnv(gym.Env):
             "wrench_ee": spaces.Box(-inf, inf, (6,), np.float32),
             "gripper_opening": spaces.Box(0.0, 0.1, (1,), np.float32),
         })
+        #: the sensors of ``config.perception`` (``door_gym.perception``), observed after the proprioception
+        self._perception = perception_sensors(self)
+        dict_space = spaces.Dict({**dict_space.spaces, **perception_space(self._perception)})
         self._dict_space = dict_space
-        if config.flat_obs:
-            lo = np.concatenate([dict_space[k].low for k, _ in OBS_KEYS])
-            hi = np.concatenate([dict_space[k].high for k, _ in OBS_KEYS])
+        if config.flat_obs:  # the proprioception, then the lidar ranges (images are refused by EnvConfig)
+            keys = [k for k, _ in OBS_KEYS] + [k for k in dict_space.spaces if k not in OBS_SLICE]
+            lo = np.concatenate([dict_space[k].low for k in keys])
+            hi = np.concatenate([dict_space[k].high for k in keys])
             self.observation_space = spaces.Box(lo, hi, dtype=np.float32)
         else:
             self.observation_space = dict_space
@@ -647,14 +652,32 @@ class DoorEnv(gym.Env):
         # still let the 70 N grip press them ~0.05 mm past it.
         flat[40] = max(0.0, d.qpos[r.finger_qpos[0]] + d.qpos[r.finger_qpos[1]])
         obs = flat.astype(np.float32)
+        if self._perception:
+            return self._with_perception(obs)
         if self.config.flat_obs:
             return obs
         return {k: obs[sl] for k, sl in OBS_SLICE.items()}
 
+    def _with_perception(self, proprio: np.ndarray):
+        """The proprioceptive observation plus the keys of ``config.perception``."""
+        extra: dict[str, np.ndarray] = {}
+        for sensor in self._perception:
+            value = sensor.observe(self)
+            if isinstance(sensor, RGBCameras):
+                extra.update(value)
+            else:
+                extra[sensor.key] = value
+        if self.config.flat_obs:
+            return np.concatenate([proprio] + list(extra.values()))
+        out = {k: proprio[sl] for k, sl in OBS_SLICE.items()}
+        out.update(extra)
+        return out
+
     def _zero_observation(self):
-        obs = {k: np.zeros(self._dict_space[k].shape, np.float32) for k, _ in OBS_KEYS}
+        keys = [k for k, _ in OBS_KEYS] + [k for k in self._dict_space.spaces if k not in OBS_SLICE]
+        obs = {k: np.zeros(self._dict_space[k].shape, self._dict_space[k].dtype) for k in keys}
         obs["ee_quat_base"][0] = 1.0
-        return np.concatenate([obs[k] for k, _ in OBS_KEYS]) if self.config.flat_obs else obs
+        return np.concatenate([obs[k] for k in keys]) if self.config.flat_obs else obs
 
     def base_wall_clearance(self) -> tuple[float, bool]:
         """(smallest signed distance [m] between the base's geoms and the walls, capped at 1 m;
@@ -760,6 +783,9 @@ class DoorEnv(gym.Env):
 
     def close(self) -> None:
         self._close_renderer()
+        for sensor in self._perception:
+            if isinstance(sensor, RGBCameras):
+                sensor.close()
 
     # -------------------------------------------------------------- pickling
     def __getstate__(self):

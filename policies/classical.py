@@ -19,13 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from door_gym.layout import OBS_KEYS, action_scale, split_flat
+from door_gym.layout import OBS_KEYS, OBS_SIZE, action_scale, split_flat
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import RobotConfig
 
 from ._records import make
 from .config import ClassicalPolicyConfig, SplitterConfig
 from .planner import PlannerInput, PlannerOutput, WholeBodyPlanner
+from .scan_walls import walls_from_scan
 from .walls import WallConstraints
 
 
@@ -56,8 +57,12 @@ class ClassicalPolicy:
             interaction force limit (``SafetyConfig.max_force``), as does the probes' early stop
             (``RecoveryConfig.probe_force_fraction``: probe_force capped at that fraction of it).
 
-    Walls: :meth:`set_wall_map` gives the split the env's map (``info["wall_map"]`` at reset);
-    the base then keeps ``config.walls.margin`` from every wall (``policies.walls``).
+    Walls: :meth:`set_wall_map` gives the split the env's map (``info["wall_map"]`` at reset), or,
+    when the observation has a ``lidar`` key (``EnvConfig.perception``), the policy extracts the
+    walls from the episode's first scan itself (``policies.scan_walls``; ``config.walls.source``
+    chooses); the base then keeps ``config.walls.margin`` from every wall (``policies.walls``).
+    ``lidar`` is the scanners' description (the env's ``EnvConfig.lidar``, taken from ``env``
+    when given; default ``LidarConfig()``).
 
     ``predict`` never raises on bad *values*: a non-finite, saturated or frozen wrench or joint
     reading, or an exception inside the pipeline, gives a zero action (safe stop, held until
@@ -68,7 +73,7 @@ class ClassicalPolicy:
 
     def __init__(self, config: ClassicalPolicyConfig | None = None, controller: str | None = None,
                  robot: RobotConfig = RobotConfig(), reference: bool = False,
-                 initial_estimation: bool | None = None, env: Any = None) -> None:
+                 initial_estimation: bool | None = None, env: Any = None, lidar: Any = None) -> None:
         import dataclasses
 
         config = config if config is not None else ClassicalPolicyConfig()
@@ -90,6 +95,13 @@ class ClassicalPolicy:
         # the env's joint-mode action_scale (1 by default): +-1 maps to that fraction of the limits
         self._action_scale = action_scale(robot) * float(getattr(env_config, "action_scale", 1.0))
         self._action_scale_list = self._action_scale.astype(float).tolist()
+        if lidar is None:
+            from door_gym.perception import LidarConfig
+
+            lidar = getattr(env_config, "lidar", None) or LidarConfig()
+        self.lidar = lidar
+        self._wall_maps: list[Any] = []
+        self._scan_pending: list[bool] = []
         self._kinematics: list[RobotKinematics] = []
         self._planners: list[WholeBodyPlanner] = []
         self._diagnostics: list[dict[str, Any] | None] = []
@@ -112,6 +124,8 @@ class ClassicalPolicy:
             self._kinematics.append(RobotKinematics(self.robot))
             self._diagnostics.append(None)
             self._monitors.append(SensorMonitor(self.config.sensors, self.config.limits))
+            self._wall_maps.append(None)
+            self._scan_pending.append(True)
 
     def set_wall_map(self, wall_map: Any, env_index: int = 0) -> None:
         """The walls around the robot for the base/arm split (``policies.walls``): the env's
@@ -122,19 +136,48 @@ class ClassicalPolicy:
         if isinstance(env_index, bool) or not isinstance(env_index, (int, np.integer)) or env_index < 0:
             raise ValueError(f"env_index must be an int >= 0, got {env_index!r}")
         self._ensure(int(env_index) + 1)
+        if self.config.walls.source != "scan":
+            self._use_walls(int(env_index), wall_map)
+
+    def _use_walls(self, i: int, wall_map: Any) -> None:
         walls = None
         if wall_map is not None and self.config.walls.enabled:
             walls = WallConstraints(wall_map, tuple(self.robot.base_size[:2]), self.config.walls)
             if len(walls) == 0:
                 walls = None
-        self._planners[int(env_index)].set_walls(walls)
+        self._wall_maps[i] = wall_map if walls is not None else None
+        self._planners[i].set_walls(walls)
+
+    def wall_map_of(self, env_index: int = 0) -> dict[str, np.ndarray] | None:
+        """The walls the split uses for env ``env_index`` (from ``set_wall_map`` or the scan), None without."""
+        return self._wall_maps[env_index]
+
+    def _scan_walls(self, i: int, obs: dict[str, np.ndarray]) -> None:
+        """At an episode's first step: the walls from its ``lidar`` scan (``config.walls.source``)."""
+        self._scan_pending[i] = False
+        if "lidar" not in obs or self.config.walls.source == "map" or not self.config.walls.enabled:
+            return
+        ranges = np.asarray(obs["lidar"], dtype=float)
+        n = self.lidar.rays_per_scanner * len(self.lidar.mounts(self.robot.base_size))
+        if ranges.shape != (n,):
+            raise ValueError(f"observation['lidar'] must have shape ({n},) for this policy's LidarConfig, got {ranges.shape}")
+        ranges = np.where(np.isfinite(ranges), ranges, self.lidar.lidar_range[1])  # a bad value: no return
+        try:
+            walls = walls_from_scan(ranges, self.lidar, self.robot.base_size, self.config.walls.scan)
+        except Exception as err:  # noqa: BLE001 - a control loop gets a safe stop, not an exception
+            self._monitors[i].latch(f"policy_error:scan_walls:{type(err).__name__}")
+            return
+        self._use_walls(i, walls)
+
+    def _episode_start(self, i: int) -> None:
+        self._planners[i].reset()
+        self._monitors[i].reset()
+        self._scan_pending[i] = True
 
     def reset(self) -> None:
         """Reset every internal state (phase, filters, buffers, a latched safe stop): call at episode start."""
-        for p in self._planners:
-            p.reset()
-        for m in self._monitors:
-            m.reset()
+        for i in range(len(self._planners)):
+            self._episode_start(i)
         self._diagnostics = [None] * len(self._planners)
 
     @property
@@ -148,13 +191,12 @@ class ClassicalPolicy:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """Return ``(action, state)`` like an SB3 policy; accepts a single or a batched observation
         (``Dict`` or flat). ``episode_start`` (bool per env) resets the corresponding planner."""
-        obs = unflatten_observation(observation) if not isinstance(observation, dict) else observation
+        obs = self._as_dict(observation)
         q = np.asarray(obs["arm_qpos"], dtype=float)
         batched = q.ndim == 2
         if not batched:
             if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
-                self._planners[0].reset()
-                self._monitors[0].reset()
+                self._episode_start(0)
             return self._safe_act(0, {k: np.asarray(v, dtype=float) for k, v in obs.items()}), state
         n = q.shape[0]
         self._ensure(n)
@@ -162,10 +204,24 @@ class ClassicalPolicy:
         actions = np.zeros((n, 10), dtype=np.float32)
         for i in range(n):
             if starts[i]:
-                self._planners[i].reset()
-                self._monitors[i].reset()
+                self._episode_start(i)
             actions[i] = self._safe_act(i, {k: np.asarray(v[i], dtype=float) for k, v in obs.items()})
         return actions, state
+
+    def _as_dict(self, observation) -> dict[str, Any]:
+        """A ``Dict`` observation as it is; a flat one split (41 values, then the lidar ranges if any)."""
+        if isinstance(observation, dict):
+            return observation
+        flat = np.asarray(observation)
+        if flat.shape[-1:] == (OBS_SIZE,):
+            return unflatten_observation(flat)
+        n = self.lidar.rays_per_scanner * len(self.lidar.mounts(self.robot.base_size))
+        if flat.shape[-1:] != (OBS_SIZE + n,):
+            raise ValueError(f"flat observation must have {OBS_SIZE} values (or {OBS_SIZE + n} with this policy's lidar) "
+                             f"in its last axis, got shape {flat.shape}")
+        obs = unflatten_observation(flat[..., :OBS_SIZE])
+        obs["lidar"] = flat[..., OBS_SIZE:]
+        return obs
 
     def _safe_act(self, i: int, obs: dict[str, np.ndarray]) -> np.ndarray:
         """``_act`` behind the sensor checks and a catch-all: never raises on values, never
@@ -174,6 +230,8 @@ class ClassicalPolicy:
             if key not in obs or obs[key].shape != (n,):
                 raise ValueError(f"observation[{key!r}] must have shape ({n},), got "
                                  f"{None if key not in obs else obs[key].shape}")
+        if self._scan_pending[i]:
+            self._scan_walls(i, obs)
         monitor = self._monitors[i]
         fault = monitor.check(obs)
         if fault is None:

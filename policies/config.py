@@ -641,13 +641,49 @@ class SensorFaultConfig:
             raise ValueError(f"SensorFaultConfig.frozen_steps must be an int >= 2, got {self.frozen_steps!r}")
 
 
+WALL_SOURCES = ("auto", "map", "scan")
+
+
+@dataclass(frozen=True)
+class ScanWallConfig:
+    """Walls from the base lidar's first scan of an episode (``policies.scan_walls``, issue 25):
+    split-and-merge line extraction on each scanner's ordered returns."""
+
+    gap: float = 0.15
+    """[m] consecutive returns farther apart than this (or than 3 ray spacings at their range)
+    start a new run of points (an edge, an opening)."""
+    split_tolerance: float = 0.03
+    """[m] a run is split at its farthest point from the chord while that is farther than this."""
+    min_length: float = 0.5
+    """[m] shorter segments are not walls (handles, frame posts, the ends of walls)."""
+    min_points: int = 8
+    """Fewest returns of a segment."""
+    merge_angle: float = 0.087
+    """[rad] two segments whose lines differ by less than this angle and ``merge_offset`` are one
+    wall (the front and rear scanners see the same one): the one nearer the robot is kept."""
+    merge_offset: float = 0.05
+    """[m] see ``merge_angle``."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "gap", "split_tolerance", "min_length", "merge_angle", "merge_offset")
+        if not isinstance(self.min_points, int) or isinstance(self.min_points, bool) or self.min_points < 2:
+            raise ValueError(f"ScanWallConfig.min_points must be an int >= 2, got {self.min_points!r}")
+
+
 @dataclass(frozen=True)
 class WallAvoidanceConfig:
-    """Walls in the base/arm split (``policies.walls``; issue 12). Used only once a map is given
-    (``ClassicalPolicy.set_wall_map``); without one the split is the thesis's, bit for bit."""
+    """Walls in the base/arm split (``policies.walls``; issue 12). Used only once walls are known
+    (``ClassicalPolicy.set_wall_map``, or the ``lidar`` observation, see ``source``); without any
+    the split is the thesis's, bit for bit."""
 
     enabled: bool = True
-    """Use a wall map given with ``set_wall_map`` (False: ignore it)."""
+    """Use walls (False: ignore any map or scan)."""
+    source: str = "auto"
+    """Where the walls come from: ``"auto"``: the episode's first ``lidar`` scan when the
+    observation has one (the map of ``set_wall_map`` is then not used), else the map; ``"map"``:
+    only ``set_wall_map``; ``"scan"``: only the lidar (no lidar, no walls)."""
+    scan: ScanWallConfig = field(default_factory=ScanWallConfig)
+    """The line extraction of the ``lidar`` scan."""
     margin: float = 0.05
     """[m] the base's footprint keeps this far from every wall (after ``horizon``)."""
     horizon: float = 0.5
@@ -660,6 +696,10 @@ class WallAvoidanceConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise ValueError(f"WallAvoidanceConfig.enabled must be a bool, got {self.enabled!r}")
+        if self.source not in WALL_SOURCES:
+            raise ValueError(f"WallAvoidanceConfig.source must be one of {WALL_SOURCES}, got {self.source!r}")
+        if not isinstance(self.scan, ScanWallConfig):
+            raise ValueError(f"WallAvoidanceConfig.scan must be a ScanWallConfig, got {type(self.scan).__name__}")
         if not (isinstance(self.margin, (int, float)) and math.isfinite(self.margin) and 0.0 <= self.margin <= 0.5):
             raise ValueError(f"WallAvoidanceConfig.margin must be in [0, 0.5] m, got {self.margin!r}")
         _positive(self, "horizon", "min_lambda")

@@ -28,6 +28,7 @@ each other, except the links adjacent to the mount.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -81,6 +82,14 @@ _LINK_CAPSULES: tuple[tuple[tuple[float, ...], float], ...] = (
 COLLIDE_ENV = 1
 COLLIDE_ARM = 2
 COLLIDE_BASE = 4
+#: Geom group of every robot geom (drawn by default, like group 0): the ray-cast sensors
+#: (``door_gym.perception``) cast with it off, so the robot never sees itself.
+ROBOT_GEOM_GROUP = 2
+#: Mast camera (``head_camera``) on the base: position in the base frame [m] and downward pitch [rad].
+HEAD_CAMERA_POS = (-0.30, 0.0, 1.40)
+HEAD_CAMERA_PITCH = float(np.deg2rad(25.0))
+#: Wrist camera (``wrist_camera``) on the hand: position in the hand frame [m], looking along the approach axis.
+WRIST_CAMERA_POS = (0.05, 0.0, 0.04)
 
 
 @dataclass(frozen=True)
@@ -270,6 +279,11 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
             contype=COLLIDE_ARM, conaffinity=COLLIDE_ENV | COLLIDE_BASE,
         )
 
+    _add_cameras(base, hand)
+    for body in [base] + _subtree_bodies(base):
+        for geom in body.geoms:
+            geom.group = ROBOT_GEOM_GROUP
+
     spec.add_exclude(bodyname1="base", bodyname2="link1")
     spec.add_exclude(bodyname1="base", bodyname2="link2")
     spec.add_exclude(bodyname1="link0", bodyname2="link2")
@@ -300,6 +314,27 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
 
     spec.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
     spec.add_sensor(name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
+
+
+def _subtree_bodies(body) -> list:
+    out = []
+    for child in body.bodies:
+        out.append(child)
+        out.extend(_subtree_bodies(child))
+    return out
+
+
+def _add_cameras(base, hand) -> None:
+    """The mast camera ``head_camera`` (base frame, pitched ``HEAD_CAMERA_PITCH`` down) and the hand
+    camera ``wrist_camera`` (looking along the approach axis +z_hand, image up = +x_hand). A MuJoCo
+    camera looks along its -z with y up; no camera changes the dynamics."""
+    cp, sp = math.cos(HEAD_CAMERA_PITCH), math.sin(HEAD_CAMERA_PITCH)
+    head = np.array([[0.0, sp, -cp], [-1.0, 0.0, 0.0], [0.0, cp, sp]])  # columns: x_cam, y_cam, z_cam
+    wrist = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    for body, name, pos, rot in ((base, "head_camera", HEAD_CAMERA_POS, head), (hand, "wrist_camera", WRIST_CAMERA_POS, wrist)):
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, rot.ravel())
+        body.add_camera(name=name, pos=list(pos), quat=quat.tolist(), fovy=58.0)
 
 
 def configure_options(spec: mujoco.MjSpec, timestep: float = 0.002, impratio: float = 10.0) -> None:
@@ -345,6 +380,8 @@ class RobotIndices:
     pad_geoms: np.ndarray
     base_geoms: np.ndarray
     hand_subtree_mass: float = field(default=0.0)
+    head_camera: int = -1
+    wrist_camera: int = -1
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> "RobotIndices":
@@ -374,4 +411,5 @@ class RobotIndices:
             base_geoms=np.array([g for g in range(model.ngeom) if model.geom_bodyid[g] in
                                  (model.body("base").id, model.body("link0").id)]),
             hand_subtree_mass=float(model.body_subtreemass[hand]),
+            head_camera=model.camera("head_camera").id, wrist_camera=model.camera("wrist_camera").id,
         )
