@@ -7,6 +7,7 @@
   ``clip(k(a_agent) * a_base, -1, 1)`` (:func:`speed_factor`), i.e. the agent can slow the
   pipeline down (or speed it up a little) along the path the pipeline chose, never change it.
 * :class:`FlatObservation`: the same flat observation without a base policy (RL from scratch).
+* :class:`DepthImageObservation`: depth image + proprioception for SB3's ``MultiInputPolicy``.
 * :class:`ResidualAgent`: a trained SB3 model plus its base policy as one SB3-style policy that
   consumes raw env observations (what ``door_gym_lab.train_residual:load_agent`` returns).
 
@@ -508,6 +509,34 @@ class FlatObservation(gym.ObservationWrapper):
         return self._builder.flat(observation)
 
 
+class DepthImageObservation(gym.ObservationWrapper):
+    """Depth + proprioception for an image policy (SB3's ``MultiInputPolicy``): a ``Dict`` with
+    ``"state"``, the 41 proprioceptive values (``OBS_KEYS`` order, optionally divided by
+    ``obs_scale``) as float32, and ``"depth"``, the ``wrist_depth`` image as ``(height, width, 1)``
+    uint8, 0-255 over [0, ``depth_range[1]``] (0 = no return), the form SB3 recognizes as an image
+    (its ``CombinedExtractor`` runs a NatureCNN on it, 48 x 64 and up). Needs an env with
+    ``perception`` including ``"wrist_depth"`` and the ``Dict`` observation; other keys are dropped."""
+
+    def __init__(self, env: gym.Env, obs_scale=None) -> None:
+        super().__init__(env)
+        space = env.observation_space
+        if not isinstance(space, spaces.Dict) or "wrist_depth" not in space.spaces:
+            raise ValueError("DepthImageObservation needs a Dict observation with 'wrist_depth' "
+                             "(gym.make(id, perception=('wrist_depth',)), flat_obs=False)")
+        self._far = float(space["wrist_depth"].high.max())
+        h, w = space["wrist_depth"].shape
+        self._builder = _ObservationBuilder(False, False, obs_scale)
+        self.observation_space = spaces.Dict({
+            "state": self._builder.space(spaces.Dict({k: space[k] for k, _ in OBS_KEYS}), True),
+            "depth": spaces.Box(0, 255, (h, w, 1), np.uint8),
+        })
+
+    def observation(self, observation):
+        depth = np.asarray(observation["wrist_depth"], dtype=np.float32)
+        img = np.clip(np.rint(depth * (255.0 / self._far)), 0, 255).astype(np.uint8)[..., None]
+        return {"state": self._builder.flat(observation), "depth": img}
+
+
 class ResidualAgent:
     """A trained agent as one SB3-style policy on raw door_gym observations.
 
@@ -618,6 +647,6 @@ class ResidualAgent:
         return action.astype(np.float32), state
 
 
-__all__ = ["ResidualWrapper", "FlatObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
+__all__ = ["ResidualWrapper", "FlatObservation", "DepthImageObservation", "ResidualAgent", "DEFAULT_OBS_SCALE", "EXTRA_KEYS",
            "PeakForcePenalty", "RESIDUAL_MODES", "DEFAULT_SPEED_RANGE", "speed_factor", "check_speed_range", "default_base_policy",
            "check_decision_steps", "TimeoutPenalty"]
