@@ -1,6 +1,7 @@
 """Env speed benchmark: env steps/s (random actions, oracle) beside the raw physics ceiling, reset
 time and its ratio to a step, and what RL sees: uniform random actions *including* resets, in both
-action modes, with the episodes' median length.
+action modes, with the episodes' median length, and the cost per step of each perception sensor
+(``door_gym.perception``: lidar, wrist depth, RGB; ``--sensor-steps 0`` skips them).
 
 Usage: ``python -m benchmarks.env_speed [--steps 3000] [--resets 100] [--out benchmarks/results]``;
 ``--ids door_gym/RoomDoorWall-v2,...`` measures registered ids instead of the families
@@ -13,6 +14,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: the rgb sensor's offscreen context
 import platform
 import time
 from pathlib import Path
@@ -139,6 +143,36 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
     }
 
 
+def sensor_costs(env_id: str, steps: int = 200, rgb_frames: int = 20, seed: int = 0) -> dict:
+    """Milliseconds per call (median) of each perception sensor (``door_gym.perception``) on the
+    states of a random-action rollout of ``env_id``, and the env step without sensors in the same
+    run: ``lidar`` (2 x 271 rays), ``wrist_depth`` (64 x 48 rays), ``rgb`` (both cameras, 128 x 96,
+    OpenGL by ``MUJOCO_GL``)."""
+    env = gym.make(env_id, perception=("lidar", "wrist_depth", "rgb")).unwrapped
+    quiet = gym.make(env_id).unwrapped
+    rng = np.random.default_rng(seed)
+    times: dict[str, list[float]] = {"lidar": [], "wrist_depth": [], "rgb": [], "step": []}
+    env.reset(seed=seed)
+    quiet.reset(seed=seed)
+    sensors = dict(zip(("lidar", "wrist_depth", "rgb"), env._perception))
+    for i in range(steps):
+        a = rng.uniform(-0.05, 0.05, env.action_space.shape)
+        t = time.perf_counter()
+        _, _, term, trunc, _ = quiet.step(a)
+        times["step"].append(time.perf_counter() - t)
+        if term or trunc:
+            quiet.reset(seed=seed + i + 1)
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset(seed=seed + i + 1)
+        for name in ("lidar", "wrist_depth") + (("rgb",) if i < rgb_frames else ()):
+            t = time.perf_counter()
+            sensors[name].observe(env)
+            times[name].append(time.perf_counter() - t)
+    env.close()
+    return {f"sensor_ms_{k}": 1e3 * float(np.median(v)) for k, v in times.items()}
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=3000)
@@ -148,6 +182,8 @@ def main(argv=None) -> None:
     parser.add_argument("--families", default=",".join(door_gym.FAMILIES))
     parser.add_argument("--ids", default="", help="comma-separated registered ids to measure instead of --families; 'all': every v2 id")
     parser.add_argument("--out", default="benchmarks/results")
+    parser.add_argument("--sensor-steps", type=int, default=200,
+                        help="steps on which each perception sensor is timed (0 skips the sensor columns)")
     args = parser.parse_args(argv)
     rows = []
     if args.ids == "all":
@@ -158,21 +194,26 @@ def main(argv=None) -> None:
         names = args.ids.split(",") if args.ids else args.families.split(",")
     for fam in names:
         row = bench_family(fam, args.steps, args.resets, env_id=fam if args.ids else None, uniform_steps=args.uniform_steps)
+        if args.sensor_steps:
+            row.update(sensor_costs(fam if args.ids else door_gym.FAMILY_TO_ID[fam], args.sensor_steps))
         rows.append(row)
         print(f"{fam:30s} random {row['random_steps_per_s']:6.0f}/s ceiling/env {row['step_cost_vs_ceiling']:.2f}"
               f"  reset median {row['reset_ms_median']:.2f} ms p95 {row['reset_ms_p95']:.2f} ms ({row['reset_over_step']:.1f} steps)"
               + (f"  uniform+resets joint {row['uniform_steps_per_s_joint_velocity']:.0f}/s (median ep {row['uniform_median_episode_joint_velocity']:.0f})"
                  f" ee {row['uniform_steps_per_s_ee_velocity']:.0f}/s (median ep {row['uniform_median_episode_ee_velocity']:.0f})"
-                 if args.uniform_steps else ""), flush=True)
+                 if args.uniform_steps else "")
+              + (f"  sensors [ms] lidar {row['sensor_ms_lidar']:.2f} depth {row['sensor_ms_wrist_depth']:.2f} "
+                 f"rgb {row['sensor_ms_rgb']:.1f} (step {row['sensor_ms_step']:.2f})" if args.sensor_steps else ""), flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
-            "mujoco": mujoco.__version__, "date": time.strftime("%Y-%m-%d %H:%M")}
+            "mujoco": mujoco.__version__, "date": time.strftime("%Y-%m-%d %H:%M"), "MUJOCO_GL": os.environ.get("MUJOCO_GL")}
     (out / "env_speed.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     lines = [f"| {'id' if args.ids else 'family'} | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env "
              "| reset median [ms] | reset p95 [ms] | reset / step | uniform+resets joint [steps/s] | median episode joint "
-             "| uniform+resets ee [steps/s] | median episode ee | random ee steps/s | ceiling/env ee |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| uniform+resets ee [steps/s] | median episode ee | random ee steps/s | ceiling/env ee "
+             "| lidar [ms] | wrist depth 64x48 [ms] | rgb 2 x 128x96 [ms] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         u = (f"{r['uniform_steps_per_s_joint_velocity']:.0f} | {r['uniform_median_episode_joint_velocity']:.0f} | "
              f"{r['uniform_steps_per_s_ee_velocity']:.0f} | {r['uniform_median_episode_ee_velocity']:.0f}"
@@ -180,9 +221,11 @@ def main(argv=None) -> None:
         lines.append(f"| {r['family']} | {r['random_steps_per_s']:.0f} | {r['oracle_env_steps_per_s']:.0f} | "
                      f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.2f} | "
                      f"{r['reset_ms_p95']:.2f} | {r['reset_over_step']:.1f} | {u} | {r['random_steps_per_s_ee']:.0f} | "
-                     f"{r['step_cost_vs_ceiling_ee']:.2f} |")
+                     f"{r['step_cost_vs_ceiling_ee']:.2f} | "
+                     + (f"{r['sensor_ms_lidar']:.2f} | {r['sensor_ms_wrist_depth']:.2f} | {r['sensor_ms_rgb']:.1f} |"
+                        if "sensor_ms_lidar" in r else "- | - | - |"))
     command = "python -m benchmarks.env_speed" + (f" --ids {args.ids} --out {args.out}" if args.ids else "")
-    (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, `{command}`\n\n" + "\n".join(lines) + "\n")
+    (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, MUJOCO_GL={meta['MUJOCO_GL']}, `{command}`\n\n" + "\n".join(lines) + "\n")
     print(f"wrote {out / 'env_speed.json'} and {out / 'env_speed.md'}")
 
 

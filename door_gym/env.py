@@ -131,6 +131,17 @@ class DoorEnv(gym.Env):
     The grasp frame's z axis is the approach axis (into the handle), y the fingers' closing axis.
     Noise, bias and delay on the wrench and joint readings are set by ``SensorConfig`` (off by default).
 
+    Optional exteroception (``EnvConfig.perception``, any subset; default none; ``door_gym.perception``):
+
+    | key | shape, dtype | meaning | unit |
+    |---|---|---|---|
+    | lidar | 542 float32 | base scans at 0.2 m, front then rear scanner, 271 rays over 270 deg each (``LidarConfig``) | m (10 = no return) |
+    | wrist_depth | (48, 64) float32 | hand camera depth image, z-depth (``DepthCameraConfig``) | m (0 = no return) |
+    | head_rgb, wrist_rgb | (96, 128, 3) uint8 | mast and hand camera images, OpenGL (``RGBCameraConfig``) | - |
+
+    ``flat_obs=True`` appends the lidar ranges after the 41 values; images need the ``Dict``
+    observation. The ray-cast sensors never see the robot (its geoms are in group 2, cast with it off).
+
     ## Reward
     ``r = 10 (f_t - f_{t-1}) - 0.1 max(0, |F| - 20) / 100 - 0.01 |a|^2 / 10 + 10 [success] - 5 [failure]``
     with f the opening fraction and F the wrist force [N] (weights in ``RewardConfig``).
@@ -194,6 +205,10 @@ class DoorEnv(gym.Env):
     of ``base_pose``), see :meth:`wall_map`.
 
     ## Version history
+    * v2, issue 25 (same ids, defaults unchanged bit for bit): optional ``perception`` keys
+      (``lidar``, ``wrist_depth``, ``head_rgb``/``wrist_rgb``); the robot's geoms are in geom group 2
+      and the robot carries two cameras (``head_camera``, ``wrist_camera``), neither of which
+      changes the dynamics.
     * v2, issue 22 (every id ``-v2``; the ``-v1`` ids stay registered and reproduce v1 bit for bit:
       ``placement="ik_search"``, ``finger_gap=0.003``, ``settle_time=0.3``, step-count limits): the time limit is in
       seconds (``max_episode_time``); resets take a few milliseconds: the grasp posture comes from

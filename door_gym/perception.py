@@ -161,35 +161,41 @@ class Lidar:
         self._angles = config.ray_angles()
         self.size = len(self._mounts) * len(self._angles)
         n = len(self._angles)
+        a = self._mounts[:, 2:3] + self._angles[None, :]  # (scanners, n): ray angles in the base frame
+        self._cos, self._sin = np.cos(a), np.sin(a)
         self._vec = np.zeros((n, 3))
-        self._dist = np.empty(n)
+        self._vec_flat = self._vec.reshape(-1)  # a view: mj_multiRay reads the (n, 3) rows
+        self._out = np.empty(self.size)
+        self._mounts_list = self._mounts.tolist()
         self._geomid = np.empty(n, dtype=np.int32)
         self.space = spaces.Box(0.0, float(config.lidar_range[1]), (self.size,), np.float32)
 
     def observe(self, env: Any) -> np.ndarray:
         m, d = env.model, env.data
         base = env._idx.robot.base_body
-        bx, by = d.xpos[base][:2]
-        r = d.xmat[base].reshape(3, 3)
-        yaw = math.atan2(r[1, 0], r[0, 0])
+        bx, by = d.xpos[base][:2].tolist()
+        xm = d.xmat[base]
+        c, s = float(xm[0]), float(xm[3])  # cos and sin of the base's yaw (a yaw-only rotation)
         cfg, n = self.config, len(self._angles)
         near, far = cfg.lidar_range
-        out = np.empty(self.size)
-        c, s = math.cos(yaw), math.sin(yaw)
-        for k, (mx, my, myaw) in enumerate(self._mounts):
+        out, vec = self._out, self._vec
+        for k, (mx, my, _) in enumerate(self._mounts_list):
             pnt = np.array([bx + c * mx - s * my, by + s * mx + c * my, cfg.lidar_height])
-            a = yaw + myaw + self._angles
-            self._vec[:, 0] = np.cos(a)
-            self._vec[:, 1] = np.sin(a)
-            mujoco.mj_multiRay(m, d, pnt, self._vec.reshape(-1), _RAY_GROUPS, 1, -1, self._geomid, self._dist, None, n, far)
-            out[k * n:(k + 1) * n] = self._dist
+            ca, sa = self._cos[k], self._sin[k]
+            np.subtract(c * ca, s * sa, out=vec[:, 0])  # cos(yaw + angle)
+            np.add(s * ca, c * sa, out=vec[:, 1])
+            mujoco.mj_multiRay(m, d, pnt, self._vec_flat, _RAY_GROUPS, 1, -1, self._geomid, out[k * n:(k + 1) * n], None, n, far)
+        if cfg.lidar_noise_std == 0 and cfg.lidar_dropout == 0:
+            # a miss reads -1; the cutoff skips far geoms only by their bounding spheres
+            return np.where((out >= near) & (out <= far), out, far).astype(np.float32)
         rng = env.np_random
         hit = (out >= near) & (out <= far)
+        noisy = out
         if cfg.lidar_noise_std > 0:
-            out = out + np.where(hit, rng.normal(0.0, cfg.lidar_noise_std, self.size), 0.0)
+            noisy = out + np.where(hit, rng.normal(0.0, cfg.lidar_noise_std, self.size), 0.0)
         if cfg.lidar_dropout > 0:
             hit &= rng.random(self.size) >= cfg.lidar_dropout
-        return np.where(hit, np.clip(out, near, far), far).astype(np.float32)
+        return np.where(hit, np.clip(noisy, near, far), far).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -316,7 +322,12 @@ class RGBCameras:
         m, d = env.model, env.data
         if self._model is not m:
             self.close()
-            self._renderer = mujoco.Renderer(m, self.config.rgb_height, self.config.rgb_width)
+            try:
+                self._renderer = mujoco.Renderer(m, self.config.rgb_height, self.config.rgb_width)
+            except Exception as err:  # noqa: BLE001 - no GL context: say how to get one
+                raise RuntimeError("perception 'rgb' needs OpenGL: set MUJOCO_GL=egl (or osmesa) before mujoco is "
+                                   "first imported (door_gym sets egl when the variable is unset and door_gym is "
+                                   f"imported first); {type(err).__name__}: {err}") from err
             self._model = m
             for cam in (env._idx.robot.head_camera, env._idx.robot.wrist_camera):
                 m.cam_fovy[cam] = math.degrees(self.config.rgb_fovy)
