@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: the rgb sensor's offscreen context
 import platform
@@ -224,7 +225,7 @@ def main(argv=None) -> None:
                      f"{r['step_cost_vs_ceiling_ee']:.2f} | "
                      + (f"{r['sensor_ms_lidar']:.2f} | {r['sensor_ms_wrist_depth']:.2f} | {r['sensor_ms_rgb']:.1f} |"
                         if "sensor_ms_lidar" in r else "- | - | - |"))
-    command = "python -m benchmarks.env_speed" + (f" --ids {args.ids} --out {args.out}" if args.ids else "")
+    command = " ".join(["python -m benchmarks.env_speed", *(sys.argv[1:] if argv is None else argv)])
     (out / "env_speed.md").write_text(f"Measured {meta['date']}, mujoco {meta['mujoco']}, MUJOCO_GL={meta['MUJOCO_GL']}, `{command}`\n\n" + "\n".join(lines) + "\n")
     print(f"wrote {out / 'env_speed.json'} and {out / 'env_speed.md'}")
 
