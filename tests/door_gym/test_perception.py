@@ -214,3 +214,20 @@ def test_physics_unstable_observation_has_every_key():
     zero = env._zero_observation()
     assert set(zero) == set(env.observation_space.spaces)
     assert env.observation_space.contains(zero)
+
+
+def test_depth_image_observation_is_an_sb3_image_space():
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+    from stable_baselines3.common.preprocessing import is_image_space
+
+    from door_gym.wrappers import DepthImageObservation
+
+    env = DepthImageObservation(gym.make("door_gym/Drawer-v2", action_mode="ee_velocity", perception=("wrist_depth",)),
+                                obs_scale=True)
+    assert is_image_space(env.observation_space["depth"]) and env.observation_space["state"].shape == (OBS_SIZE,)
+    obs, _ = env.reset(seed=0)
+    raw = env.unwrapped._perception[0].observe(env.unwrapped)
+    np.testing.assert_array_equal(obs["depth"][..., 0], np.clip(np.rint(raw * 255 / 2.0), 0, 255).astype(np.uint8))
+    sb3_check_env(env, warn=False)
+    with pytest.raises(ValueError, match="needs a Dict observation with 'wrist_depth'"):
+        DepthImageObservation(gym.make("door_gym/Drawer-v2"))
