@@ -118,10 +118,13 @@ GENTLE_MAX_FORCE = 70.0
 
 
 class GentleDoorEnv(HardDoorEnv):
-    """The residual-RL benchmark distribution (``door_gym/GentleAnyMechanism-v1``): the hard task with
-    :data:`GENTLE_MECHANISM`, :data:`GENTLE_RESET` and ``SafetyConfig.max_force`` =
-    :data:`GENTLE_MAX_FORCE`. The classical policy fails it nearly always on the force limit: v2.0-v2.1
-    10-20 %, v2.2 6-8 %, v2.3 12 %, v2.4 8 % on seeds 10000-10049 (the residual experiment adds ``max_force=60.0``; docs/residual_rl.md). Arguments as for :class:`HardDoorEnv`; ``overrides`` apply on top."""
+    """The residual-RL benchmark distribution (``door_gym/GentleAnyMechanism-v1``): the hard task
+    (delayed, noisy wrist force; large grasp misalignment, :data:`GENTLE_RESET`) on heavier,
+    stiffer mechanisms (:data:`GENTLE_MECHANISM`: mass, damping and friction x 3) with
+    ``SafetyConfig.max_force`` = :data:`GENTLE_MAX_FORCE`, so that a policy fails mostly by exceeding
+    the force limit, the failure a residual agent can learn to avoid. How the classical policy's
+    releases do on it: docs/residual_rl.md and experiments/residual_rl/README.md. Arguments as for
+    :class:`HardDoorEnv`; ``overrides`` apply on top."""
 
     def __init__(self, config: EnvConfig | None = None, mechanism: dict[str, Any] | None = None,
                  render_mode: str | None = None, width: int = 640, height: int = 480,

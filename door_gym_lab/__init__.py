@@ -1,7 +1,7 @@
 """door_gym_lab: what composes ``door_gym`` (the environments) and ``policies`` (the classical
 pipeline) into experiments: the episode runner and its thesis metrics (``evaluate``, ``metrics``),
 reports and plots (``plots``, ``study``, ``policy_quality``) and residual-RL training
-(``train_residual``, ``residual_experiment``).
+(``train_residual``, ``tune_residual``; the residual-RL experiments are ``experiments/residual_rl``).
 
 Nothing in ``door_gym`` or ``policies`` imports it. The command lines are thin modules in the
 repository's ``scripts/`` folder (``python -m scripts.evaluate`` from a checkout) and the installed

@@ -7,8 +7,9 @@ Usage (needs the "rl" and "distributed" extras; ``python -m scripts.tune_residua
         --timesteps 50000 --eval-freq 10000 --eval-episodes 10 --out results/tune_residual
     python -m scripts.tune_residual --address auto ...            # on a running Ray cluster
 
-``--grid FIELD=V1,V2,...`` (repeatable) takes any :class:`TrainConfig` field (``--set FIELD=VALUE``
-fixes one for every trial); values are parsed by the field's type, lists in brackets
+``--grid FIELD=V1,V2,...`` (repeatable) takes any :class:`TrainConfig` field, dotted
+(``algorithm.learning_rate``) or bare (``learning_rate``), as ``train_residual --set`` does
+(``--set FIELD=VALUE`` fixes one for every trial); values are parsed by the field's type, lists in brackets
 (``net_arch=[64,64],[256,256]``). Every trial reports each periodic evaluation (``success_rate``,
 ``mean_reward``, ``timesteps``) through ``ray.tune.report``, and at the end its final evaluation with
 its model as a Tune checkpoint.
@@ -30,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import itertools
 import json
 import math
@@ -47,74 +47,19 @@ import numpy as np
 
 from door_gym_lab.ray_backend import RAY_INSTALL_HINT, ray_session, require_ray
 from door_gym_lab.train_residual import TrainConfig, train
+from door_gym_lab.train_residual.config import field_names, field_path, parse_assignment, parse_value  # noqa: F401
 
 #: Files of a trial's folder that make its checkpoint (``load_agent`` needs model.zip + config.json).
 CHECKPOINT_FILES: tuple[str, ...] = ("model.zip", "best_model.zip", "config.json", "eval.csv", "evaluations.npz",
                                      "train_time.json")
-TRAIN_FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
 
 
-# --------------------------------------------------------------------------------------------------
-# Values of TrainConfig fields from text
-# --------------------------------------------------------------------------------------------------
-def _split_values(text: str) -> list[str]:
-    """``"a,b,[1,2],c"`` -> ["a", "b", "[1,2]", "c"]: commas inside brackets do not split."""
-    out, depth, cur = [], 0, ""
-    for ch in text:
-        if ch in "[{(":
-            depth += 1
-        elif ch in "]})":
-            depth -= 1
-        if ch == "," and depth == 0:
-            out.append(cur)
-            cur = ""
-        else:
-            cur += ch
-    out.append(cur)
-    return [v.strip() for v in out]
-
-
-def parse_value(name: str, text: str) -> Any:
-    """``text`` as a value of ``TrainConfig.<name>``, by the field's type (bool: on/off/true/false/1/0;
-    optional fields: also none/null; other types: JSON, else the text itself)."""
-    if name not in TRAIN_FIELDS:
-        raise ValueError(f"unknown TrainConfig field {name!r}; known: {', '.join(TRAIN_FIELDS)}")
-    kind = str(TRAIN_FIELDS[name].type).replace(" ", "")
-    t = text.strip()
-    if kind.endswith("|None") and t.lower() in ("none", "null"):
-        return None
-    base = kind.removesuffix("|None")
+def _is_field(name: str) -> bool:
     try:
-        if base == "bool":
-            low = t.lower()
-            if low in ("on", "true", "1", "yes"):
-                return True
-            if low in ("off", "false", "0", "no"):
-                return False
-            raise ValueError(f"expected on/off, true/false or 1/0, got {t!r}")
-        if base == "int":
-            return int(t)
-        if base == "float":
-            return float(t)
-        if base == "str":
-            return t
-    except ValueError as err:
-        raise ValueError(f"TrainConfig.{name}: cannot read {t!r} as {base}: {err}") from None
-    try:
-        return json.loads(t)
-    except json.JSONDecodeError:
-        return t
-
-
-def parse_assignment(text: str, many: bool) -> tuple[str, Any]:
-    """``"FIELD=V"`` -> (FIELD, value); with ``many``, ``"FIELD=V1,V2"`` -> (FIELD, (v1, v2))."""
-    name, sep, values = text.partition("=")
-    name = name.strip()
-    if not sep or not name or not values.strip():
-        raise ValueError(f"expected FIELD=VALUE{'S' if many else ''}, got {text!r}")
-    if not many:
-        return name, parse_value(name, values)
-    return name, tuple(parse_value(name, v) for v in _split_values(values))
+        field_path(name)
+    except ValueError:
+        return False
+    return True
 
 
 def _fmt(value: Any) -> str:
@@ -172,12 +117,12 @@ class SweepConfig:
         object.__setattr__(self, "seeds", tuple(int(s) for s in seeds))
         grid = tuple((str(k), tuple(v)) for k, v in self.grid)
         names = [k for k, _ in grid]
-        unknown = [k for k in names if k not in TRAIN_FIELDS]
+        unknown = [k for k in names if not _is_field(k)]
         if unknown:
-            raise ValueError(f"SweepConfig.grid: unknown TrainConfig field(s) {unknown}; known: {', '.join(TRAIN_FIELDS)}")
-        if "seed" in names:
+            raise ValueError(f"SweepConfig.grid: unknown TrainConfig field(s) {unknown}; known: {', '.join(field_names())}")
+        if any(field_path(k) == ("run", "seed") for k in names):
             raise ValueError("SweepConfig.grid: give the seeds as SweepConfig.seeds (--seeds), not as a grid field")
-        if len(set(names)) != len(names):
+        if len({field_path(k) for k in names}) != len(names):
             raise ValueError(f"SweepConfig.grid: a field appears twice: {names}")
         empty = [k for k, v in grid if not v]
         if empty:
@@ -198,7 +143,7 @@ class SweepConfig:
         for values in itertools.product(*(v for _, v in self.grid)):
             params = tuple(zip(names, values))
             for seed in self.seeds:
-                cfg = dataclasses.replace(self.base, **{**dict(params), "seed": seed, "progress": False})
+                cfg = self.base.updated({**dict(params), "run.seed": seed, "run.progress": False})
                 name = "_".join([f"s{seed}"] + [f"{k}={_fmt(v)}" for k, v in params])
                 out.append(Trial(re.sub(r"[^A-Za-z0-9._=+-]+", "-", name), seed, params, cfg))
         return out
@@ -206,7 +151,8 @@ class SweepConfig:
     def trial_cpus(self) -> float:
         if self.cpus_per_trial is not None:
             return float(self.cpus_per_trial)
-        return float(self.base.threads + (self.base.n_envs if self.base.n_envs > 1 else 0))
+        r = self.base.run
+        return float(r.threads + (r.n_envs if r.n_envs > 1 else 0))
 
 
 @dataclass
@@ -373,8 +319,8 @@ def write_tables(results: SweepResults, sweep: SweepConfig) -> None:
     md = ["# Residual-RL sweep (Ray Tune)", "",
           f"{len(results.rows)} trials: seeds {list(sweep.seeds)} x "
           + (" x ".join(f"{k} {[_fmt(x) for x in v]}" for k, v in sweep.grid) or "no grid")
-          + f"; {b.algo} on {b.env_id}, {b.steps} steps, {b.eval_episodes} evaluation episodes (seeds from "
-          f"{b.eval_seed}) every {b.eval_freq} steps and at the end. success_rate: the final evaluation; "
+          + f"; {b.algorithm.algo} on {b.env.env_id}, {b.run.steps} steps, {b.run.eval_episodes} evaluation episodes (seeds from "
+          f"{b.run.eval_seed}) every {b.run.eval_freq} steps and at the end. success_rate: the final evaluation; "
           "best_success_rate: the best periodic one.", "",
           "## Trials", "", _table(results.rows, trial_keys, names), ""]
     if names:
@@ -417,13 +363,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2",
                    help="a TrainConfig field and its values (repeatable; the grid is their product)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="a TrainConfig field for every trial (repeatable)")
-    p.add_argument("--env", default=d.env_id, help="gymnasium id")
+    p.add_argument("--env", default=d.env.env_id, help="gymnasium id")
     p.add_argument("--env-kwargs", default="{}", help="JSON dict of gym.make overrides")
-    p.add_argument("--algo", default=d.algo, choices=("sac", "td3", "ppo"))
-    p.add_argument("--timesteps", type=int, default=d.steps, help="env steps per trial (TrainConfig.steps)")
-    p.add_argument("--eval-freq", type=int, default=d.eval_freq, help="env steps between evaluations (each is reported to Tune)")
-    p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
-    p.add_argument("--threads", type=int, default=d.threads, help="torch threads per trial")
+    p.add_argument("--algo", default=d.algorithm.algo, choices=("sac", "td3", "ppo"))
+    p.add_argument("--timesteps", type=int, default=d.run.steps, help="env steps per trial (TrainConfig.run.steps)")
+    p.add_argument("--eval-freq", type=int, default=d.run.eval_freq, help="env steps between evaluations (each is reported to Tune)")
+    p.add_argument("--eval-episodes", type=int, default=d.run.eval_episodes)
+    p.add_argument("--threads", type=int, default=d.run.threads, help="torch threads per trial")
     p.add_argument("--out", default="results/tune_residual")
     p.add_argument("--max-concurrent", type=int, default=2, help="trials at a time (a local Ray gets their CPUs)")
     p.add_argument("--cpus-per-trial", type=float, default=None, help="CPUs Tune reserves per trial (default: threads, + n_envs if > 1)")
@@ -437,10 +383,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def sweep_from_args(args: argparse.Namespace) -> SweepConfig:
     fixed: dict[str, Any] = dict(parse_assignment(a, many=False) for a in args.set)
-    base = {"env_id": args.env, "env_kwargs": json.loads(args.env_kwargs), "algo": args.algo, "steps": args.timesteps,
-            "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes, "threads": args.threads, **fixed}
+    base = {"env.env_id": args.env, "env.env_kwargs": json.loads(args.env_kwargs), "algorithm.algo": args.algo,
+            "run.steps": args.timesteps, "run.eval_freq": args.eval_freq, "run.eval_episodes": args.eval_episodes,
+            "run.threads": args.threads}
+    base.update({".".join(field_path(k)): v for k, v in fixed.items()})
     grid = tuple(parse_assignment(g, many=True) for g in args.grid)
-    return SweepConfig(base=TrainConfig.from_dict(base), seeds=args.seeds, grid=grid, out=args.out, address=args.address,
+    return SweepConfig(base=TrainConfig().updated(base), seeds=args.seeds, grid=grid, out=args.out, address=args.address,
                        working_dir=args.ray_working_dir, storage_path=args.storage_path,
                        max_concurrent=args.max_concurrent, cpus_per_trial=args.cpus_per_trial, verbose=args.tune_verbose)
 

@@ -10,7 +10,7 @@ import pytest
 
 import door_gym  # noqa: F401
 from door_gym.hard import HardDoorEnv
-from door_gym.wrappers import FlatObservation, ResidualAgent, ResidualWrapper
+from door_gym.wrappers import FlatObservation, ResidualWrapper
 from policies.classical import ClassicalPolicy
 
 ENV_ID = "door_gym/HardAnyMechanism-v1"
@@ -143,7 +143,7 @@ def test_short_sac_training_save_load_and_critic_warmup(tmp_path):
     model = train({**TINY, "steps": 200, "critic_warmup": 0, "seed": 2}, tmp_path / "moving")
     assert th.count_nonzero(model.actor.mu.weight) > 0
     agent = load_agent(tmp_path / "moving" / "model.zip")
-    wrapped = ResidualWrapper(gym.make(ENV_ID), scale=agent.scale, obs_scale=agent.config.obs_scale)
+    wrapped = ResidualWrapper(gym.make(ENV_ID), scale=agent.scale, obs_scale=agent.config.env.obs_scale)
     wobs, _ = wrapped.reset(seed=3)
     env = gym.make(ENV_ID)
     obs, _ = env.reset(seed=3)
@@ -158,7 +158,7 @@ def test_vectorized_training_and_batched_agent(tmp_path):
     pytest.importorskip("torch")
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from door_gym_lab.train_residual import load_agent, train
+    from door_gym_lab.train_residual import ResidualAgent, load_agent, train
 
     model = train({**TINY, "steps": 120, "n_envs": 2, "critic_warmup": 0, "seed": 4}, tmp_path / "vec")
     assert model.num_timesteps >= 120 and model.n_envs == 2
@@ -173,31 +173,6 @@ def test_vectorized_training_and_batched_agent(tmp_path):
         obs, _, dones, _ = venv.step(a)
         starts = dones
     assert isinstance(agent, ResidualAgent)
-
-
-def test_train_config_is_a_validated_frozen_dataclass():
-    import dataclasses
-
-    from door_gym_lab.train_residual import TrainConfig, parse_args, resolve_config
-
-    cfg = TrainConfig()
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        cfg.steps = 5
-    with pytest.raises(ValueError, match="stepz"):
-        TrainConfig.from_dict({"stepz": 10})
-    with pytest.raises(ValueError, match="algo"):
-        TrainConfig(algo="dqn")
-    with pytest.raises(ValueError, match="steps"):
-        TrainConfig(steps=0)
-    res, scratch = resolve_config({"residual": True}), resolve_config({"residual": False})
-    assert (res.zero_init, res.critic_warmup, res.policy_warmup) == (True, 5000, True)
-    assert (scratch.zero_init, scratch.critic_warmup, scratch.policy_warmup) == (False, 0, False)
-    assert TrainConfig.from_dict(res.to_dict()) == res  # round trip through config.json
-    cfg, out, resume, steps_given = parse_args(["--residual", "off", "--steps", "500", "--net-arch", "64,64"])
-    assert cfg.steps == 500 and steps_given and cfg.net_arch == (64, 64) and not cfg.resolved().zero_init
-    assert resume is None and "scratch" in out
-    cfg, *_ = parse_args(["--algo", "td3", "--critic-layer-norm", "--scale-ramp", "2000"])
-    assert cfg.critic_layer_norm and cfg.scale_ramp == 2000
 
 
 def test_gentle_benchmark_env_defaults_seeding_and_check_env():
@@ -227,7 +202,7 @@ def test_default_base_policy_is_bound_to_the_env_force_limit():
     assert w.base_policy.config.force.force_limit == 70.0
     from door_gym_lab.train_residual import TrainConfig, make_base_policy
 
-    cfg = TrainConfig(env_id=door_gym.GENTLE_ID)
+    cfg = TrainConfig().updated({"env.env_id": door_gym.GENTLE_ID})
     assert make_base_policy(cfg).config.force.force_limit == 70.0  # a throw-away env binds it
 
 
@@ -245,28 +220,12 @@ def test_residual_penalty_is_subtracted_from_the_reward():
         ResidualWrapper(gym.make("door_gym/Drawer-v1"), residual_penalty=-1.0)
 
 
-def test_experiment_seed_interval_and_summaries():
-    from door_gym_lab.residual_experiment import _force_stats, _per_family, seed_interval
-
-    m, lo, hi = seed_interval([0.9, 0.92, 0.94])
-    # Student t, 2 degrees of freedom: 4.303 * 0.02 / sqrt(3)
-    assert m == pytest.approx(0.92) and hi - m == pytest.approx(4.3027 * 0.02 / np.sqrt(3), rel=1e-3)
-    assert seed_interval([1.0, 0.0])[1:] == (0.0, 1.0)  # clipped to [0, 1]
-    assert seed_interval([0.5]) == (0.5, 0.5, 0.5)
-    runs = [{"per_family": {"drawer": [2, 3]}, "families": ["drawer"] * 3, "peak_forces": [10.0, 20.0, 30.0]},
-            {"per_family": {"drawer": [1, 1]}, "families": ["drawer"], "peak_forces": [float("nan")]}]
-    assert _per_family(runs) == {"drawer": [3, 4]}
-    assert _force_stats(runs)["drawer"] == "20 / 29"
-
-
 @pytest.mark.slow
 def test_layer_norm_critic_and_scale_curriculum(tmp_path):
     """TD3 with a LayerNorm critic and a residual-scale ramp: the critic has the LayerNorms, the
     training env's scale follows scale * clip((t - start) / ramp, 0, 1), evaluations during the
     ramp never become the best model, and the saved model loads with its custom policy class."""
     th = pytest.importorskip("torch")
-    import dataclasses
-
     from door_gym_lab.train_residual import (LayerNormCritic, ScaleCurriculum, TrainConfig, load_agent, train,
                                              warmup_end_step)
 
@@ -278,7 +237,7 @@ def test_layer_norm_critic_and_scale_curriculum(tmp_path):
     assert len(norms) == 2  # one per hidden layer
     # learning_starts 40 + critic warm-up 20 gradient steps at 1 per env step -> the ramp runs from step 60 to 160
     assert warmup_end_step(model_cfg := TrainConfig.from_dict(cfg).resolved()) == 60
-    assert warmup_end_step(dataclasses.replace(model_cfg, train_freq=2)) == 80
+    assert warmup_end_step(model_cfg.updated({"algorithm.train_freq": 2})) == 80
     wrapper = model.env.envs[0]
     assert np.allclose(wrapper.get_wrapper_attr("scale"), 0.04)
     ramp = ScaleCurriculum(0.04, 60, 100, eval_env=None)
@@ -291,9 +250,9 @@ def test_layer_norm_critic_and_scale_curriculum(tmp_path):
     agent = load_agent(tmp_path / "ln" / "model.zip")
     assert np.allclose(agent.scale, 0.04)
     with pytest.raises(ValueError, match="scale_ramp"):
-        TrainConfig(residual=False, scale_ramp=10)
+        TrainConfig().updated({"residual": False, "scale_ramp": 10})
     with pytest.raises(ValueError, match="critic_layer_norm"):
-        TrainConfig(algo="ppo", critic_layer_norm=True)
+        TrainConfig().updated({"algo": "ppo", "critic_layer_norm": True})
 
 
 def test_speed_factor_mapping():
@@ -351,8 +310,8 @@ def test_speed_mode_training_and_loaded_agent_match_the_wrapper(tmp_path):
     model = train(cfg, tmp_path / "speed")
     assert model.action_space.shape == (1,)
     agent = load_agent(tmp_path / "speed" / "model.zip")
-    assert agent.mode == "speed" and agent.config.include_prev_wrench
-    wrapped = ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, obs_scale=agent.config.obs_scale,
+    assert agent.mode == "speed" and agent.config.env.include_prev_wrench
+    wrapped = ResidualWrapper(gym.make(ENV_ID), mode="speed", scale=1.0, obs_scale=agent.config.env.obs_scale,
                               include_prev_wrench=True)
     wobs, _ = wrapped.reset(seed=3)
     env = gym.make(ENV_ID)
@@ -414,13 +373,13 @@ def test_td3_zero_regularisation_and_n_step_returns(tmp_path):
     mag_reg = float(np.abs(reg.predict(obs, deterministic=True)[0]).mean())
     assert mag_reg < 0.5 * mag_plain, (mag_reg, mag_plain)
     with pytest.raises(ValueError, match="zero_reg"):
-        TrainConfig(algo="sac", zero_reg=1.0)
+        TrainConfig().updated({"algo": "sac", "zero_reg": 1.0})
     with pytest.raises(ValueError, match="n_step"):
-        TrainConfig(n_step=0)
+        TrainConfig().updated({"algorithm.n_step": 0})
 
 
 def test_force_brake_rule_scales_the_base_action_by_the_extrapolated_force():
-    from door_gym_lab.force_brake import ForceBrake
+    from door_gym_lab.train_residual.speed_rules import ForceBrake
 
     class Constant:
         def predict(self, obs, state=None, episode_start=None, deterministic=True):
@@ -440,11 +399,12 @@ def test_braked_base_policy_is_the_zero_residual_of_the_speed_mode():
     """TrainConfig.base_brake wraps the base policy in the ForceBrake rule: the zero residual
     reproduces the braked pipeline step for step and the agent still observes the pipeline's own
     direction estimate."""
-    from door_gym_lab.force_brake import ForceBrake
+    from door_gym_lab.train_residual.speed_rules import ForceBrake
     from door_gym_lab.train_residual import TrainConfig, make_base_policy, wrap_env
 
-    cfg = TrainConfig(env_id=ENV_ID, algo="td3", residual_mode="speed", scale=1.0, base_brake=(20.0, 10.0, 2.0))
-    assert cfg.base_brake == (20.0, 10.0, 2.0) and cfg.to_dict()["base_brake"] == [20.0, 10.0, 2.0]
+    cfg = TrainConfig().updated({"env_id": ENV_ID, "algo": "td3", "residual_mode": "speed", "scale": 1.0,
+                                 "base_brake": (20.0, 10.0, 2.0)})
+    assert cfg.env.base_brake == (20.0, 10.0, 2.0) and cfg.to_dict()["env"]["base_brake"] == [20.0, 10.0, 2.0]
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
     env = wrap_env(gym.make(ENV_ID), cfg)
     assert isinstance(env.base_policy, ForceBrake)
@@ -469,48 +429,15 @@ def test_braked_base_policy_is_the_zero_residual_of_the_speed_mode():
     assert np.any(obs[51:54] != 0)
     from door_gym_lab.train_residual import parse_args
 
-    cli, *_ = parse_args(["--algo", "td3", "--residual-mode", "speed", "--scale", "1.0", "--base-brake", "60,20,2"])
-    assert cli.base_brake == (60.0, 20.0, 2.0) and parse_args([])[0].base_brake == ()
+    cli, *_ = parse_args(["--set", "algo=td3", "--set", "residual_mode=speed", "--set", "scale=1.0",
+                          "--set", "env.base_brake=[60,20,2]"])
+    assert cli.env.base_brake == (60.0, 20.0, 2.0) and parse_args([])[0].env.base_brake == ()
     with pytest.raises(ValueError, match="base_brake"):
-        TrainConfig(base_brake=(60.0, 20.0))
+        TrainConfig().updated({"base_brake": (60.0, 20.0)})
     with pytest.raises(ValueError, match="base_brake"):
-        TrainConfig(residual=False, base_brake=(60.0, 20.0, 2.0))
+        TrainConfig().updated({"residual": False, "base_brake": (60.0, 20.0, 2.0)})
     with pytest.raises(ValueError, match="width"):
         ForceBrake.parse_rule("60,0,2")
-
-
-def test_experiment_reuses_a_run_saved_before_a_config_field_was_added(tmp_path):
-    """--reuse compares configurations through TrainConfig, so a config.json written before a field
-    existed (its default keeps the old behaviour) still matches; a real difference does not."""
-    import json
-
-    from door_gym_lab.residual_experiment import _finished_run
-    from door_gym_lab.train_residual import resolve_config
-
-    cfg = {"env_id": ENV_ID, "algo": "td3", "residual_mode": "speed", "scale": 1.0, "seed": 2}
-    saved = resolve_config(cfg).to_dict()
-    del saved["base_brake"]  # as written before the field existed
-    (tmp_path / "config.json").write_text(json.dumps(saved))
-    for name in ("train_time.json", "model.zip", "best_model.zip"):
-        (tmp_path / name).write_text("{}")
-    assert _finished_run(tmp_path, cfg)
-    assert not _finished_run(tmp_path, {**cfg, "seed": 3})
-    assert not _finished_run(tmp_path, {**cfg, "base_brake": (60.0, 20.0, 2.0)})
-    (tmp_path / "best_model.zip").unlink()
-    assert not _finished_run(tmp_path, cfg)
-
-
-def test_paired_counts_and_sign_test_of_the_experiment_report():
-    from door_gym_lab.residual_experiment import paired_counts
-
-    ref = {"successes": [True, True, False, False, True, False]}
-    runs = [{"successes": [True, False, True, True, True, False]},  # +2 / -1
-            {"successes": [True, True, True, False, True, True]}]  # +2 / -0
-    counts, p = paired_counts(runs, ref)
-    assert counts == [(2, 1), (2, 0)]
-    # pooled 4 wins / 1 loss: two-sided binomial P(X <= 1 or X >= 4 | n=5) = 12/32
-    assert p == pytest.approx(12 / 32)
-    assert paired_counts([ref], ref) == ([(0, 0)], 1.0)
 
 
 class _Recorder(gym.Wrapper):
@@ -538,6 +465,7 @@ def test_decision_steps_hold_the_agent_action_and_the_loaded_agent_does_the_same
     policy run on each; the reward is their sum; with a zero action it is the base policy step for
     step; ResidualAgent(decision_steps=d) sends the same env actions control step by control step."""
     from door_gym.wrappers import check_decision_steps
+    from door_gym_lab.train_residual import ResidualAgent
 
     seed, d = 3, 3
     ref_actions, _ = _base_alone(seed, 12)
@@ -586,32 +514,9 @@ def test_decision_steps_hold_the_agent_action_and_the_loaded_agent_does_the_same
     from door_gym_lab.train_residual import TrainConfig
 
     with pytest.raises(ValueError, match="decision_steps"):
-        TrainConfig(residual=False, decision_steps=5)
+        TrainConfig().updated({"residual": False, "decision_steps": 5})
     with pytest.raises(ValueError, match="decision_steps"):
-        TrainConfig(decision_steps=0)
-
-
-def test_constant_speed_rule_and_discounted_returns():
-    """ConstantSpeed(base, k) sends clip(k * base action) every step; the force-brake report's
-    discounted return is sum_t gamma^t r_t."""
-    from door_gym_lab.force_brake import ConstantSpeed, _discounted
-
-    env = gym.make(ENV_ID)
-    base, ref = ClassicalPolicy.for_env(env, controller="c2"), ClassicalPolicy.for_env(env, controller="c2")
-    rule = ConstantSpeed(base, 0.7)
-    obs, _ = env.reset(seed=5)
-    rule.reset()
-    ref.reset()
-    for _ in range(10):
-        a, _ = rule.predict(obs)
-        b, _ = ref.predict(obs)
-        np.testing.assert_allclose(a, np.clip(0.7 * np.asarray(b, np.float64), -1, 1).astype(np.float32))
-        obs, *_ = env.step(a)
-    for bad in (-0.1, 1.3, float("nan")):
-        with pytest.raises(ValueError, match="factor"):
-            ConstantSpeed(base, bad)
-    assert _discounted([1.0, 2.0, 4.0], 0.5) == pytest.approx(1.0 + 1.0 + 1.0)
-    assert _discounted([1.0, 2.0, 4.0], 1.0) == pytest.approx(7.0)
+        TrainConfig().updated({"decision_steps": 0})
 
 
 def test_timeout_penalty_charges_only_a_truncation_without_success():
@@ -633,64 +538,7 @@ def test_timeout_penalty_charges_only_a_truncation_without_success():
     from door_gym_lab.train_residual import TrainConfig
 
     with pytest.raises(ValueError, match="timeout_penalty"):
-        TrainConfig(timeout_penalty=float("nan"))
-
-
-def test_residual_speed_report_records_the_held_speed_factor(tmp_path):
-    """door_gym_lab.residual_speed: per-step speed factors of a trained speed residual, within its
-    range and constant within each decision."""
-    pytest.importorskip("torch")
-    from door_gym_lab.residual_speed import speed_factors
-    from door_gym_lab.train_residual import train
-
-    cfg = {**TINY, "steps": 60, "critic_warmup": 0, "seed": 1, "algo": "td3", "residual_mode": "speed",
-           "scale": 1.0, "decision_steps": 4, "speed_range": (0.5, 1.25), "zero_init": False}
-    train(cfg, tmp_path / "run")
-    (rec,) = speed_factors(str(tmp_path / "run"), [7])
-    k = np.asarray(rec["k"])
-    assert len(k) == rec["length"] > 4 and np.all((k >= 0.5) & (k <= 1.25))
-    n = len(k) // 4 * 4
-    blocks = k[:n].reshape(-1, 4)
-    assert np.all(blocks == blocks[:, :1])
-    assert len(np.unique(blocks[:, 0])) > 1  # an untrained, not zero-initialised actor: the factor changes
-
-
-def test_force_brake_report_pairs_presets_on_the_same_seeds(capsys):
-    """``--presets default v2.3``: one base row per preset on the same seeds, the second paired with
-    the first (won / lost); on the Gentle 60 N lid of tuning seed 20007 the v2.3 probe loses the
-    episode on the force limit and v2.4's (the default) does not."""
-    from door_gym.registration import GENTLE_ID_V1 as GENTLE
-    from door_gym_lab import force_brake
-
-    r23 = force_brake.run(GENTLE, range(20007, 20008), None, {"max_force": 60.0}, preset="v2.3")
-    assert r23["successes"] == [False] and r23["outcomes"] == {"excessive_force": 1}
-    with pytest.raises(ValueError, match="preset"):
-        force_brake.run(ENV_ID, range(1), None, preset="v9")
-    force_brake.main(["--env-kwargs", '{"max_force": 60}', "--seed", "20007", "--episodes", "1",
-                      "--presets", "default", "v2.3", "--rules", "--failures"])
-    lines = capsys.readouterr().out.splitlines()
-    rows = [ln for ln in lines if ln.startswith("| base policy")]
-    assert len(rows) == 3 and "preset v2.3" in rows[1] and "preset v2.3" in rows[2]  # 2 rows + 1 failure
-    failure = rows[2].split(" | ")
-    assert failure[1:4] == ["20007", "sliding_lid", "excessive_force"] and failure[5] == "probing"
-    peak, lateral = (float(v) for v in failure[6].split(" / "))
-    assert peak > 60.0 and lateral > 0.9 * peak  # the force that ended it lay across the lid's rail
-    assert r23["failures"][0]["phase"] == "probing"
-    assert rows[0].split(" | ")[1] == "1/1" and rows[1].split(" | ")[1] == "0/1"
-    assert rows[1].split(" | ")[-2] == "+0 / -1"
-
-
-def test_training_curve_and_episode_count_from_the_monitor_csvs(tmp_path):
-    """moving_success reads every Monitor CSV of a run (episodes sorted by time): cumulative steps,
-    moving-average success (the experiment's count of training episodes is the length of these)."""
-    from door_gym_lab.residual_experiment import moving_success
-
-    (tmp_path / "env0.monitor.csv").write_text('#{"t_start": 0}\nr,l,t,is_success\n1.0,3,0.1,True\n-5.0,1,0.3,False\n')
-    (tmp_path / "env1.monitor.csv").write_text('#{"t_start": 0}\nr,l,t,is_success\n1.0,2,0.2,True\n')
-    steps, ma = moving_success(tmp_path, window=2)
-    np.testing.assert_array_equal(steps, [3, 5, 6])  # by time: 3 (t 0.1), 2 (t 0.2), 1 (t 0.3)
-    np.testing.assert_allclose(ma, [1.0, 1.0, 0.5])
-    assert moving_success(tmp_path / "missing")[0].size == 0
+        TrainConfig().updated({"env.timeout_penalty": float("nan")})
 
 
 def test_train_warns_when_the_budget_ends_before_the_actor_trains(capsys):
@@ -709,14 +557,3 @@ def test_train_warns_when_the_budget_ends_before_the_actor_trains(capsys):
         warnings.simplefilter("error")
         check_budget(resolve_config({"algo": "sac", "steps": 50000, "learning_starts": 1000, "critic_warmup": 0}))
         check_budget(resolve_config({"algo": "ppo", "steps": 100}))
-
-
-def test_train_residual_help_shows_on_off_flags_as_typed(capsys):
-    from door_gym_lab.train_residual import parse_args
-
-    with pytest.raises(SystemExit):
-        parse_args(["--help"])
-    text = capsys.readouterr().out
-    for flag in ("--residual {on,off}", "--zero-init {on,off}", "--policy-warmup {on,off}"):
-        assert flag in text, flag
-    assert "(default: on)" in text

@@ -12,13 +12,15 @@ pytest.importorskip("stable_baselines3")
 from door_gym_lab import tune_residual as T  # noqa: E402
 from door_gym_lab.train_residual import TrainConfig  # noqa: E402
 
-TINY = dict(net_arch=(16, 16), batch_size=16, learning_starts=20, buffer_size=500, critic_warmup=0, checkpoint_freq=0,
-            steps=60, eval_freq=30, eval_episodes=1, env_kwargs={"max_episode_steps": 40})
+TINY = {"algorithm": dict(net_arch=(16, 16), batch_size=16, learning_starts=20, buffer_size=500, critic_warmup=0),
+        "run": dict(checkpoint_freq=0, steps=60, eval_freq=30, eval_episodes=1),
+        "env": dict(env_kwargs={"max_episode_steps": 40})}
 
 
 def test_grid_values_are_parsed_by_field_type_and_validated():
     assert T.parse_assignment("learning_rate=3e-4,1e-3", many=True) == ("learning_rate", (3e-4, 1e-3))
     assert T.parse_assignment("scale=1", many=True) == ("scale", (1.0,))
+    assert T.parse_assignment("algorithm.batch_size=64", many=False) == ("algorithm.batch_size", 64)
     assert T.parse_assignment("residual=on,off", many=True) == ("residual", (True, False))
     assert T.parse_assignment("net_arch=[64,64],[256,256]", many=True) == ("net_arch", ([64, 64], [256, 256]))
     assert T.parse_assignment("learning_starts=none", many=False) == ("learning_starts", None)
@@ -31,21 +33,27 @@ def test_grid_values_are_parsed_by_field_type_and_validated():
     with pytest.raises(ValueError, match="FIELD=VALUE"):
         T.parse_assignment("learning_rate", many=True)
 
-    sweep = T.SweepConfig(base=TrainConfig(threads=1), seeds=(0, 1, 2),
+    sweep = T.SweepConfig(base=TrainConfig().updated({"run.threads": 1}), seeds=(0, 1, 2),
                           grid=(("learning_rate", (3e-4, 1e-3)), ("scale", (0.1, 0.2))))
     trials = sweep.trials()
     assert len(trials) == 12 and len({t.name for t in trials}) == 12
     assert trials[0].name == "s0_learning_rate=0.0003_scale=0.1" and trials[1].seed == 1
-    assert trials[-1].config.learning_rate == 1e-3 and trials[-1].config.scale == 0.2 and trials[-1].config.seed == 2
-    assert all(not t.config.progress for t in trials) and sweep.trial_cpus() == 1.0
-    assert T.SweepConfig(base=TrainConfig(n_envs=2, threads=1)).trial_cpus() == 3.0
+    last = trials[-1].config
+    assert last.algorithm.learning_rate == 1e-3 and last.env.scale == 0.2 and last.run.seed == 2
+    assert all(not t.config.run.progress for t in trials) and sweep.trial_cpus() == 1.0
+    assert T.SweepConfig(base=TrainConfig().updated({"n_envs": 2, "threads": 1})).trial_cpus() == 3.0
+    dotted = T.SweepConfig(grid=(("algorithm.learning_rate", (1e-3,)),)).trials()
+    assert dotted[0].name == "s0_algorithm.learning_rate=0.001" and dotted[0].config.algorithm.learning_rate == 1e-3
     with pytest.raises(ValueError, match=r"unknown TrainConfig field\(s\) \['residual_scale'\]"):
         T.SweepConfig(grid=(("residual_scale", (0.1,)),))
-    with pytest.raises(ValueError, match="seeds"):
-        T.SweepConfig(grid=(("seed", (0, 1)),))
+    for name in ("seed", "run.seed"):
+        with pytest.raises(ValueError, match="seeds"):
+            T.SweepConfig(grid=((name, (0, 1)),))
+    with pytest.raises(ValueError, match="appears twice"):
+        T.SweepConfig(grid=(("scale", (0.1,)), ("env.scale", (0.2,))))
     with pytest.raises(ValueError, match="no values"):
         T.SweepConfig(grid=(("scale", ()),))
-    with pytest.raises(ValueError, match="TrainConfig.learning_rate"):
+    with pytest.raises(ValueError, match="TrainConfig.algorithm.learning_rate"):
         T.SweepConfig(grid=(("learning_rate", (1e-3, -1.0)),))  # a bad value: TrainConfig's own error
     with pytest.raises(ValueError, match="seeds"):
         T.SweepConfig(seeds=())
@@ -57,7 +65,8 @@ def test_grid_values_are_parsed_by_field_type_and_validated():
                                         "--eval-episodes", "3", "--set", "batch_size=32", "--address", "auto"])
     sweep = T.sweep_from_args(args)
     assert sweep.seeds == (0, 1) and sweep.grid == (("scale", (0.1, 0.2)),) and sweep.address == "auto"
-    assert (sweep.base.steps, sweep.base.eval_episodes, sweep.base.batch_size, sweep.base.threads) == (500, 3, 32, 1)
+    b = sweep.base
+    assert (b.run.steps, b.run.eval_episodes, b.algorithm.batch_size, b.run.threads) == (500, 3, 32, 1)
 
 
 @pytest.mark.slow
@@ -65,7 +74,7 @@ def test_two_trial_sweep_end_to_end(tmp_path):
     ray = pytest.importorskip("ray")
     from door_gym_lab.train_residual import load_agent
 
-    sweep = T.SweepConfig(base=TrainConfig(**TINY), seeds=(0,), grid=(("learning_rate", (3e-4, 1e-3)),),
+    sweep = T.SweepConfig(base=TrainConfig.from_dict(TINY), seeds=(0,), grid=(("learning_rate", (3e-4, 1e-3)),),
                           out=str(tmp_path / "sweep"), max_concurrent=2, verbose=0)
     res = T.run_sweep(sweep)
     assert not ray.is_initialized()
@@ -89,7 +98,7 @@ def test_two_trial_sweep_end_to_end(tmp_path):
     best = max(res.rows, key=lambda r: (r["success_rate"], r["mean_reward"]))
     assert res.best["name"] == best["name"]
     agent = load_agent(out / "best")  # model.zip + config.json of the best trial
-    assert agent.config.learning_rate == best["learning_rate"] and agent.config.seed == 0
+    assert agent.config.algorithm.learning_rate == best["learning_rate"] and agent.config.run.seed == 0
     assert json.loads((out / "best" / "trial.json").read_text())["name"] == best["name"]
     with pytest.raises(FileExistsError, match="--overwrite"):
         T.run_sweep(sweep)

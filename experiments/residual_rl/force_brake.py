@@ -1,26 +1,17 @@
-"""A hand-written speed residual: the classical policy braked by its own wrist force.
+"""The force brake and constant speed factors (fixed rules in the speed residual's action space,
+``door_gym_lab.train_residual.speed_rules``) against the base policy alone, on the same seeds.
 
-``python -m door_gym_lab.force_brake [--env ID] [--seed 20000] [--episodes 100] [--rules 60,20,2 ...]``
+``python -m experiments.residual_rl.force_brake [--env ID] [--seed 20000] [--episodes 100] [--rules 60,20,2 ...]``
 
-The residual agent of ``--residual-mode speed`` (``door_gym.wrappers.ResidualWrapper``) chooses one
-speed factor k per step for the whole base action. This module is the same action space with a
-fixed rule instead of a learned one, as a check that the action space holds a better policy than
-the base alone and as a baseline for the learned residual:
-
-    F_pred = |F(k)| + lead * max(0, |F(k)| - |F(k-1)|)      (the measured force, extrapolated)
-    k      = clip((f_stop - F_pred) / width, k_min, 1)
-
-with F the wrist force of the observation (delayed and noisy on the hard ids). ``rules`` are
-``f_stop,width,lead[,k_min]`` tuples, or a single number: a constant speed factor k
-(:class:`ConstantSpeed`, the simplest rule: the whole pipeline uniformly slower); each is run on the
-same seeded episodes as the base policy alone (``k = 1``).
+The rules are ``f_stop,width,lead[,k_min]`` tuples (:class:`ForceBrake`), or a single number: a
+constant speed factor k (:class:`ConstantSpeed`, the simplest rule: the whole pipeline uniformly
+slower); each is run on the same seeded episodes as the base policy alone (``k = 1``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from collections import Counter
@@ -28,87 +19,8 @@ from typing import Any
 
 import numpy as np
 
-
-class _SpeedRule:
-    """Base policy (SB3-style ``predict``) x a speed factor chosen by a rule (:meth:`_factor`) on
-    the whole base action; raw observations. ``factor`` is the last step's."""
-
-    def __init__(self, base_policy) -> None:
-        self.base_policy = base_policy
-        self.factor = 1.0
-
-    def _reset_rule(self) -> None:
-        """Forget the rule's memory at an episode start (none by default)."""
-
-    def _factor(self, obs, episode_start) -> float:
-        raise NotImplementedError
-
-    def reset(self) -> None:
-        self._reset_rule()
-        if hasattr(self.base_policy, "reset"):
-            self.base_policy.reset()
-
-    @property
-    def diagnostics(self):
-        """The base policy's diagnostics (its direction estimate for the residual's observation)."""
-        return getattr(self.base_policy, "diagnostics", None)
-
-    def set_wall_map(self, wall_map, env_index: int = 0) -> None:
-        if hasattr(self.base_policy, "set_wall_map"):
-            self.base_policy.set_wall_map(wall_map, env_index)
-
-    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        action, _ = self.base_policy.predict(obs, state, episode_start, deterministic)
-        self.factor = self._factor(obs, episode_start)
-        return np.clip(self.factor * np.asarray(action, dtype=np.float64), -1.0, 1.0).astype(np.float32), state
-
-
-class ForceBrake(_SpeedRule):
-    """Base policy x the force-brake speed factor (the module doc's rule); raw observations."""
-
-    def __init__(self, base_policy, f_stop: float, width: float, lead: float = 0.0, k_min: float = 0.0) -> None:
-        if not (width > 0 and math.isfinite(width) and math.isfinite(f_stop)):
-            raise ValueError(f"f_stop must be finite and width > 0, got {f_stop!r}, {width!r}")
-        if not (lead >= 0 and math.isfinite(lead)) or not -1.0 <= k_min <= 1.0:
-            raise ValueError(f"lead must be >= 0 and k_min in [-1, 1], got {lead!r}, {k_min!r}")
-        super().__init__(base_policy)
-        self.f_stop, self.width, self.lead, self.k_min = float(f_stop), float(width), float(lead), float(k_min)
-        self._prev: float | None = None
-
-    def _reset_rule(self) -> None:
-        self._prev = None
-        self.factor = 1.0
-
-    @classmethod
-    def parse_rule(cls, rule) -> tuple[float, ...]:
-        """``"60,20,2"`` or a sequence -> ``(f_stop, width, lead[, k_min])`` (checked)."""
-        values = tuple(float(x) for x in (rule.split(",") if isinstance(rule, str) else rule))
-        if len(values) not in (3, 4):
-            raise ValueError(f"a force-brake rule is f_stop,width,lead[,k_min] (3 or 4 numbers), got {rule!r}")
-        cls(None, *values)  # the value checks
-        return values
-
-    def _factor(self, obs, episode_start) -> float:
-        f = float(np.linalg.norm(np.asarray(obs["wrench_ee"], dtype=float)[:3]))
-        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
-            self._prev = None
-        f_pred = f if self._prev is None else f + self.lead * max(0.0, f - self._prev)
-        self._prev = f
-        return min(1.0, max(self.k_min, (self.f_stop - f_pred) / self.width))
-
-
-class ConstantSpeed(_SpeedRule):
-    """Base policy x a constant speed factor ``factor`` in [0, 1.25]: the speed residual's action
-    space with the simplest fixed rule, a uniformly slower (or faster) pipeline; raw observations."""
-
-    def __init__(self, base_policy, factor: float) -> None:
-        if not (math.isfinite(factor) and 0.0 <= factor <= 1.25):
-            raise ValueError(f"factor must be a speed factor in [0, 1.25], got {factor!r}")
-        super().__init__(base_policy)
-        self.factor = float(factor)
-
-    def _factor(self, obs, episode_start) -> float:
-        return self.factor
+from door_gym_lab.train_residual.speed_rules import ConstantSpeed, ForceBrake
+from experiments.residual_rl.episodes import outcome, play_episode
 
 
 #: Discounts per control step at which :func:`run` reports the mean discounted return.
@@ -143,7 +55,6 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
     import gymnasium as gym
 
     import door_gym  # noqa: F401
-    from door_gym_lab.hard_baseline import outcome, play_episode
     from policies.classical import ClassicalPolicy
 
     config = _preset_config(preset)
@@ -180,7 +91,7 @@ def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: d
 def main(argv=None) -> int:
     from door_gym.registration import GENTLE_ID_V1 as GENTLE_ID  # the residual runs' results are on v1
 
-    p = argparse.ArgumentParser(prog="python -m door_gym_lab.force_brake", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m experiments.residual_rl.force_brake", description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default=GENTLE_ID)
     p.add_argument("--env-kwargs", default="{}", help="JSON dict of gym.make overrides, e.g. '{\"max_force\": 60}'")
     p.add_argument("--seed", type=int, default=20_000, help="first seed (the default range is used by no other report)")
@@ -195,7 +106,7 @@ def main(argv=None) -> int:
     seeds = range(a.seed, a.seed + a.episodes)
     env_kwargs = json.loads(a.env_kwargs)
     over = f" with overrides `{a.env_kwargs}`" if env_kwargs else ""
-    print(f"`python -m door_gym_lab.force_brake` on `{a.env}`{over}, seeds {seeds.start}-{seeds.stop - 1}\n")
+    print(f"`python -m experiments.residual_rl.force_brake` on `{a.env}`{over}, seeds {seeds.start}-{seeds.stop - 1}\n")
     print("| policy | success | outcomes | peak force median / p95 [N] | "
           + " | ".join(f"mean return, gamma {g:g}/step" for g in GAMMAS) + " | paired with the first row: won / lost | wall [s] |")
     print("|---|---|---|---|" + "---|" * len(GAMMAS) + "---|---|")

@@ -1,9 +1,9 @@
 """What a trained speed residual does: its speed factor per episode and family.
 
-``python -m door_gym_lab.residual_speed RUN [--episodes 30] [--seed 100000]``
+``python -m experiments.residual_rl.residual_speed RUN [--episodes 30] [--seed 100000]``
 
-RUN is a run directory or model ``.zip`` of ``python -m scripts.train_residual --residual-mode
-speed`` (loaded with :func:`door_gym_lab.train_residual.load_agent`, on the run's own task). Every
+RUN is a run directory or model ``.zip`` of ``python -m scripts.train_residual --set
+env.residual_mode=speed`` (loaded with :func:`door_gym_lab.train_residual.load_agent`, on the run's own task). Every
 seeded episode is played deterministically; the speed factor k of every control step is recorded
 (``door_gym.wrappers.speed_factor`` of the model action the agent used, held or new). Prints one
 line per episode (family, outcome, length, mean / min / max k) and the mean k per family and
@@ -25,13 +25,13 @@ def speed_factors(path: str, seeds) -> list[dict[str, Any]]:
     import gymnasium as gym
 
     from door_gym.wrappers import speed_factor
-    from door_gym_lab.hard_baseline import outcome
     from door_gym_lab.train_residual import load_agent
+    from experiments.residual_rl.episodes import outcome
 
     agent = load_agent(path)
     if agent.mode != "speed":
         raise ValueError(f"{path} is not a speed residual (residual_mode {agent.mode!r})")
-    env = gym.make(agent.config.env_id, **agent.config.env_kwargs)
+    env = gym.make(agent.config.env.env_id, **agent.config.env.env_kwargs)
     records = []
     for seed in seeds:
         obs, info = env.reset(seed=int(seed))
@@ -48,7 +48,7 @@ def speed_factors(path: str, seeds) -> list[dict[str, Any]]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m door_gym_lab.residual_speed", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m experiments.residual_rl.residual_speed", description=__doc__.split("\n\n")[0])
     p.add_argument("run", help="run directory or model .zip of a speed residual")
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--seed", type=int, default=100_000, help="first seed (default: the validation seeds)")
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     if a.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {a.episodes}")
     recs = speed_factors(a.run, range(a.seed, a.seed + a.episodes))
-    print(f"`python -m door_gym_lab.residual_speed {a.run}`, seeds {a.seed}-{a.seed + a.episodes - 1}\n")
+    print(f"`python -m experiments.residual_rl.residual_speed {a.run}`, seeds {a.seed}-{a.seed + a.episodes - 1}\n")
     print("| seed | family | outcome | length | k mean | k min | k max |")
     print("|---|---|---|---|---|---|---|")
     by_family, by_outcome = defaultdict(list), defaultdict(list)

@@ -1,28 +1,10 @@
-"""The classical policy on the standard vs the hard distribution (``python -m door_gym_lab.hard_baseline [episodes]``)."""
+"""The classical policy on the standard vs the hard distribution (``python -m experiments.residual_rl.hard_baseline [episodes]``)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-
-def play_episode(env, policy, seed: int, rewards: list | None = None) -> dict[str, Any]:
-    """One seeded episode of ``policy`` (``reset()`` and an SB3-style ``predict``) on ``env``;
-    returns the last step's ``info`` (and appends every step's reward to ``rewards`` if given)."""
-    obs, info = env.reset(seed=seed)
-    policy.reset()
-    done = False
-    while not done:
-        action, _ = policy.predict(obs)
-        obs, r, terminated, truncated, info = env.step(action)
-        if rewards is not None:
-            rewards.append(float(r))
-        done = terminated or truncated
-    return info
-
-
-def outcome(info: dict[str, Any]) -> str:
-    """"success", the env's failure reason, or "timeout"."""
-    return "success" if info.get("is_success") else (info.get("failure_reason") or "timeout")
+from experiments.residual_rl.episodes import outcome, play_episode
 
 
 def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMechanism-v1",
@@ -54,7 +36,7 @@ def measure_base_policy(env_ids=("door_gym/AnyMechanism-v1", "door_gym/HardAnyMe
     return out
 
 
-if __name__ == "__main__":  # python -m door_gym_lab.hard_baseline [episodes]: base policy, standard vs hard
+if __name__ == "__main__":  # python -m experiments.residual_rl.hard_baseline [episodes]: base policy, standard vs hard
     import sys
 
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 50
