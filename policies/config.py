@@ -79,9 +79,9 @@ class InitialEstimationConfig:
     """V [m/s], speed of each probing movement (ch. 8: 0.005)."""
     probe_steps: int = 3
     """N_m [iterations], length of each forth and each back movement (ch. 8: 3 at 0.05 s)."""
-    probe_time: float | None = None
+    probe_time: float | None = 0.15
     """[s] length of each forth and back movement; None: ``probe_steps`` iterations (thesis)."""
-    settle_time: float = 0.0
+    settle_time: float = 0.25
     """[s] wait (zero command) before each probe's |F_start| is read, so the previous probe's
     back-movement transient has decayed (thesis: none; v2 default 0.25 s)."""
     force_reference: str = "max_end"
@@ -111,14 +111,14 @@ class OnlineEstimationConfig:
 
     alpha: float = 0.1
     """alpha [-], haptic update step per iteration (eq. 4.3; sec. 7.1: 0.1)."""
-    haptic_rate: float | None = None
+    haptic_rate: float | None = 2.0
     """[rad/s] haptic step per second (alpha = haptic_rate * dt); None: ``alpha`` per iteration."""
-    haptic_force_ref: float = 0.0
+    haptic_force_ref: float = 10.0
     """F_ref [N]: with > 0 the haptic step is proportional to the lateral force,
     alpha_k = alpha * min(1, |P F| / F_ref), instead of eq. 4.3's unit step (0: thesis)."""
     mixing: float = 0.5
     """m [-], weight of the haptic estimate against the PCA one (eq. 4.19; sec. 7.1: 0.5)."""
-    cutoff_hz: float | None = None
+    cutoff_hz: float | None = 1.0
     """f_c [Hz] of the 2nd-order Butterworth filter; None means f0 = 1/(50 dt) (sec. 7.1)."""
     buffer_epsilon: float = 1e-4
     """epsilon [m], minimum EE displacement to log a new buffer point (eq. 4.5). Not given by
@@ -160,9 +160,9 @@ class VelocityProfileConfig:
     """alpha_regular [1/iteration], shape of the regular arctan segment."""
     t0: int | None = None
     """t0 [iterations], switch point; None means floor(T_init / 3) with T_init = N_start-up."""
-    rate_init: float | None = None
+    rate_init: float | None = 10.0
     """[1/s] alpha_init per second (alpha_init = rate_init * dt); None: ``alpha_init`` per iteration."""
-    rate_regular: float | None = None
+    rate_regular: float | None = 10.0
     """[1/s] alpha_regular per second; None: ``alpha_regular`` per iteration."""
 
     def __post_init__(self) -> None:
@@ -178,7 +178,7 @@ class VelocityProfileConfig:
 class AngularPlannerConfig:
     """Angular velocity planner, eq. 5.5-5.6."""
 
-    k: float = 0.2
+    k: float = 0.1
     """k [1/s] (rad/s of omega per rad of misalignment), gain of eq. 5.6 (sec. 7.1: 0.2)."""
     theta_des: float = 0.0
     """theta_des [rad], desired residual angle between z_EE and -n (eq. 5.5: 0)."""
@@ -194,7 +194,7 @@ class AngularPlannerConfig:
 class UnlatchConfig:
     """Turning a lever/knob before the pull, under torque sensing (v2; ``policies.unlatch``)."""
 
-    enabled: bool = False
+    enabled: bool = True
     turn_rate: float = 0.3
     """[rad/s] rate of the turn about the turning axis."""
     block_torque: float = 1.5
@@ -261,7 +261,7 @@ class SplitterConfig:
     |v| <= 0.1 m/s, so Delta always sits on the beta |v| bound. 0.01 is a 5 s time constant
     (dt / gamma): 0.2 rad/s per rad of offset, of the order of the task speed."""
 
-    mid_range_rate: float | None = None
+    mid_range_rate: float | None = 0.2
     """[1/s] gamma per second (gamma = mid_range_rate * dt, eq. 5.13); None: ``gamma`` per iteration."""
     lcqp_backend: str = "projection"
     """How c2's LCQP (eq. 5.30-5.39) is solved: "projection" (v2.3 default; its G is isotropic, so
@@ -313,7 +313,7 @@ class JointQPConfig:
     """Include the torque rows of eq. 5.53-5.55."""
     limit_margin: float = 0.0
     """[rad] the position bounds of eq. 5.46 lie this far inside q_min, q_max (thesis: 0)."""
-    limit_horizon: float | None = None
+    limit_horizon: float | None = 0.25
     """[s] eq. 5.46 with this time in place of Delta T, (q_min + margin - q) / T: a joint
     approaches its limit at most at (distance / T), slowing down as it nears it, instead of
     reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T."""
@@ -377,7 +377,7 @@ class MechanismTypeConfig:
     aligns z_EE with the estimate: right for hinges (the handle turns with the panel), wrong on
     a slider bar (it twists the hand on the bar), so it runs only once the type is revolute."""
 
-    enabled: bool = False
+    enabled: bool = True
     """Decide the type online; False: the angular planner always runs after start-up (thesis)."""
     point_spacing: float = 0.004
     """[m] minimum EE displacement between two path points."""
@@ -403,7 +403,7 @@ class MechanismTypeConfig:
     a 0.10 m chord bows 1.25 mm (line RMS ~0.4 mm, twice ``line_tolerance``), so only a slider
     gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
     the grip), then no longer turns the angular planner on (see docs/policy.md)."""
-    rotation_ratio: float | None = None
+    rotation_ratio: float | None = 0.25
     """(v2.3 default preset: 0.25; None: off, this dataclass's default and v2.0-v2.2) a revolute decision also needs the hand's measured rotation about the
     fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
     (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
@@ -440,7 +440,7 @@ class RecoveryConfig:
     free one, which way the mechanism actually moved (the new estimate). A free probe ends the
     search at once; otherwise the freest wins (or the old estimate, if none moved)."""
 
-    enabled: bool = False
+    enabled: bool = True
     window: float = 0.6
     """[s] window over which progress is measured."""
     min_progress: float = 0.3
@@ -462,7 +462,7 @@ class RecoveryConfig:
     probe_force: float = 50.0
     """[N] rise of the force (vector change since the probe started) that ends a probe early (capped
     by ``probe_force_fraction`` once the policy is bound to an env)."""
-    probe_force_fraction: float | None = None
+    probe_force_fraction: float | None = 0.5
     """(v2.4 default preset: 0.5; None: off, v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
     or ``for_env``) with a finite force limit F_max (``SafetyConfig.max_force``), ``probe_force``
     becomes min(probe_force, fraction x F_max): 50 N at the standard 100 N (as before), 30 N at 60 N,
@@ -483,7 +483,7 @@ class RecoveryConfig:
     """The first pull of the search before the online loop is free once the hand moved this
     fraction of ``probe_distance`` (any direction across the fingers): a slider grasped at phi to
     its axis follows the pull only by sin(phi), and that motion is along its axis."""
-    probe_at_start: bool = False
+    probe_at_start: bool = True
     """Run the probing search once before the online loop starts (after any unlatching), with the
     pull e0 itself as the first candidate: the online pull then starts along the measured motion
     instead of along e0 (v2.2; not counted in ``max_recoveries``)."""
@@ -518,7 +518,7 @@ class ForceRegulationConfig:
     measured torque (``torque_gain``), each beyond a deadband, so it follows the mechanism's
     constraint instead of loading it (see docs/policy.md)."""
 
-    enabled: bool = False
+    enabled: bool = True
     force_limit: float = 100.0
     """[N] the interaction force limit the policy must respect."""
     slow_fraction: float = 0.35
@@ -532,7 +532,7 @@ class ForceRegulationConfig:
     v += yield_gain (|F| - stop) F/|F| (0: off); bounded by ``max_yield_speed``."""
     max_yield_speed: float = 0.05
     """[m/s] bound on the give-way speed."""
-    lateral_gain: float = 0.0
+    lateral_gain: float = 0.002
     """[m/s per N] lateral compliance (v2.1): the hand also moves along the part of the measured force
     that lies across the pull, v += lateral_gain (|F_lat| - lateral_deadband) F_lat/|F_lat| (0: off).
     A velocity along the estimate and a force-free motion across it: the hand follows the
@@ -542,7 +542,7 @@ class ForceRegulationConfig:
     """[N] lateral force below which the lateral compliance does nothing (sensor bias, noise)."""
     max_lateral_speed: float = 0.05
     """[m/s] bound on the lateral compliance's speed."""
-    torque_gain: float = 0.0
+    torque_gain: float = 0.05
     """[rad/s per N m] rotational compliance (v2.1): the hand also turns about the measured torque,
     omega += torque_gain (|T| - torque_deadband) T/|T| (0: off), so a handle that turns with its
     panel turns the hand with it instead of twisting in the grip."""
@@ -550,7 +550,7 @@ class ForceRegulationConfig:
     """[N m] torque below which the rotational compliance does nothing."""
     max_turn_rate: float = 0.5
     """[rad/s] bound on the rotational compliance's rate."""
-    nyquist_notch: bool = False
+    nyquist_notch: bool = True
     """(v2.3 default preset: on, ``V2_FORCE``; off in this dataclass's default and v2.0-v2.2) the speed factor and the lateral compliance act on the mean of the last two force
     samples, (F(k) + F(k-1)) / 2 (a zero at the Nyquist frequency), instead of F(k). Both are
     integral actions (a force sets a velocity) on a stiff grasp; against a stiff slider contact
@@ -707,50 +707,6 @@ class WallAvoidanceConfig:
             raise ValueError(f"WallAvoidanceConfig.min_lambda must be < 1 (|lambda| < 1), got {self.min_lambda!r}")
 
 
-#: v2 defaults of the sub-configurations (physical units; see the module docstring and docs/policy.md).
-V2_INITIAL = InitialEstimationConfig(probe_time=0.15, settle_time=0.25)
-V2_ONLINE = OnlineEstimationConfig(haptic_rate=2.0, haptic_force_ref=10.0, cutoff_hz=1.0)
-V2_PROFILE = VelocityProfileConfig(rate_init=10.0, rate_regular=10.0)
-V2_SPLITTER = SplitterConfig(mid_range_rate=0.2)
-#: k = 0.1 1/s instead of the thesis's 0.2 (tuning seeds 0-49 of room door, cabinet door and dishwasher:
-#: 148/150 opened against 143/150 at 0.2, 139/150 at 0.35, 136/150 at 0.5, 121/150 with k = 0).
-V2_ANGULAR = AngularPlannerConfig(k=0.1)
-#: v2.1: lateral (0.002 m/s per N) and rotational (0.05 rad/s per N m) compliance on top of the
-#: slow-down and give-way. Tuning seeds episode_seed(7, family, 0..39), c2: 239/240 opened against
-#: 234/240 without them (dishwasher 38 -> 40, room door 39 -> 40, sliding door 39 -> 40, lid 38 ->
-#: 39, cabinet 40 -> 40); median peak |F| 51 -> 24 N on the dishwasher, 27 -> 15 N on the room door.
-#: Lateral alone (0.002): 177/180 on seeds 0..29, the cabinet door lost 3 (the bar twisted in the
-#: grip: a steady 6 N m about the fingers' axis until the pads slipped), hence the rotational term.
-#: v2.2: the give-way (yield_gain 0.005 m/s per N beyond 70 N, v2.0) is off: with the joint-limit
-#: horizon and the search before the first pull it changed nothing on the standard tuning seeds
-#: (episode_seed(7 and 8, family, 0..29), 360/360 either way) and lost Hard sliding doors to a
-#: force oscillation against the Hard wrench delay (base 7: 26/30 with it, 28/30 without).
-#: v2.3: the Nyquist notch on (``nyquist_notch``), with ``MechanismTypeConfig.rotation_ratio`` 0.25
-#: (``V2_MECHANISM_TYPE``). Paired on fresh seeds (never used before) episode_seed(4000 and 5000,
-#: family, 0..49), one run each: standard c2 600/600 both, c4 599/600 -> 600/600 (the default's
-#: failure a cabinet door at 105 N); Hard c2 580 -> 581/600, c4 578 -> 583/600 (7 won, 1 lost);
-#: largest peaks lower (standard c2 cabinet 93 -> 85 N, room door 84 -> 55 N, sliding door 88 -> 70 N).
-V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.0, lateral_gain=0.002, torque_gain=0.05, nyquist_notch=True)
-#: v2.3: a revolute decision also needs the hand to turn with the arc (tuning seeds
-#: episode_seed(10, ...): sliding doors ever typed revolute 12/50 -> 0/50; see V2_FORCE for the
-#: fresh-seed check of v2.3).
-V2_MECHANISM_TYPE = MechanismTypeConfig(enabled=True, rotation_ratio=0.25)
-#: v2.2: eq. 5.46 over a 0.25 s horizon instead of one control step: the joints slow down as they
-#: near a limit. With the printed rows (reach the limit within Delta T) an arm joint ran into its
-#: hard stop at up to 1.8 rad/s while another sat on its limit (joint 5 at 2.897 rad, joint 2 then
-#: -1.59 -> -1.76 rad in two steps): a one-step 283 N spike on the wrist, the room door's remaining
-#: excessive_force failures (tuning seeds base 8: 2 of 30, both joint-limit hits; 30/30 with the
-#: horizon). A 0.05 rad margin as well lost dishwashers to the smaller workspace (1-3 of 30).
-V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
-#: v2.4: the probe's early stop at half the env's force limit (``probe_force_fraction``), 50 N at the
-#: standard and Hard ids' 100 N as before (their results unchanged), 35 N on GentleAnyMechanism-v1 (70 N) and
-#: 30 N with the residual experiment's 60 N (a cap: never above ``probe_force``). 12 of v2.3's 21 Gentle
-#: failures at 60 N ended in the probing search: probes into a slider's rail or a closed dishwasher that reached
-#: the limit before |F| had risen by a fixed 50 N (tuning seeds 20000-20099, ``max_force=60``, c2: 79/100
-#: opened with v2.3, 84/100 with v2.4; docs/policy.md has the fresh-seed check).
-V2_RECOVERY = RecoveryConfig(enabled=True, probe_at_start=True, probe_force_fraction=0.5)
-
-
 @dataclass(frozen=True)
 class ClassicalPolicyConfig:
     """Top-level configuration of the classical pipeline (defaults: the v2 pipeline)."""
@@ -767,18 +723,18 @@ class ClassicalPolicyConfig:
     """[s] start-up period (eq. 2.1's N_start-up = startup_time / dt); None: floor(N_total / 10)."""
     buffer_time: float | None = 1.0
     """[s] EE position buffer of the PCA estimate (L_buff); None: N_start-up iterations (sec. 7.1)."""
-    initial: InitialEstimationConfig = field(default_factory=lambda: V2_INITIAL)
-    online: OnlineEstimationConfig = field(default_factory=lambda: V2_ONLINE)
-    profile: VelocityProfileConfig = field(default_factory=lambda: V2_PROFILE)
-    angular: AngularPlannerConfig = field(default_factory=lambda: V2_ANGULAR)
-    splitter: SplitterConfig = field(default_factory=lambda: V2_SPLITTER)
-    joint_qp: JointQPConfig = field(default_factory=lambda: V2_JOINT_QP)
+    initial: InitialEstimationConfig = field(default_factory=InitialEstimationConfig)
+    online: OnlineEstimationConfig = field(default_factory=OnlineEstimationConfig)
+    profile: VelocityProfileConfig = field(default_factory=VelocityProfileConfig)
+    angular: AngularPlannerConfig = field(default_factory=AngularPlannerConfig)
+    splitter: SplitterConfig = field(default_factory=SplitterConfig)
+    joint_qp: JointQPConfig = field(default_factory=JointQPConfig)
     limits: RobotLimits = field(default_factory=RobotLimits)
-    mechanism_type: MechanismTypeConfig = field(default_factory=lambda: V2_MECHANISM_TYPE)
-    recovery: RecoveryConfig = field(default_factory=lambda: V2_RECOVERY)
-    force: ForceRegulationConfig = field(default_factory=lambda: V2_FORCE)
+    mechanism_type: MechanismTypeConfig = field(default_factory=MechanismTypeConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    force: ForceRegulationConfig = field(default_factory=ForceRegulationConfig)
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
-    unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))
+    unlatch: UnlatchConfig = field(default_factory=UnlatchConfig)
     walls: WallAvoidanceConfig = field(default_factory=WallAvoidanceConfig)
 
     def __post_init__(self) -> None:
@@ -837,14 +793,29 @@ class ClassicalPolicyConfig:
         N_total 1100 (600 for lid and dishwasher), N_start-up = N_total / 10 = L_buff, alpha 0.1,
         m 0.5, f_c = f0 = 1/(50 dt), v1 0.025, v2 0.1 m/s, alpha_init = alpha_regular = 0.5,
         t0 = floor(T_init / 3), k 0.2, c1 = c2 = 1, beta 0.5, lambda rate 0.1, R_lim 0.1, N_p 32,
-        e0 = [0, 0, -1] (initial estimation off), none of the v2 modules. gamma (eq. 5.13) is not
-        printed for the simulation: 0.01 per iteration (see ``SplitterConfig.gamma``)."""
+        e0 = [0, 0, -1] (initial estimation off; if turned on: N_m = 3 iterations, no settling).
+        gamma (eq. 5.13) is not printed for the simulation: 0.01 per iteration (see ``SplitterConfig.gamma``).
+
+        Off: the v2 modules that change the pull (unlatching, the search before the first pull and
+        blocked-pull recovery, force regulation and compliance, mechanism typing, the force-proportional
+        haptic step, the joint-limit horizon). Kept on, because they only act where the thesis's
+        pipeline has no answer: the sensor-fault safe stop (``SensorFaultConfig``: non-finite,
+        saturated or frozen readings) and wall avoidance in the split (``WallAvoidanceConfig``:
+        only once walls are known; without any the split is the thesis's). Also kept: the
+        initial estimation's ``force_reference="max_end"`` (the printed "start" weights are all 0
+        with a compensated wrench) and the buffer's ``buffer_epsilon``."""
         return cls(
             control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
-            initial=InitialEstimationConfig(), online=OnlineEstimationConfig(), profile=VelocityProfileConfig(),
-            angular=AngularPlannerConfig(), splitter=SplitterConfig(), joint_qp=JointQPConfig(),
-            mechanism_type=MechanismTypeConfig(enabled=False),
-            recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False), unlatch=UnlatchConfig(),
+            initial=InitialEstimationConfig(probe_steps=3, probe_time=None, settle_time=0.0),
+            online=OnlineEstimationConfig(alpha=0.1, haptic_rate=None, haptic_force_ref=0.0, cutoff_hz=None),
+            profile=VelocityProfileConfig(alpha_init=0.5, alpha_regular=0.5, rate_init=None, rate_regular=None),
+            angular=AngularPlannerConfig(k=0.2),
+            splitter=SplitterConfig(gamma=0.01, mid_range_rate=None),
+            joint_qp=JointQPConfig(limit_horizon=None),
+            mechanism_type=MechanismTypeConfig(enabled=False, rotation_ratio=None),
+            recovery=RecoveryConfig(enabled=False, probe_at_start=False, probe_force_fraction=None),
+            force=ForceRegulationConfig(enabled=False, lateral_gain=0.0, torque_gain=0.0, nyquist_notch=False),
+            unlatch=UnlatchConfig(enabled=False),
         )
 
     @classmethod
@@ -887,7 +858,7 @@ class ClassicalPolicyConfig:
             base,
             control_dt=0.05,
             n_total=500,
-            initial=InitialEstimationConfig(enabled=True, probe_speed=0.005, probe_steps=3),
+            initial=replace(base.initial, enabled=True, probe_speed=0.005),
             profile=replace(base.profile, v1=0.005, v2=0.01),
             splitter=replace(base.splitter, gamma=0.5),
         )

@@ -14,13 +14,13 @@ from door_gym.env import FAILURE_REASONS, DoorEnv
 from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms import FAMILIES, add_mechanism, nominal_params
 from policies import ClassicalPolicy
-from policies.config import V2_FORCE, ClassicalPolicyConfig, UnlatchConfig
+from policies.config import ClassicalPolicyConfig, ForceRegulationConfig, UnlatchConfig
 
 #: the shipped pipeline without its unlatching phase and compliance terms: the slam below scales the
 #: pull, not a x30 turn of the hand on a bar or a x30 reaction to the force (those only lose the
 #: grasp, whatever the limits)
 PULL_ONLY = ClassicalPolicyConfig(unlatch=UnlatchConfig(enabled=False),
-                                  force=dataclasses.replace(V2_FORCE, lateral_gain=0.0, torque_gain=0.0))
+                                  force=ForceRegulationConfig(lateral_gain=0.0, torque_gain=0.0))
 
 
 def _minus_z_ee_world(env):

@@ -5,7 +5,7 @@ from policies.config import JointQPConfig, RobotLimits
 from policies.joint_qp import JointVelocityQP, JointVelocitySLSQP, box_bounds
 
 LIMITS = RobotLimits()
-CFG = JointQPConfig()
+CFG = JointQPConfig(limit_horizon=None)  # eq. 5.46 as printed
 DT = 0.05
 TOL = 1e-6
 Q_MIN, Q_MAX = np.asarray(LIMITS.q_min), np.asarray(LIMITS.q_max)
@@ -78,7 +78,7 @@ def test_crossed_bounds_are_relaxed_and_reported():
     assert lower[3] == upper[3] == pytest.approx(-A_MAX[3] * DT)  # back toward the range at max decel
     assert lower[0] == upper[0] == V_MAX[0]
     assert np.all(lower <= upper)
-    res = JointVelocityQP(JointQPConfig(use_torque_limits=False), LIMITS, DT).solve(
+    res = JointVelocityQP(JointQPConfig(use_torque_limits=False, limit_horizon=None), LIMITS, DT).solve(
         np.eye(6, 7), np.zeros(6), q, qdot, np.zeros(7)
     )
     assert res.status == "solved_relaxed" and res.relaxed_joints == (0, 3)
@@ -148,7 +148,7 @@ def test_box_qp_meets_the_kkt_conditions_and_matches_piqp():
 
     rng = np.random.default_rng(11)
     qa = JointVelocityQP(CFG, LIMITS, DT)
-    qp = JointVelocityQP(JointQPConfig(solver="piqp"), LIMITS, DT)
+    qp = JointVelocityQP(JointQPConfig(solver="piqp", limit_horizon=None), LIMITS, DT)
     n_active = n_exact = 0
     for trial in range(300):
         J, v, q, qdot, bias = random_instance(rng)

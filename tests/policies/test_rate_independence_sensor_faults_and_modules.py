@@ -332,7 +332,7 @@ def test_lateral_and_rotational_compliance_formulas():
     assert cfg.turn_rate([0.3, 0.0, 0.0]) is None
     np.testing.assert_allclose(cfg.turn_rate([0.0, -6.5, 0.0]), [0.0, -0.05 * 6.0, 0.0])
     np.testing.assert_allclose(np.linalg.norm(cfg.turn_rate([40.0, 0.0, 30.0])), 0.5)
-    off = ForceRegulationConfig(enabled=True)
+    off = ForceRegulationConfig(enabled=True, lateral_gain=0.0, torque_gain=0.0)
     assert off.lateral_velocity([0.0, 50.0, 0.0], e) is None and off.turn_rate([0.0, 5.0, 0.0]) is None
     for field_name in ("lateral_gain", "lateral_deadband", "torque_gain", "torque_deadband"):
         with pytest.raises(ValueError, match=field_name):

@@ -78,8 +78,8 @@ def _numpy_joint_problem(qp, J, v, q, qdot, bias):
     return out
 
 
-@pytest.mark.parametrize("config", [JointQPConfig(), JointQPConfig(use_acceleration_limits=False),
-                                    JointQPConfig(use_torque_limits=False)])
+@pytest.mark.parametrize("config", [JointQPConfig(limit_horizon=None), JointQPConfig(limit_horizon=None, use_acceleration_limits=False),
+                                    JointQPConfig(limit_horizon=None, use_torque_limits=False)])
 def test_joint_qp_float_path_is_the_numpy_build(config):
     qp = JointVelocityQP(config, LIMITS, DT)
     rng = np.random.default_rng(0)
