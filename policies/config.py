@@ -408,12 +408,6 @@ class MechanismTypeConfig:
     fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
     (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
     grasp slipping does not turn the hand). See docs/policy.md."""
-    hinge_feedforward: bool = False
-    """Once revolute, add the panel's own rotation rate |v| / R about the fitted hinge axis to the
-    angular velocity of eq. 5.6 (feed-forward; eq. 5.6 stays the feedback). Off: measured on the
-    tuning seeds 0-49 of room door, cabinet door and dishwasher it opened 142/150 against 143/150
-    without it (it trades excessive_force failures for truncated ones)."""
-
     def __post_init__(self) -> None:
         _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance",
                   "radius_consistency", "residual_ratio")
@@ -527,11 +521,6 @@ class ForceRegulationConfig:
     """Fraction of ``force_limit`` at which the pull speed reaches ``min_factor``."""
     min_factor: float = 0.0
     """Smallest speed factor."""
-    yield_gain: float = 0.0
-    """[m/s per N] beyond the stop force the hand also gives way along the measured force,
-    v += yield_gain (|F| - stop) F/|F| (0: off); bounded by ``max_yield_speed``."""
-    max_yield_speed: float = 0.05
-    """[m/s] bound on the give-way speed."""
     lateral_gain: float = 0.002
     """[m/s per N] lateral compliance (v2.1): the hand also moves along the part of the measured force
     that lies across the pull, v += lateral_gain (|F_lat| - lateral_deadband) F_lat/|F_lat| (0: off).
@@ -557,7 +546,7 @@ class ForceRegulationConfig:
     their loop gain passes 2 and the force grows in a period-2 oscillation (see docs/policy.md)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_yield_speed", "max_lateral_speed",
+        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_lateral_speed",
                   "max_turn_rate")
         for name in ("torque_gain", "torque_deadband"):
             v = getattr(self, name)
@@ -570,55 +559,8 @@ class ForceRegulationConfig:
         if not self.slow_fraction < self.stop_fraction <= 1.0:
             raise ValueError("ForceRegulationConfig needs slow_fraction < stop_fraction <= 1")
         _in_closed_unit(self, "min_factor")
-        if not (self.yield_gain >= 0 and math.isfinite(self.yield_gain)):
-            raise ValueError(f"ForceRegulationConfig.yield_gain must be a finite number >= 0, got {self.yield_gain!r}")
         if not isinstance(self.nyquist_notch, bool):
             raise ValueError(f"ForceRegulationConfig.nyquist_notch must be a bool, got {self.nyquist_notch!r}")
-
-    def yield_velocity(self, force_ee) -> np.ndarray | None:
-        """The give-way velocity (3,) [m/s] in the force's frame, or None below the stop force."""
-        fx, fy, fz = (float(v) for v in force_ee)
-        n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        excess = n - self.stop_fraction * self.force_limit
-        if self.yield_gain <= 0.0 or excess <= 0.0:
-            return None
-        speed = min(self.max_yield_speed, self.yield_gain * excess)
-        return np.array([fx, fy, fz]) * (speed / n)
-
-    def lateral_velocity(self, force_ee, e_ee) -> np.ndarray | None:
-        """The lateral-compliance velocity (3,) [m/s] in the frame of force and estimate (unit e),
-        or None when off or below the deadband."""
-        if self.lateral_gain <= 0.0:
-            return None
-        fx, fy, fz = (float(v) for v in force_ee)
-        ex, ey, ez = (float(v) for v in e_ee)
-        along = fx * ex + fy * ey + fz * ez
-        lx, ly, lz = fx - along * ex, fy - along * ey, fz - along * ez
-        n = math.sqrt(lx * lx + ly * ly + lz * lz)
-        excess = n - self.lateral_deadband
-        if excess <= 0.0:
-            return None
-        speed = min(self.max_lateral_speed, self.lateral_gain * excess)
-        return np.array([lx, ly, lz]) * (speed / n)
-
-    def turn_rate(self, torque_ee) -> np.ndarray | None:
-        """The rotational-compliance angular velocity (3,) [rad/s] in the torque's frame, or None
-        when off or below the deadband."""
-        if self.torque_gain <= 0.0:
-            return None
-        tx, ty, tz = (float(v) for v in torque_ee)
-        n = math.sqrt(tx * tx + ty * ty + tz * tz)
-        excess = n - self.torque_deadband
-        if excess <= 0.0:
-            return None
-        rate = min(self.max_turn_rate, self.torque_gain * excess)
-        return np.array([tx, ty, tz]) * (rate / n)
-
-    def factor(self, force_norm: float) -> float:
-        slow, stop = self.slow_fraction * self.force_limit, self.stop_fraction * self.force_limit
-        f = (stop - force_norm) / (stop - slow)
-        return max(self.min_factor, min(1.0, f))
-
 
 @dataclass(frozen=True)
 class SensorFaultConfig:

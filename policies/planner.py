@@ -6,7 +6,7 @@ mixing and angular planner on) -> "done" (after N_total online iterations: zero 
 v2 adds "recovery" (:mod:`policies.recovery`: a blocked pull is backed off and the free axis
 probed, base fixed; afterwards the online loop restarts its start-up from the new estimate), the
 mechanism-type gate of the angular planner (:mod:`policies.mechanism_type`) and the force
-regulation of the pull speed (:class:`policies.config.ForceRegulationConfig`).
+regulation of the pull speed and the compliance (:mod:`policies.force_regulation`).
 
 Per online iteration k: e_EE = estimator (Algorithm 2); |v|(k) (eq. 5.2);
 v_des = |v| R_base_ee e_EE; omega_EE (eq. 5.6, after start-up); split v_des (sec. 5.3);
@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import force_regulation
 from ._records import make
 from .angular import plan_angular_velocity
 from .config import ClassicalPolicyConfig
@@ -127,7 +128,6 @@ class WholeBodyPlanner:
         self.recovery = BlockedPullRecovery(cfg.recovery, cfg.control_dt)
         self.unlatcher = HandleUnlatcher(cfg.unlatch, cfg.control_dt)
         self._typing = cfg.mechanism_type.enabled
-        self._hinge_feedforward = cfg.mechanism_type.enabled and cfg.mechanism_type.hinge_feedforward
         self._force = cfg.force if cfg.force.enabled else None
         self._n_total = cfg.total_iterations
         self._n_startup = cfg.n_startup
@@ -248,15 +248,12 @@ class WholeBodyPlanner:
                     force_reg = 0.5 * (f_now + self._force_prev)
                 self._force_prev = f_now
             fx, fy, fz = np.asarray(force_reg, dtype=float).tolist()
-            factor = self._force.factor(math.sqrt(fx * fx + fy * fy + fz * fz))
+            factor = force_regulation.speed_factor(self._force, math.sqrt(fx * fx + fy * fy + fz * fz))
             speed *= factor
         e_base = R_base_ee @ e
         v_des = speed * e_base
         if self._force is not None:
-            give = self._force.yield_velocity(m.force_ee)
-            if give is not None:  # beyond the stop force: give way along the force
-                v_des = v_des + R_base_ee @ give
-            lateral = self._force.lateral_velocity(force_reg, e)
+            lateral = force_regulation.lateral_velocity(self._force, force_reg, e)
             if lateral is not None:  # follow the mechanism across the pull (lateral compliance)
                 v_des = v_des + R_base_ee @ lateral
         timings["profile"] = clock() - t
@@ -272,17 +269,10 @@ class WholeBodyPlanner:
             kind = self.classifier.kind
         if phase == "regular" and (not self._typing or kind == "revolute"):
             omega_ee = plan_angular_velocity(e, self.config.angular)
-            clf = self.classifier
-            if self._hinge_feedforward and kind == "revolute" and clf.axis_world is not None:
-                # v2: the handle turns with the panel at |v| / R about the hinge axis; eq. 5.6's
-                # feedback alone (k = 0.2 1/s) lets the hand trail a door turning at ~0.12 rad/s
-                # by ~30 deg, which twists the bar in the grip until a pad lets go
-                w = (speed / clf.radius) * (np.asarray(m.R_world_ee, dtype=float).T @ clf.axis_world)
-                omega_ee = omega_ee + w
         else:
             omega_ee = np.zeros(3)
         if self._force is not None and m.torque_ee is not None:
-            turn = self._force.turn_rate(m.torque_ee)
+            turn = force_regulation.turn_rate(self._force, m.torque_ee)
             if turn is not None:  # let the handle turn the hand (rotational compliance)
                 omega_ee = omega_ee + turn
         if recovery.config.enabled:

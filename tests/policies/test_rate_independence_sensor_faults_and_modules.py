@@ -9,6 +9,7 @@ import pytest
 
 import door_gym
 from policies import ClassicalPolicy
+from policies import force_regulation as FR
 from policies.config import ClassicalPolicyConfig, MechanismTypeConfig, RecoveryConfig
 from policies.mechanism_type import MechanismTypeClassifier, fit_circle
 from policies.recovery import BlockedPullRecovery
@@ -318,29 +319,6 @@ def test_recovery_measures_the_opening_from_the_episode_start():
     assert results[False] < 0.5  # the pull-start reference keeps the old (blocked) estimate
 
 
-def test_lateral_and_rotational_compliance_formulas():
-    from policies.config import ForceRegulationConfig
-
-    cfg = ForceRegulationConfig(enabled=True, lateral_gain=0.002, lateral_deadband=5.0, max_lateral_speed=0.05,
-                                torque_gain=0.05, torque_deadband=0.5, max_turn_rate=0.5)
-    e = np.array([0.0, 0.0, -1.0])
-    assert cfg.lateral_velocity([0.0, 0.0, 80.0], e) is None  # along the pull: the slow-down's job
-    assert cfg.lateral_velocity([3.0, 0.0, 50.0], e) is None  # within the deadband
-    v = cfg.lateral_velocity([0.0, 25.0, 40.0], e)
-    np.testing.assert_allclose(v, [0.0, 0.002 * 20.0, 0.0])  # along the lateral force, (25 - 5) N x gain
-    np.testing.assert_allclose(cfg.lateral_velocity([500.0, 0.0, 0.0], e), [0.05, 0.0, 0.0])  # capped
-    assert cfg.turn_rate([0.3, 0.0, 0.0]) is None
-    np.testing.assert_allclose(cfg.turn_rate([0.0, -6.5, 0.0]), [0.0, -0.05 * 6.0, 0.0])
-    np.testing.assert_allclose(np.linalg.norm(cfg.turn_rate([40.0, 0.0, 30.0])), 0.5)
-    off = ForceRegulationConfig(enabled=True, lateral_gain=0.0, torque_gain=0.0)
-    assert off.lateral_velocity([0.0, 50.0, 0.0], e) is None and off.turn_rate([0.0, 5.0, 0.0]) is None
-    for field_name in ("lateral_gain", "lateral_deadband", "torque_gain", "torque_deadband"):
-        with pytest.raises(ValueError, match=field_name):
-            ForceRegulationConfig(**{field_name: -1.0})
-        with pytest.raises(ValueError, match=field_name):
-            ForceRegulationConfig(**{field_name: float("nan")})
-
-
 def test_lateral_compliance_bounds_the_force_across_a_misaimed_pull():
     """Pulling 30 deg off a free slider's axis: the arm's spring across the constraint loads up
     without bound; with the lateral compliance the hand follows the constraint and the force
@@ -355,7 +333,7 @@ def test_lateral_compliance_bounds_the_force_across_a_misaimed_pull():
         force = np.zeros(3)
         for _ in range(60):  # 3 s at 0.05 s
             v = 0.05 * e
-            lat = cfg.lateral_velocity(force, e) if compliant else None
+            lat = FR.lateral_velocity(cfg, force, e) if compliant else None
             force = world.step(v if lat is None else v + lat, 0.05)
         peaks[compliant] = float(np.linalg.norm(force - (force @ e) * e))
     assert peaks[False] > 60.0
