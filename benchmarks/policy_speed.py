@@ -6,7 +6,7 @@ Usage: ``python -m benchmarks.policy_speed [--families room_door,drawer] [--seed
 1. Records the observations of a few real door_gym episodes (default: RoomDoor and Drawer, seeds
    0-2) driven by the c2 policy.
 2. Replays them through fresh policies, c1-c4, the previous release's pipeline for c2/c4
-   (``ClassicalPolicyConfig.v2_2()``) and the reference (``reference=True``: scipy SLSQP for both
+   (``experiments.policy_releases.presets.v2_2()``) and the reference (``reference=True``: scipy SLSQP for both
    optimizations) for c2/c3/c4, interleaved, ``--repeats`` times: every ``predict`` is
    timed (it includes the robot-model update, obs -> planner input, the planner and the action
    scaling), and the per-module times come from ``diagnostics["timings"]``.
@@ -30,7 +30,7 @@ import numpy as np
 THESIS_MS = {"c2": 2.43, "c3": 7.90}
 MODULES = ("estimation", "profile", "angular", "splitter", "joint_qp", "total")
 #: (controller, variant): "" the default, "ref" the SLSQP reference, "v2.2" the previous release's
-#: pipeline (``ClassicalPolicyConfig.v2_2()``: timed in the same run, so its ratio to the default
+#: pipeline (``experiments.policy_releases.presets.v2_2()``: timed in the same run, so its ratio to the default
 #: holds on a noisy host where absolute times do not)
 CONFIGS = (("c1", ""), ("c2", ""), ("c3", ""), ("c4", ""), ("c2", "v2.2"), ("c4", "v2.2"), ("c2", "ref"), ("c3", "ref"),
            ("c4", "ref"))
@@ -90,15 +90,15 @@ def load_previous(rev: str) -> str:
 
 
 def _policy(controller: str, variant: str):
+    from experiments.policy_releases.presets import v2_2
     from policies.classical import ClassicalPolicy
-    from policies.config import ClassicalPolicyConfig
 
     if variant.startswith("rev:"):
         import importlib
 
         return importlib.import_module(f"{PREVIOUS_PACKAGE}.classical").ClassicalPolicy(controller=controller)
     if variant == "v2.2":
-        return ClassicalPolicy(config=ClassicalPolicyConfig.v2_2(), controller=controller)
+        return ClassicalPolicy(config=v2_2(), controller=controller)
     return ClassicalPolicy(controller=controller, reference=variant == "ref")
 
 
@@ -183,7 +183,7 @@ def markdown(summary: dict[str, dict], meta: dict) -> str:
         "",
         "predict = one `ClassicalPolicy.predict` (robot-model update, planner input, planner, action scaling); "
         "planner total = `WholeBodyPlanner.step`; predict / v2.2's = this median over the previous release's "
-        "(`ClassicalPolicyConfig.v2_2()`, replaying the same observations in the same run). The thesis column is the per-iteration time the thesis "
+        "(`experiments.policy_releases.presets.v2_2()`, replaying the same observations in the same run). The thesis column is the per-iteration time the thesis "
         "reports for the LCQP (c2) and the QCCO (c3).",
     ]
     return "\n".join(lines) + "\n"

@@ -774,24 +774,6 @@ class ClassicalPolicyConfig:
         return replace(base, online=replace(base.online, cutoff_hz=1.0 / (20.0 * base.control_dt)))
 
     @classmethod
-    def v2_3(cls) -> "ClassicalPolicyConfig":
-        """The previous release's default (policy v2.3), for paired comparisons with v2.4: the probes'
-        early stop at a fixed ``probe_force`` (50 N) whatever the env's force limit."""
-        base = cls()
-        return replace(base, recovery=replace(base.recovery, probe_force_fraction=None))
-
-    @classmethod
-    def v2_2(cls) -> "ClassicalPolicyConfig":
-        """The default of policy v2.2, for paired comparisons with v2.3: v2.3's preset (:meth:`v2_3`)
-        without the Nyquist notch and the rotation ratio, piqp for c2's LCQP and for the joint QP,
-        clarabel for c4's SOCP."""
-        base = cls.v2_3()
-        return replace(base, force=replace(base.force, nyquist_notch=False),
-                       mechanism_type=replace(base.mechanism_type, rotation_ratio=None),
-                       joint_qp=replace(base.joint_qp, solver="piqp"),
-                       splitter=replace(base.splitter, lcqp_backend="piqp", socp_backend="clarabel"))
-
-    @classmethod
     def real_robot(cls) -> "ClassicalPolicyConfig":
         """Preset of the real-robot experiments (ch. 8): dt 0.05 s, N_total 500, v1 0.005,
         v2 0.01 m/s, gamma 0.5, initial estimation on with N_m = 3, V = 0.005 m/s."""

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import door_gym
+from experiments.policy_releases.presets import v2_2, v2_3
 from policies import ClassicalPolicy
 from policies import force_regulation as FR
 from policies.config import ClassicalPolicyConfig, MechanismTypeConfig, RecoveryConfig
@@ -368,7 +369,7 @@ def test_start_probe_sets_the_estimate_before_the_first_pull():
 
 def _v22(config: ClassicalPolicyConfig) -> ClassicalPolicyConfig:
     """``config`` with v2.3's changes undone (Nyquist notch off, no rotation_ratio, piqp for both
-    QPs): v2.2 (``ClassicalPolicyConfig.v2_2()`` is this of ``v2_3()``)."""
+    QPs): v2.2 (``experiments.policy_releases.presets.v2_2()`` is this of ``v2_3()``)."""
     return dataclasses.replace(config, force=dataclasses.replace(config.force, nyquist_notch=False),
                                mechanism_type=dataclasses.replace(config.mechanism_type, rotation_ratio=None),
                                joint_qp=dataclasses.replace(config.joint_qp, solver="piqp"),
@@ -382,7 +383,7 @@ def test_v23_and_later_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
     assert cfg.splitter.socp_backend == "exact"
     thesis = ClassicalPolicyConfig.thesis()
     assert not thesis.force.enabled and not thesis.mechanism_type.enabled
-    assert ClassicalPolicyConfig.v2_2() == _v22(ClassicalPolicyConfig.v2_3())
+    assert v2_2() == _v22(v2_3())
 
 
 def test_v24_binds_the_probe_force_to_the_env_force_limit():
@@ -394,7 +395,7 @@ def test_v24_binds_the_probe_force_to_the_env_force_limit():
 
     cfg = ClassicalPolicyConfig()
     assert cfg.recovery.probe_force_fraction == 0.5
-    assert ClassicalPolicyConfig.v2_3() == dataclasses.replace(
+    assert v2_3() == dataclasses.replace(
         cfg, recovery=dataclasses.replace(cfg.recovery, probe_force_fraction=None))
     for env_id, kwargs, v24, v23 in (("door_gym/AnyMechanism-v1", {}, 50.0, 50.0),
                                      ("door_gym/HardAnyMechanism-v1", {}, 50.0, 50.0),
@@ -402,7 +403,7 @@ def test_v24_binds_the_probe_force_to_the_env_force_limit():
         env = gym.make(env_id, **kwargs)
         assert ClassicalPolicy.for_env(env).config.recovery.probe_force == pytest.approx(v24)
         assert ClassicalPolicy(ClassicalPolicyConfig(), env=env).config.recovery.probe_force == pytest.approx(v24)
-        assert ClassicalPolicy.for_env(env, ClassicalPolicyConfig.v2_3()).config.recovery.probe_force == v23
+        assert ClassicalPolicy.for_env(env, v2_3()).config.recovery.probe_force == v23
         # the planner's recovery uses the bound value
         assert ClassicalPolicy.for_env(env)._planners[0].recovery.config.probe_force == pytest.approx(v24)
         env.close()
@@ -502,7 +503,7 @@ def test_v24_probe_stops_before_a_60n_limit_on_a_stiff_rail():
     early stop at 30 N the search finds the axis and the lid is opening by step 60 (peak ~37 N)."""
     env = gym.make("door_gym/GentleAnyMechanism-v1", max_force=60.0)
     out = {}
-    for name, cfg in (("v2.3", ClassicalPolicyConfig.v2_3()), ("v2.4", ClassicalPolicyConfig())):
+    for name, cfg in (("v2.3", v2_3()), ("v2.4", ClassicalPolicyConfig())):
         policy = ClassicalPolicy.for_env(env, cfg)
         obs, info = env.reset(seed=20007)
         policy.reset()
