@@ -330,7 +330,7 @@ def _bind_to_env(config: ClassicalPolicyConfig, env: Any, adopt_dt: bool) -> Cla
     if dt is None:
         raise ValueError(f"env has no control period 'dt' (got {type(base).__name__})")
     if adopt_dt:
-        config = dataclasses.replace(config, control_dt=float(dt))
+        config = config.at_control_dt(float(dt))  # the preset's time base decides what stays
     elif abs(float(dt) - config.control_dt) > 1e-9:
         raise ValueError(f"the policy's control_dt ({config.control_dt} s) does not match the env's dt ({dt} s); "
                          f"use ClassicalPolicy.for_env(env, config) or set control_dt={dt}")

@@ -1,32 +1,41 @@
 """Configuration of the classical whole-body door-opening pipeline (Maljkovic, ETH 2021).
 
-One frozen dataclass per concern, with the thesis's nominal values (sec. 7.1 for the
-simulation study, ch. 8 for the real robot) as defaults. Bad values raise ``ValueError``
-naming the offending field.
+One frozen dataclass per concern; its field defaults are the default policy (v2.4), so
+``ClassicalPolicyConfig()`` and e.g. ``RecoveryConfig()`` say what the shipped pipeline does. Bad
+values raise ``ValueError`` naming the offending field. The control laws live in their modules
+(``policies.force_regulation``, ``policies.velocity_profile``, ...); these classes are data.
 
 Presets
 -------
 * ``ClassicalPolicyConfig()`` (the default, v2): every time constant in physical units (seconds,
   Hz, rad/s), so the behaviour does not depend on the control period, plus the v2 modules the
-  thesis does not have: a force-proportional haptic step, mechanism-type awareness (the angular
-  planner only on revolute mechanisms), blocked-pull recovery by probing, force regulation and
-  sensor-fault safe stops. docs/policy.md gives the measurement behind each deviation.
-* ``ClassicalPolicyConfig.thesis(control_dt)``: the values printed in sec. 7.1, with their
-  per-iteration meaning (the study runs it at the thesis's 1/240 s); none of the v2 modules.
+  thesis does not have: unlatching, the probing search before the first pull and blocked-pull
+  recovery, force regulation with lateral and rotational compliance, a force-proportional haptic
+  step, mechanism-type awareness (the angular planner only on revolute mechanisms), the joint-limit
+  horizon, sensor-fault safe stops and wall avoidance. docs/policy.md gives the measurement behind
+  each deviation.
+* ``ClassicalPolicyConfig.thesis(control_dt)``: the values printed in sec. 7.1 (the study runs it at
+  the thesis's 1/240 s), converted to physical units at ``control_dt``; the v2 modules off except
+  sensor faults and walls (see its docstring).
 * ``ClassicalPolicyConfig.real_robot()``: ch. 8.
 * ``ClassicalPolicyConfig.tuned()``: the v0 tuned preset (thesis values, f_c = 1/(20 dt)).
+* Previous releases (v2.3, v2.2) for comparisons: ``experiments/policy_releases`` (not the library).
 
-Time base
----------
-The sub-configurations' own defaults are the thesis's printed values with their per-iteration
-meaning: iteration counts (``n_total``, ``probe_steps``) and per-iteration rates (``alpha_init``,
-``alpha_regular`` of eq. 5.2, the haptic step ``alpha`` of eq. 4.3, ``gamma`` of eq. 5.13), and the
-cut-off ``f0 = 1 / (50 control_dt)`` relative to the sampling rate. The thesis tuned them for
-its 240 Hz loop; at 20 Hz the same numbers mean a ~12x slower estimator in physical time.
-Each has a physical-unit twin (``duration``, ``startup_time``, ``buffer_time``,
-``probe_time``, ``rate_init``/``rate_regular``, ``haptic_rate``, ``mid_range_rate``, ``cutoff_hz``);
-when the twin is set (not None) it wins, and the per-iteration value is derived from it and the
-control period in :meth:`ClassicalPolicyConfig.per_iteration` (one place).
+Units
+-----
+One unit per parameter, physical: the thesis's per-iteration numbers are rates here
+(``haptic_rate`` for eq. 4.3's alpha, ``rate_init``/``rate_regular`` for eq. 5.2's alpha_init and
+alpha_regular, ``mid_range_rate`` for eq. 5.13's gamma, ``probe_time`` for N_m, ``cutoff_hz`` for
+f_c). The per-iteration value is computed where it is used, from the control period:
+``OnlineEstimationConfig.haptic_step(dt)``, ``SplitterConfig.gamma(dt)``,
+``InitialEstimationConfig.probe_steps(dt)``, ``policies.velocity_profile.VelocityProfile``.
+``thesis(control_dt)`` converts the printed numbers with :func:`per_second`, exactly (rate * dt
+is the printed float). The thesis tuned them for its 240 Hz loop; at 20 Hz the same per-iteration
+numbers mean a ~12x slower estimator in physical time.
+
+The online loop's length and start-up keep the thesis's rule as an option: ``duration``,
+``startup_time``, ``buffer_time`` [s], or (None) ``n_total`` iterations with N_start-up =
+floor(N_total / 10) = L_buff (eq. 2.1, sec. 7.1) as ``thesis()`` uses it.
 """
 
 from __future__ import annotations
@@ -48,6 +57,20 @@ def _positive(obj: object, *names: str) -> None:
         value = getattr(obj, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{type(obj).__name__}.{name} must be a finite number > 0, got {value!r}")
+
+
+def per_second(per_iteration: float, control_dt: float) -> float:
+    """The rate [1/s] whose per-iteration value at ``control_dt`` is ``per_iteration`` *exactly*:
+    ``per_second(a, dt) * dt == a`` in floating point (the nearest float to a / dt, nudged by an ulp
+    where the product would round off), so a preset given per iteration (the thesis's) runs with
+    the printed number itself."""
+    rate = per_iteration / control_dt
+    for _ in range(4):
+        product = rate * control_dt
+        if product == per_iteration:
+            return rate
+        rate = math.nextafter(rate, math.inf if product < per_iteration else -math.inf)
+    raise ValueError(f"no rate gives {per_iteration!r} per iteration at control_dt={control_dt!r}")
 
 
 def _in_closed_unit(obj: object, *names: str) -> None:
@@ -77,13 +100,12 @@ class InitialEstimationConfig:
     """N_y, odd number of grid points on [-1, 1] along y_EE (eq. 3.1)."""
     probe_speed: float = 0.005
     """V [m/s], speed of each probing movement (ch. 8: 0.005)."""
-    probe_steps: int = 3
-    """N_m [iterations], length of each forth and each back movement (ch. 8: 3 at 0.05 s)."""
-    probe_time: float | None = 0.15
-    """[s] length of each forth and back movement; None: ``probe_steps`` iterations (thesis)."""
+    probe_time: float = 0.15
+    """[s] length of each forth and each back movement: N_m = probe_time / dt iterations
+    (:meth:`probe_steps`; ch. 8: N_m = 3 at 0.05 s, i.e. 0.15 s)."""
     settle_time: float = 0.25
     """[s] wait (zero command) before each probe's |F_start| is read, so the previous probe's
-    back-movement transient has decayed (thesis: none; v2 default 0.25 s)."""
+    back-movement transient has decayed (thesis: none)."""
     force_reference: str = "max_end"
     """Reference of the weights (eq. 3.3): "start" = |F_start| as printed in the thesis; "max_end" =
     the largest |F_end| over all probes (our default: a compensated wrench reads ~0 N at rest, which
@@ -94,84 +116,74 @@ class InitialEstimationConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 3 or value % 2 == 0:
                 raise ValueError(f"InitialEstimationConfig.{name} must be an odd int >= 3, got {value!r}")
-        _positive(self, "probe_speed")
-        if self.probe_time is not None:
-            _positive(self, "probe_time")
+        _positive(self, "probe_speed", "probe_time")
         if not (isinstance(self.settle_time, (int, float)) and self.settle_time >= 0):
             raise ValueError(f"InitialEstimationConfig.settle_time must be >= 0, got {self.settle_time!r}")
         if self.force_reference not in ("start", "max_end"):
             raise ValueError(f"InitialEstimationConfig.force_reference must be 'start' or 'max_end', got {self.force_reference!r}")
-        if not isinstance(self.probe_steps, int) or self.probe_steps < 1:
-            raise ValueError(f"InitialEstimationConfig.probe_steps must be an int >= 1, got {self.probe_steps!r}")
+
+    def probe_steps(self, control_dt: float) -> int:
+        """N_m [iterations] of Algorithm 1 at the control period: round(probe_time / dt), at least 1."""
+        return max(1, int(round(self.probe_time / control_dt)))
 
 
 @dataclass(frozen=True)
 class OnlineEstimationConfig:
     """Online direction estimation, ch. 4 (Algorithm 2)."""
 
-    alpha: float = 0.1
-    """alpha [-], haptic update step per iteration (eq. 4.3; sec. 7.1: 0.1)."""
-    haptic_rate: float | None = 2.0
-    """[rad/s] haptic step per second (alpha = haptic_rate * dt); None: ``alpha`` per iteration."""
+    haptic_rate: float = 2.0
+    """[rad/s] haptic update step per second: eq. 4.3's alpha = haptic_rate * dt per iteration
+    (:meth:`haptic_step`; sec. 7.1: alpha 0.1 at 1/240 s, i.e. 24 rad/s)."""
     haptic_force_ref: float = 10.0
     """F_ref [N]: with > 0 the haptic step is proportional to the lateral force,
     alpha_k = alpha * min(1, |P F| / F_ref), instead of eq. 4.3's unit step (0: thesis)."""
     mixing: float = 0.5
     """m [-], weight of the haptic estimate against the PCA one (eq. 4.19; sec. 7.1: 0.5)."""
-    cutoff_hz: float | None = 1.0
-    """f_c [Hz] of the 2nd-order Butterworth filter; None means f0 = 1/(50 dt) (sec. 7.1)."""
+    cutoff_hz: float = 1.0
+    """f_c [Hz] of the 2nd-order Butterworth filter (sec. 7.1: f0 = 1/(50 dt), 4.8 Hz at 1/240 s)."""
     buffer_epsilon: float = 1e-4
     """epsilon [m], minimum EE displacement to log a new buffer point (eq. 4.5). Not given by
     the thesis; 0.1 mm is below one step at the slowest profile speed (0.005 m/s * 0.05 s)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "alpha")
-        if self.haptic_rate is not None:
-            _positive(self, "haptic_rate")
+        _positive(self, "haptic_rate")
         if not (isinstance(self.haptic_force_ref, (int, float)) and self.haptic_force_ref >= 0):
             raise ValueError(f"OnlineEstimationConfig.haptic_force_ref must be >= 0, got {self.haptic_force_ref!r}")
         _in_closed_unit(self, "mixing")
-        if self.cutoff_hz is not None:
-            _positive(self, "cutoff_hz")
-        _positive(self, "cutoff_scale")
+        _positive(self, "cutoff_hz", "cutoff_scale")
         if not (self.buffer_epsilon >= 0):
             raise ValueError(f"OnlineEstimationConfig.buffer_epsilon must be >= 0, got {self.buffer_epsilon!r}")
 
     cutoff_scale: float = 1.0
-    """f_c = cutoff_scale * (``cutoff_hz`` or f0); the thesis's sweep of sec. 7.1.4 uses 0.5, 1, 1.5."""
+    """The filter runs at cutoff_scale * ``cutoff_hz``; the thesis's sweep of sec. 7.1.4 uses 0.5, 1, 1.5."""
 
-    def cutoff(self, control_dt: float) -> float:
-        """f_c [Hz]: ``cutoff_scale`` x (``cutoff_hz`` or the nominal f0 = 1 / (50 control_dt), sec. 7.1)."""
-        base = self.cutoff_hz if self.cutoff_hz is not None else 1.0 / (50.0 * control_dt)
-        return self.cutoff_scale * base
+    @property
+    def cutoff(self) -> float:
+        """f_c [Hz] the filter runs at: ``cutoff_scale`` x ``cutoff_hz``."""
+        return self.cutoff_scale * self.cutoff_hz
+
+    def haptic_step(self, control_dt: float) -> float:
+        """alpha [-] of eq. 4.3, the haptic step per iteration: haptic_rate * dt."""
+        return self.haptic_rate * control_dt
 
 
 @dataclass(frozen=True)
 class VelocityProfileConfig:
-    """Linear speed profile |v|(t), eq. 5.2-5.4, t in iterations."""
+    """Linear speed profile |v|(t), eq. 5.2-5.4 (``policies.velocity_profile``; t in iterations there,
+    the arctan rates per iteration = the rates below x dt, t0 = floor(T_init / 3) as in sec. 7.1)."""
 
     v1: float = 0.025
     """v1 [m/s], start-up speed (sec. 7.1: 0.025; ch. 8: 0.005)."""
     v2: float = 0.1
     """v2 [m/s], regular speed, limit for t -> inf (sec. 7.1: 0.1; ch. 8: 0.01)."""
-    alpha_init: float = 0.5
-    """alpha_init [1/iteration], shape of the start-up arctan segment."""
-    alpha_regular: float = 0.5
-    """alpha_regular [1/iteration], shape of the regular arctan segment."""
-    t0: int | None = None
-    """t0 [iterations], switch point; None means floor(T_init / 3) with T_init = N_start-up."""
-    rate_init: float | None = 10.0
-    """[1/s] alpha_init per second (alpha_init = rate_init * dt); None: ``alpha_init`` per iteration."""
-    rate_regular: float | None = 10.0
-    """[1/s] alpha_regular per second; None: ``alpha_regular`` per iteration."""
+    rate_init: float = 10.0
+    """[1/s] shape of the start-up arctan segment: eq. 5.2's alpha_init = rate_init * dt per
+    iteration (sec. 7.1: 0.5 at 1/240 s, i.e. 120 1/s)."""
+    rate_regular: float = 10.0
+    """[1/s] shape of the regular arctan segment: alpha_regular = rate_regular * dt (sec. 7.1: 0.5)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "v1", "v2", "alpha_init", "alpha_regular")
-        for name in ("rate_init", "rate_regular"):
-            if getattr(self, name) is not None:
-                _positive(self, name)
-        if self.t0 is not None and (not isinstance(self.t0, int) or self.t0 < 0):
-            raise ValueError(f"VelocityProfileConfig.t0 must be None or an int >= 0, got {self.t0!r}")
+        _positive(self, "v1", "v2", "rate_init", "rate_regular")
 
 
 @dataclass(frozen=True)
@@ -179,7 +191,9 @@ class AngularPlannerConfig:
     """Angular velocity planner, eq. 5.5-5.6."""
 
     k: float = 0.1
-    """k [1/s] (rad/s of omega per rad of misalignment), gain of eq. 5.6 (sec. 7.1: 0.2)."""
+    """k [1/s] (rad/s of omega per rad of misalignment), gain of eq. 5.6 (sec. 7.1: 0.2). 0.1: tuning
+    seeds 0-49 of room door, cabinet door and dishwasher opened 148/150 against 143/150 at 0.2,
+    139/150 at 0.35, 136/150 at 0.5, 121/150 with k = 0."""
     theta_des: float = 0.0
     """theta_des [rad], desired residual angle between z_EE and -n (eq. 5.5: 0)."""
 
@@ -254,15 +268,13 @@ class SplitterConfig:
     """alpha [1/m] of eq. 5.9 (sec. 7.1: 0.1)."""
     n_polygon: int = 32
     """N_p, sides of the polygon circumscribing the disk of eq. 5.15 (eq. 5.35-5.38)."""
-    gamma: float = 0.01
-    """gamma [-] of eq. 5.13, fraction of the way to mid-range per iteration. The thesis used
-    0.5 on the real robot (ch. 8). At 0.05 s, 0.5 asks for 10 rad/s per rad of offset, which
-    saturates qdot_max for any offset > 0.22 rad and makes J qdot_mid ~1 m/s, dwarfing
-    |v| <= 0.1 m/s, so Delta always sits on the beta |v| bound. 0.01 is a 5 s time constant
-    (dt / gamma): 0.2 rad/s per rad of offset, of the order of the task speed."""
-
-    mid_range_rate: float | None = 0.2
-    """[1/s] gamma per second (gamma = mid_range_rate * dt, eq. 5.13); None: ``gamma`` per iteration."""
+    mid_range_rate: float = 0.2
+    """[1/s] the joints' pull toward mid-range: eq. 5.13's gamma (fraction of the way per iteration)
+    = min(1, mid_range_rate * dt) (:meth:`gamma`). The thesis used gamma 0.5 on the real robot
+    (ch. 8; 10 1/s at 0.05 s): that asks for 10 rad/s per rad of offset, which saturates qdot_max
+    for any offset > 0.22 rad and makes J qdot_mid ~1 m/s, dwarfing |v| <= 0.1 m/s, so Delta always
+    sits on the beta |v| bound. 0.2 1/s is a 5 s time constant: 0.2 rad/s per rad of offset, of the
+    order of the task speed (the ``thesis()`` preset's 0.01 per iteration)."""
     lcqp_backend: str = "projection"
     """How c2's LCQP (eq. 5.30-5.39) is solved: "projection" (v2.3 default; its G is isotropic, so
     the minimizer is the closed-form projection of G^-1 a onto the polygon) or "piqp" (the QP
@@ -274,8 +286,7 @@ class SplitterConfig:
     clarabel where not certified) or "clarabel" (the conic solver, v1-v2.2)."""
 
     def __post_init__(self) -> None:
-        if self.mid_range_rate is not None:
-            _positive(self, "mid_range_rate")
+        _positive(self, "mid_range_rate")
         if self.socp_backend not in ("exact", "clarabel"):
             raise ValueError(f"SplitterConfig.socp_backend must be 'exact' or 'clarabel', got {self.socp_backend!r}")
         if self.lcqp_backend not in ("projection", "piqp"):
@@ -287,8 +298,10 @@ class SplitterConfig:
             raise ValueError(f"SplitterConfig.r_lim must be >= 0, got {self.r_lim!r}")
         if not isinstance(self.n_polygon, int) or self.n_polygon < 3:
             raise ValueError(f"SplitterConfig.n_polygon must be an int >= 3, got {self.n_polygon!r}")
-        if not (0.0 < self.gamma <= 1.0):
-            raise ValueError(f"SplitterConfig.gamma must lie in (0, 1], got {self.gamma!r}")
+
+    def gamma(self, control_dt: float) -> float:
+        """gamma [-] of eq. 5.13 per iteration: min(1, mid_range_rate * dt)."""
+        return min(1.0, self.mid_range_rate * control_dt)
 
 
 # The Panda's gains and limits come from door_gym's robot description (one source; door_gym.model.panda).
@@ -316,7 +329,10 @@ class JointQPConfig:
     limit_horizon: float | None = 0.25
     """[s] eq. 5.46 with this time in place of Delta T, (q_min + margin - q) / T: a joint
     approaches its limit at most at (distance / T), slowing down as it nears it, instead of
-    reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T."""
+    reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T.
+    0.25 s (v2.2): with the printed rows an arm joint ran into its hard stop at up to 1.8 rad/s (a
+    one-step 283 N spike on the wrist, the room door's remaining excessive_force failures: tuning
+    seeds base 8, 2 of 30; 30/30 with the horizon)."""
     solver: str = "active_set"
     """How the QP is solved: "active_set" (v2.3 default: Kp dt + Kd is diagonal, so each torque row
     is an interval on one joint and the QP is box-constrained; ``policies.joint_qp.solve_box_qp``,
@@ -404,7 +420,7 @@ class MechanismTypeConfig:
     gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
     the grip), then no longer turns the angular planner on (see docs/policy.md)."""
     rotation_ratio: float | None = 0.25
-    """(v2.3 default preset: 0.25; None: off, this dataclass's default and v2.0-v2.2) a revolute decision also needs the hand's measured rotation about the
+    """(v2.3; None: off, as v2.0-v2.2) a revolute decision also needs the hand's measured rotation about the
     fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
     (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
     grasp slipping does not turn the hand). See docs/policy.md."""
@@ -457,7 +473,7 @@ class RecoveryConfig:
     """[N] rise of the force (vector change since the probe started) that ends a probe early (capped
     by ``probe_force_fraction`` once the policy is bound to an env)."""
     probe_force_fraction: float | None = 0.5
-    """(v2.4 default preset: 0.5; None: off, v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
+    """(v2.4; None: off, as v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
     or ``for_env``) with a finite force limit F_max (``SafetyConfig.max_force``), ``probe_force``
     becomes min(probe_force, fraction x F_max): 50 N at the standard 100 N (as before), 30 N at 60 N,
     still 50 N above 100 N; an unbound policy keeps ``probe_force``. A fixed 50 N let a probe into a
@@ -510,7 +526,15 @@ class ForceRegulationConfig:
     removes a lateral force. v2.1 adds compliance across the pull: the hand moves along the
     measured force's component across the estimate (``lateral_gain``) and turns about the
     measured torque (``torque_gain``), each beyond a deadband, so it follows the mechanism's
-    constraint instead of loading it (see docs/policy.md)."""
+    constraint instead of loading it (see docs/policy.md).
+
+    v2.1 compliance: tuning seeds episode_seed(7, family, 0..39), c2: 239/240 opened against 234/240
+    without it; median peak |F| 51 -> 24 N on the dishwasher, 27 -> 15 N on the room door. The lateral
+    term alone lost 3 of 30 cabinet doors (the bar twisted in the grip), hence the rotational term.
+    v2.2 removed v2.0's give-way along the force beyond the stop force (it changed nothing on the
+    standard seeds and lost Hard sliding doors to a force oscillation). v2.3: the Nyquist notch, paired
+    on fresh seeds episode_seed(4000/5000, family, 0..49): standard c4 599 -> 600/600, Hard c2 580 ->
+    581/600, c4 578 -> 583/600, largest peaks lower."""
 
     enabled: bool = True
     force_limit: float = 100.0
@@ -540,7 +564,7 @@ class ForceRegulationConfig:
     max_turn_rate: float = 0.5
     """[rad/s] bound on the rotational compliance's rate."""
     nyquist_notch: bool = True
-    """(v2.3 default preset: on, ``V2_FORCE``; off in this dataclass's default and v2.0-v2.2) the speed factor and the lateral compliance act on the mean of the last two force
+    """(v2.3; off in v2.0-v2.2) the speed factor and the lateral compliance act on the mean of the last two force
     samples, (F(k) + F(k-1)) / 2 (a zero at the Nyquist frequency), instead of F(k). Both are
     integral actions (a force sets a velocity) on a stiff grasp; against a stiff slider contact
     their loop gain passes 2 and the force grows in a period-2 oscillation (see docs/policy.md)."""
@@ -651,7 +675,7 @@ class WallAvoidanceConfig:
 
 @dataclass(frozen=True)
 class ClassicalPolicyConfig:
-    """Top-level configuration of the classical pipeline (defaults: the v2 pipeline)."""
+    """Top-level configuration of the classical pipeline; the defaults are the default policy (v2.4)."""
 
     control_dt: float = 0.05
     """Delta T [s], control period (ch. 8 real robot; the PyBullet study used 1/240). Must match
@@ -678,19 +702,45 @@ class ClassicalPolicyConfig:
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
     unlatch: UnlatchConfig = field(default_factory=UnlatchConfig)
     walls: WallAvoidanceConfig = field(default_factory=WallAvoidanceConfig)
+    time_base: str = "physical"
+    """What a change of control period (:meth:`at_control_dt`, ``ClassicalPolicy.for_env`` adopting
+    the env's period) keeps: ``"physical"`` (the default) the rates [1/s], times [s] and f_c [Hz];
+    ``"iteration"`` (``thesis()`` and the presets built on it: the algorithm as printed, defined in
+    iterations) their per-iteration values, N_m, alpha, alpha_init, alpha_regular, gamma and f_c dt."""
 
     def __post_init__(self) -> None:
         _positive(self, "control_dt")
+        if self.time_base not in ("physical", "iteration"):
+            raise ValueError(f"ClassicalPolicyConfig.time_base must be 'physical' or 'iteration', got {self.time_base!r}")
         if not isinstance(self.n_total, int) or self.n_total < 10:
             raise ValueError(f"ClassicalPolicyConfig.n_total must be an int >= 10, got {self.n_total!r}")
         for name in ("duration", "startup_time", "buffer_time"):
             if getattr(self, name) is not None:
                 _positive(self, name)
-        cutoff = self.online.cutoff(self.control_dt)
+        cutoff = self.online.cutoff
         if cutoff >= 0.5 / self.control_dt:
             raise ValueError(
                 f"OnlineEstimationConfig.cutoff_hz must be below Nyquist 1/(2 control_dt), got {cutoff!r}"
             )
+
+    def at_control_dt(self, control_dt: float) -> "ClassicalPolicyConfig":
+        """The configuration at another control period, by ``time_base``: physical rates stay, or
+        (``"iteration"``) the per-iteration values stay, converted exactly (:func:`per_second`)."""
+        old, dt = self.control_dt, float(control_dt)
+        if self.time_base == "physical" or dt == old:
+            return replace(self, control_dt=dt)
+        ini, onl, pro, spl = self.initial, self.online, self.profile, self.splitter
+        samples_per_cycle = 1.0 / (onl.cutoff_hz * old)  # f_c = 1 / (N dt): thesis N = 50, tuned N = 20
+        n = round(samples_per_cycle)
+        cutoff = 1.0 / (n * dt) if abs(samples_per_cycle - n) < 1e-6 * n else onl.cutoff_hz * old / dt
+        return replace(
+            self, control_dt=dt,
+            initial=replace(ini, probe_time=ini.probe_steps(old) * dt),
+            online=replace(onl, haptic_rate=per_second(onl.haptic_step(old), dt), cutoff_hz=cutoff),
+            profile=replace(pro, rate_init=per_second(pro.rate_init * old, dt),
+                            rate_regular=per_second(pro.rate_regular * old, dt)),
+            splitter=replace(spl, mid_range_rate=per_second(spl.gamma(old), dt)),
+        )
 
     def _iterations(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.control_dt)))
@@ -712,23 +762,6 @@ class ClassicalPolicyConfig:
         """L_buff [points]: buffer_time / dt, or N_start-up (sec. 7.1)."""
         return self._iterations(self.buffer_time) if self.buffer_time is not None else self.n_startup
 
-    def per_iteration(self) -> "ClassicalPolicyConfig":
-        """The same configuration with every physical-unit twin turned into its per-iteration value
-        at ``control_dt`` (and the twin cleared): what the thesis's per-iteration equations use."""
-        dt = self.control_dt
-        ini, onl, pro, spl = self.initial, self.online, self.profile, self.splitter
-        if ini.probe_time is not None:
-            ini = replace(ini, probe_steps=self._iterations(ini.probe_time), probe_time=None)
-        if onl.haptic_rate is not None:
-            onl = replace(onl, alpha=onl.haptic_rate * dt, haptic_rate=None)
-        if pro.rate_init is not None:
-            pro = replace(pro, alpha_init=pro.rate_init * dt, rate_init=None)
-        if pro.rate_regular is not None:
-            pro = replace(pro, alpha_regular=pro.rate_regular * dt, rate_regular=None)
-        if spl.mid_range_rate is not None:
-            spl = replace(spl, gamma=min(1.0, spl.mid_range_rate * dt), mid_range_rate=None)
-        return replace(self, initial=ini, online=onl, profile=pro, splitter=spl)
-
     @classmethod
     def thesis(cls, control_dt: float = 1.0 / 240.0, n_total: int = 1100) -> "ClassicalPolicyConfig":
         """The values printed in sec. 7.1, per iteration, at the thesis's 1/240 s by default:
@@ -748,11 +781,13 @@ class ClassicalPolicyConfig:
         with a compensated wrench) and the buffer's ``buffer_epsilon``."""
         return cls(
             control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
-            initial=InitialEstimationConfig(probe_steps=3, probe_time=None, settle_time=0.0),
-            online=OnlineEstimationConfig(alpha=0.1, haptic_rate=None, haptic_force_ref=0.0, cutoff_hz=None),
-            profile=VelocityProfileConfig(alpha_init=0.5, alpha_regular=0.5, rate_init=None, rate_regular=None),
+            time_base="iteration",
+            initial=InitialEstimationConfig(probe_time=3 * control_dt, settle_time=0.0),
+            online=OnlineEstimationConfig(haptic_rate=per_second(0.1, control_dt), haptic_force_ref=0.0,
+                                          cutoff_hz=1.0 / (50.0 * control_dt)),
+            profile=VelocityProfileConfig(rate_init=per_second(0.5, control_dt), rate_regular=per_second(0.5, control_dt)),
             angular=AngularPlannerConfig(k=0.2),
-            splitter=SplitterConfig(gamma=0.01, mid_range_rate=None),
+            splitter=SplitterConfig(mid_range_rate=per_second(0.01, control_dt)),
             joint_qp=JointQPConfig(limit_horizon=None),
             mechanism_type=MechanismTypeConfig(enabled=False, rotation_ratio=None),
             recovery=RecoveryConfig(enabled=False, probe_at_start=False, probe_force_fraction=None),
@@ -784,5 +819,5 @@ class ClassicalPolicyConfig:
             n_total=500,
             initial=replace(base.initial, enabled=True, probe_speed=0.005),
             profile=replace(base.profile, v1=0.005, v2=0.01),
-            splitter=replace(base.splitter, gamma=0.5),
+            splitter=replace(base.splitter, mid_range_rate=per_second(0.5, base.control_dt)),
         )

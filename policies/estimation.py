@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack as _lapack
@@ -137,9 +137,9 @@ class InitialDirectionProber:
     movement returns ``done`` and d_init (eqs. 3.3-3.8). Total motion: 2 N_m N_d steps."""
 
     def __init__(self, config: InitialEstimationConfig, control_dt: float = 0.05) -> None:
-        if config.probe_time is not None:  # physical twin of probe_steps
-            config = replace(config, probe_steps=max(1, int(round(config.probe_time / control_dt))), probe_time=None)
         self.config = config
+        #: N_m [iterations] of each forth and each back movement (``probe_time`` / dt)
+        self.probe_steps = config.probe_steps(control_dt)
         #: zero-command steps before each probe (``settle_time``; thesis: 0)
         self.settle_steps = int(round(config.settle_time / control_dt))
         self.candidates = candidate_directions(config.n_x, config.n_y)
@@ -154,7 +154,7 @@ class InitialDirectionProber:
 
     @property
     def total_motion_steps(self) -> int:
-        return (2 * self.config.probe_steps + self.settle_steps) * len(self.candidates)
+        return (2 * self.probe_steps + self.settle_steps) * len(self.candidates)
 
     @property
     def done(self) -> bool:
@@ -164,7 +164,7 @@ class InitialDirectionProber:
         """force_norm [N] = |force_ee| now; gravity_dir_ee (3,) gravity axis in the EE frame."""
         if self._result is not None:
             return ProberOutput(np.zeros(3), True, self._result.copy())
-        n_m, n_s = self.config.probe_steps, self.settle_steps
+        n_m, n_s = self.probe_steps, self.settle_steps
         index, within = divmod(self._calls, 2 * n_m + n_s)
         if within < n_s and index < len(self.candidates):  # settle: the last back-movement's transient decays
             self._calls += 1
@@ -290,9 +290,8 @@ class OnlineDirectionEstimator:
                  buffer_length: int | None = None) -> None:
         self.config = config
         self.n_startup = int(n_startup)
-        self.filter = ButterworthFilter(config.cutoff(control_dt), control_dt)
-        # alpha per iteration: the config's, or its physical twin haptic_rate * dt
-        self._alpha = config.haptic_rate * control_dt if config.haptic_rate is not None else config.alpha
+        self.filter = ButterworthFilter(config.cutoff, control_dt)
+        self._alpha = config.haptic_step(control_dt)  # eq. 4.3's alpha per iteration
         self._force_ref = float(config.haptic_force_ref)
         length = self.n_startup if buffer_length is None else int(buffer_length)
         self.buffer: deque[np.ndarray] = deque(maxlen=max(2, length))

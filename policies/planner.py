@@ -117,10 +117,10 @@ class WholeBodyPlanner:
     def __init__(self, config: ClassicalPolicyConfig | None = None, reference: bool = False) -> None:
         self.config = config if config is not None else ClassicalPolicyConfig()
         self.reference = reference
-        cfg = self.config.per_iteration()  # physical-unit parameters -> per-iteration, once
+        cfg = self.config
         self.prober = InitialDirectionProber(cfg.initial, cfg.control_dt)
         self.estimator = OnlineDirectionEstimator(cfg.online, cfg.control_dt, cfg.n_startup, cfg.buffer_length)
-        self.profile = VelocityProfile(cfg.profile, cfg.n_startup)
+        self.profile = VelocityProfile(cfg.profile, cfg.n_startup, cfg.control_dt)
         self.splitter = make_splitter(cfg, reference=reference)
         qp_class = JointVelocitySLSQP if reference else JointVelocityQP
         self.joint_qp = qp_class(cfg.joint_qp, cfg.limits, cfg.control_dt)

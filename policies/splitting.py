@@ -209,6 +209,7 @@ class VelocitySplitter:
         self.config = config
         self.limits = limits
         self.control_dt = float(control_dt)
+        self._gamma = config.gamma(self.control_dt)  # eq. 5.13's gamma per iteration
         self.q_mid = limits.q_mid
         self.qdot_max = np.asarray(limits.qdot_max, dtype=float)
         self._q_mid_list = np.asarray(self.q_mid, dtype=float).tolist()
@@ -295,7 +296,7 @@ class VelocitySplitter:
         q_l = np.asarray(q, dtype=float).tolist()
         if len(q_l) != len(self._q_mid_list):
             raise ValueError(f"q must have {len(self._q_mid_list)} values, got {len(q_l)}")
-        qdot_mid = _mid_range_list(self._q_mid_list, q_l, self.control_dt, cfg.gamma, self._qdot_min_list,
+        qdot_mid = _mid_range_list(self._q_mid_list, q_l, self.control_dt, self._gamma, self._qdot_min_list,
                                    self._qdot_max_list)  # eq. 5.12-5.13
         mid_x, mid_y = (np.asarray(J_lin_base, dtype=float) @ np.array(qdot_mid))[:2].tolist()  # = lam * hat v_mid (eq. 5.16)
         lam_safe = lam if abs(lam) >= LAMBDA_EPS else (LAMBDA_EPS if lam >= 0 else -LAMBDA_EPS)

@@ -200,7 +200,7 @@ def test_policy_spec_overrides_and_dedupe_key():
                        c1c2_ratio=2.0).classical_config()
     assert cfg.splitter.controller == "c3" and cfg.online.mixing == 0.25 and cfg.splitter.beta == 0.75
     assert cfg.splitter.c1 == pytest.approx(2.0 * cfg.splitter.c2)
-    assert cfg.online.cutoff(cfg.control_dt) == pytest.approx(1.5 / (50 * cfg.control_dt))
+    assert cfg.online.cutoff == pytest.approx(1.5 / (50 * cfg.control_dt))
     with pytest.raises(ValueError):
         E.PolicySpec(controller="c9")
 

@@ -1,36 +1,103 @@
 import dataclasses
+import math
 
 import pytest
 
 from policies.config import (
+    AngularPlannerConfig,
     ClassicalPolicyConfig,
+    ForceRegulationConfig,
     InitialEstimationConfig,
     JointQPConfig,
+    MechanismTypeConfig,
     OnlineEstimationConfig,
     RecoveryConfig,
     RobotLimits,
+    SensorFaultConfig,
     SplitterConfig,
+    UnlatchConfig,
     VelocityProfileConfig,
+    WallAvoidanceConfig,
+    per_second,
 )
+from policies.velocity_profile import VelocityProfile
+
+THESIS_DT = 1.0 / 240.0
 
 
-def test_thesis_preset_matches_the_printed_nominal_values():
+def test_sub_configuration_defaults_are_the_default_policy():
+    """Each dataclass's own defaults say what ``ClassicalPolicyConfig()`` does (no overlays)."""
+    cfg = ClassicalPolicyConfig()
+    for f in dataclasses.fields(ClassicalPolicyConfig):
+        value = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(value):
+            assert value == type(value)(), f.name
+    assert RecoveryConfig().enabled is True and RecoveryConfig().probe_at_start is True
+    assert RecoveryConfig().probe_force_fraction == 0.5  # v2.4
+    assert UnlatchConfig().enabled is True
+    force = ForceRegulationConfig()
+    assert force.enabled and force.nyquist_notch and (force.lateral_gain, force.torque_gain) == (0.002, 0.05)
+    assert MechanismTypeConfig().enabled and MechanismTypeConfig().rotation_ratio == 0.25
+    assert JointQPConfig().limit_horizon == 0.25
+    assert AngularPlannerConfig().k == 0.1
+    assert OnlineEstimationConfig().haptic_force_ref == 10.0
+    assert SensorFaultConfig().enabled and WallAvoidanceConfig().enabled
+    assert not InitialEstimationConfig().enabled  # e0 = [0, 0, -1], as sec. 7.1
+
+
+def test_default_preset_is_in_physical_units():
+    """The default's rates at 0.05 s are the thesis's per-iteration numbers (why they were chosen),
+    and at another period the same physical rates."""
+    cfg = ClassicalPolicyConfig()
+    assert cfg.online.haptic_step(0.05) == 0.1 and cfg.splitter.gamma(0.05) == pytest.approx(0.01)
+    assert cfg.initial.probe_steps(0.05) == 3
+    assert VelocityProfile(cfg.profile, 20, 0.05).alpha_init == 0.5
+    assert cfg.online.cutoff == 1.0  # Hz, not a fraction of the sampling rate
+    for dt in (0.05, 0.02, 0.01, THESIS_DT):
+        at = dataclasses.replace(cfg, control_dt=dt)
+        assert at.total_iterations * dt == pytest.approx(at.duration, abs=dt)
+        assert at.n_startup * dt == pytest.approx(at.startup_time, abs=dt)
+        assert at.online.haptic_step(dt) / dt == pytest.approx(2.0)
+        assert at.initial.probe_steps(dt) == max(1, round(0.15 / dt))
+
+
+def test_thesis_preset_is_the_printed_sec_7_1_values_at_1_240_s():
     cfg = ClassicalPolicyConfig.thesis()
-    assert cfg.control_dt == pytest.approx(1 / 240) and cfg.n_total == 1100 and cfg.total_iterations == 1100
+    dt = cfg.control_dt
+    assert dt == THESIS_DT and cfg.n_total == 1100 and cfg.total_iterations == 1100
     assert cfg.n_startup == 110 and cfg.buffer_length == 110  # eq. 2.1: floor(N_total / 10); L_buff = N_start-up
-    assert not (cfg.mechanism_type.enabled or cfg.recovery.enabled or cfg.force.enabled)
-    assert cfg.angular.k == 0.2  # eq. 5.6's gain as printed (the v2 default uses 0.1)
-    assert cfg.per_iteration() == cfg  # nothing physical to convert
-    cfg = ClassicalPolicyConfig.thesis(control_dt=0.05, n_total=400)
-    assert cfg.control_dt == 0.05 and cfg.n_total == 400
-    assert cfg.n_startup == 40
-    assert (cfg.online.alpha, cfg.online.mixing) == (0.1, 0.5)
-    assert cfg.online.cutoff(cfg.control_dt) == pytest.approx(1 / (50 * 0.05))  # f0, sec. 7.1
+    # the per-iteration numbers as printed, exactly (the pipeline uses these floats)
+    assert cfg.online.haptic_step(dt) == 0.1  # alpha, eq. 4.3
+    profile = VelocityProfile(cfg.profile, cfg.n_startup, dt)
+    assert (profile.alpha_init, profile.alpha_regular, profile.t0) == (0.5, 0.5, 110 // 3)  # eq. 5.2
+    assert cfg.splitter.gamma(dt) == 0.01  # eq. 5.13 (not printed for the simulation)
+    assert cfg.initial.probe_steps(dt) == 3 and cfg.initial.settle_time == 0.0  # N_m (if turned on)
+    assert cfg.online.cutoff == 1.0 / (50.0 * dt)  # f_c = f0
+    assert (cfg.online.mixing, cfg.online.haptic_force_ref) == (0.5, 0.0)
     assert (cfg.profile.v1, cfg.profile.v2) == (0.025, 0.1)
+    assert cfg.angular.k == 0.2
     s = cfg.splitter
     assert (s.controller, s.c1, s.c2, s.beta, s.r_lim, s.lambda_rate, s.n_polygon) == ("c2", 1, 1, 0.5, 0.1, 0.1, 32)
-    assert cfg.joint_qp.kp[0] == 600 and cfg.joint_qp.kd[-1] == 10  # eq. 5.52
+    assert cfg.joint_qp.kp[0] == 600 and cfg.joint_qp.kd[-1] == 10 and cfg.joint_qp.limit_horizon is None  # eq. 5.46, 5.52
     assert not cfg.initial.enabled
+    # the v2 modules that change the pull are off; the safety nets stay on (see thesis()'s docstring)
+    assert not (cfg.mechanism_type.enabled or cfg.recovery.enabled or cfg.force.enabled or cfg.unlatch.enabled)
+    assert cfg.sensors.enabled and cfg.walls.enabled
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.02, 0.01, THESIS_DT, 1.0 / 60.0])
+def test_thesis_at_another_period_keeps_the_per_iteration_numbers(dt):
+    cfg = ClassicalPolicyConfig.thesis(control_dt=dt, n_total=400)
+    assert cfg.n_startup == 40
+    assert cfg.online.haptic_step(dt) == 0.1 and cfg.splitter.gamma(dt) == 0.01
+    assert VelocityProfile(cfg.profile, 40, dt).alpha_init == 0.5 and cfg.initial.probe_steps(dt) == 3
+    assert cfg.online.cutoff == pytest.approx(1 / (50 * dt))
+
+
+def test_per_second_is_exact():
+    for dt in (0.05, 0.025, 0.02, 0.01, THESIS_DT, 1.0 / 60.0, 0.003):
+        for a in (0.1, 0.5, 0.01, 0.3):
+            assert per_second(a, dt) * dt == a
 
 
 def test_n_startup_floors():
@@ -38,26 +105,19 @@ def test_n_startup_floors():
     assert ClassicalPolicyConfig.thesis(n_total=99).n_startup == 9
 
 
-@pytest.mark.parametrize("dt", [0.05, 0.02, 0.01, 1 / 240])
-def test_default_preset_is_in_physical_units(dt):
-    cfg = dataclasses.replace(ClassicalPolicyConfig(), control_dt=dt)
-    assert cfg.total_iterations * dt == pytest.approx(cfg.duration, abs=dt)
-    assert cfg.n_startup * dt == pytest.approx(cfg.startup_time, abs=dt)
-    assert cfg.online.cutoff(dt) == cfg.online.cutoff_hz  # Hz, not a fraction of the sampling rate
-    it = cfg.per_iteration()
-    assert it.online.alpha == pytest.approx(cfg.online.haptic_rate * dt) and it.online.haptic_rate is None
-    assert it.profile.alpha_init == pytest.approx(cfg.profile.rate_init * dt)
-    assert it.splitter.gamma == pytest.approx(cfg.splitter.mid_range_rate * dt)
-    assert it.initial.probe_steps == max(1, round(cfg.initial.probe_time / dt))
-    assert cfg.mechanism_type.enabled and cfg.recovery.enabled and cfg.force.enabled and cfg.sensors.enabled
+def test_tuned_preset():
+    cfg = ClassicalPolicyConfig.tuned()
+    assert cfg.control_dt == 0.05 and cfg.online.cutoff == 1.0  # 1 / (20 dt)
+    assert cfg.online.haptic_step(0.05) == 0.1 and cfg.angular.k == 0.2
 
 
 def test_real_robot_preset():
     cfg = ClassicalPolicyConfig.real_robot()
     assert cfg.control_dt == 0.05 and cfg.n_total == 500
     assert (cfg.profile.v1, cfg.profile.v2) == (0.005, 0.01)
-    assert cfg.initial.enabled and cfg.initial.probe_steps == 3 and cfg.initial.probe_speed == 0.005
-    assert cfg.splitter.gamma == 0.5
+    assert cfg.initial.enabled and cfg.initial.probe_steps(0.05) == 3 and cfg.initial.probe_speed == 0.005
+    assert cfg.initial.settle_time == 0.0
+    assert cfg.splitter.gamma(0.05) == 0.5
 
 
 def test_q_mid():
@@ -69,31 +129,44 @@ def test_q_mid():
     "factory, field",
     [
         (lambda: InitialEstimationConfig(n_x=4), "n_x"),
-        (lambda: InitialEstimationConfig(probe_steps=0), "probe_steps"),
+        (lambda: InitialEstimationConfig(probe_time=0.0), "probe_time"),
+        (lambda: InitialEstimationConfig(settle_time=-1.0), "settle_time"),
+        (lambda: InitialEstimationConfig(force_reference="end"), "force_reference"),
         (lambda: OnlineEstimationConfig(mixing=1.5), "mixing"),
-        (lambda: OnlineEstimationConfig(alpha=-1), "alpha"),
+        (lambda: OnlineEstimationConfig(haptic_rate=0.0), "haptic_rate"),
+        (lambda: OnlineEstimationConfig(haptic_rate=math.inf), "haptic_rate"),
+        (lambda: OnlineEstimationConfig(haptic_force_ref=-1.0), "haptic_force_ref"),
+        (lambda: OnlineEstimationConfig(cutoff_hz=0.0), "cutoff_hz"),
         (lambda: VelocityProfileConfig(v2=0), "v2"),
+        (lambda: VelocityProfileConfig(rate_init=0.0), "rate_init"),
+        (lambda: VelocityProfileConfig(rate_regular=-1.0), "rate_regular"),
+        (lambda: AngularPlannerConfig(k=-0.1), "k"),
         (lambda: SplitterConfig(controller="c9"), "controller"),
         (lambda: SplitterConfig(n_polygon=2), "n_polygon"),
-        (lambda: SplitterConfig(gamma=0), "gamma"),
+        (lambda: SplitterConfig(mid_range_rate=-1.0), "mid_range_rate"),
+        (lambda: SplitterConfig(lcqp_backend="osqp"), "lcqp_backend"),
         (lambda: JointQPConfig(kp=(1.0,) * 6), "kp"),
         (lambda: JointQPConfig(regularization=0), "regularization"),
-        (lambda: RobotLimits(qdot_max=(-1.0,) * 7), "qdot_max"),
-        (lambda: ClassicalPolicyConfig(control_dt=0), "control_dt"),
-        (lambda: ClassicalPolicyConfig(online=OnlineEstimationConfig(cutoff_hz=100.0)), "cutoff_hz"),
-        (lambda: ClassicalPolicyConfig(duration=-1.0), "duration"),
-        (lambda: OnlineEstimationConfig(haptic_force_ref=-1.0), "haptic_force_ref"),
-        (lambda: OnlineEstimationConfig(haptic_rate=0.0), "haptic_rate"),
-        (lambda: VelocityProfileConfig(rate_init=0.0), "rate_init"),
-        (lambda: SplitterConfig(mid_range_rate=-1.0), "mid_range_rate"),
-        (lambda: InitialEstimationConfig(settle_time=-1.0), "settle_time"),
         (lambda: JointQPConfig(limit_margin=0.5), "limit_margin"),
         (lambda: JointQPConfig(limit_horizon=0.0), "limit_horizon"),
+        (lambda: JointQPConfig(solver="osqp"), "solver"),
+        (lambda: RobotLimits(qdot_max=(-1.0,) * 7), "qdot_max"),
+        (lambda: MechanismTypeConfig(window_points=3), "window_points"),
+        (lambda: MechanismTypeConfig(rotation_ratio=0.0), "rotation_ratio"),
         (lambda: RecoveryConfig(start_free_ratio=0.0), "start_free_ratio"),
         (lambda: RecoveryConfig(probe_at_start=1), "probe_at_start"),
         (lambda: RecoveryConfig(probe_force_fraction=0.0), "probe_force_fraction"),
         (lambda: RecoveryConfig(probe_force_fraction=1.5), "probe_force_fraction"),
         (lambda: RecoveryConfig(probe_force_fraction=True), "probe_force_fraction"),
+        (lambda: ForceRegulationConfig(lateral_gain=-1.0), "lateral_gain"),
+        (lambda: ForceRegulationConfig(nyquist_notch=1), "nyquist_notch"),
+        (lambda: UnlatchConfig(filter_gain=0.0), "filter_gain"),
+        (lambda: SensorFaultConfig(frozen_steps=1), "frozen_steps"),
+        (lambda: WallAvoidanceConfig(source="radar"), "source"),
+        (lambda: ClassicalPolicyConfig(control_dt=0), "control_dt"),
+        (lambda: ClassicalPolicyConfig(online=OnlineEstimationConfig(cutoff_hz=100.0)), "cutoff_hz"),
+        (lambda: ClassicalPolicyConfig(duration=-1.0), "duration"),
+        (lambda: ClassicalPolicyConfig(n_total=5), "n_total"),
     ],
 )
 def test_bad_values_name_the_field(factory, field):

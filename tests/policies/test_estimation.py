@@ -84,7 +84,7 @@ def test_all_zero_weights_fall_back_to_e0():
 
 
 def test_prober_sequence():
-    cfg = InitialEstimationConfig(enabled=True, probe_steps=3, probe_time=None, settle_time=0.0, probe_speed=0.005)
+    cfg = InitialEstimationConfig(enabled=True, probe_time=0.15, settle_time=0.0, probe_speed=0.005)  # N_m = 3 at 0.05 s
     prober = InitialDirectionProber(cfg)
     cand = prober.candidates
     velocities, forces = [], []

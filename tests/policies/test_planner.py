@@ -102,7 +102,7 @@ def test_estimate_converges_on_prismatic_plant(controller):
 
 
 def test_probing_phase_then_online():
-    cfg = _thesis(n_total=40, initial=InitialEstimationConfig(enabled=True, probe_time=None, settle_time=0.0))
+    cfg = _thesis(n_total=40, initial=InitialEstimationConfig(enabled=True, probe_time=0.15, settle_time=0.0))  # N_m = 3 at 0.05 s
     planner, plant = WholeBodyPlanner(cfg), PrismaticPlant(yaw_deg=0.0)
     outputs = run(planner, plant, 2 * 3 * 13 + 2)
     probing = [o for o in outputs if o.phase == "probing"]

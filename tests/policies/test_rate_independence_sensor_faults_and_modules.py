@@ -74,9 +74,10 @@ def test_same_physical_behaviour_at_any_control_rate(family, misalignment, start
 def test_thesis_preset_is_rate_dependent_by_design():
     """The thesis's per-iteration values mean different physical behaviour at another rate: at 0.01 s
     its haptic step per second is 5x that at 0.05 s (why v2 uses physical units)."""
-    a = ClassicalPolicyConfig.thesis(control_dt=0.05).per_iteration().online.alpha / 0.05
-    b = ClassicalPolicyConfig.thesis(control_dt=0.01).per_iteration().online.alpha / 0.01
-    assert b == pytest.approx(5 * a)
+    a = ClassicalPolicyConfig.thesis(control_dt=0.05).online
+    b = ClassicalPolicyConfig.thesis(control_dt=0.01).online
+    assert a.haptic_step(0.05) == b.haptic_step(0.01) == 0.1  # the printed alpha per iteration
+    assert b.haptic_rate == pytest.approx(5 * a.haptic_rate)
 
 
 def test_control_period_mismatch_is_a_clear_error():

@@ -115,7 +115,7 @@ def test_joint_qp_float_path_is_the_numpy_build(config):
 
 
 def test_split_mid_range_term_is_the_public_formula():
-    cfg = ClassicalPolicyConfig(splitter=SplitterConfig(controller="c2", gamma=0.5))
+    cfg = ClassicalPolicyConfig(splitter=SplitterConfig(controller="c2", mid_range_rate=10.0))  # gamma 0.5 at 0.05 s
     splitter = make_splitter(cfg)
     seen = []
 
