@@ -162,6 +162,50 @@ def _solve_small(A: list[list[float]], b: list[float]) -> list[float] | None:
     return x
 
 
+def _bound_set_minimizer(B: list, t: list, state: list, lo: list, Pi: list, Pl: list, cl: list,
+                         xu_l: list) -> tuple[list, list] | None:
+    """The minimizer with the variables B held at their bounds t, and the multipliers mu on B
+    (see :func:`solve_box_qp`), on Python floats; None when the small system is singular."""
+    n = len(xu_l)
+    if 2 * len(B) <= n:  # few bounds: the multipliers' system (|B| x |B|)
+        mu = _solve_small([[Pi[i][j] for j in B] for i in B], [xu_l[i] - ti for i, ti in zip(B, t)])
+        if mu is None:
+            return None
+        xs = [xu_l[k] - sum(map(_mul, [Pi[k][j] for j in B], mu)) for k in range(n)]
+    else:  # many bounds: the free variables' system (|F| x |F|), mu = -(P x + c)_B
+        F = [i for i in range(n) if state[i] == 0]
+        xs = lo[:]
+        for i, ti in zip(B, t):
+            xs[i] = ti
+        if F:
+            x_f = _solve_small([[Pl[i][j] for j in F] for i in F],
+                               [-cl[i] - sum(map(_mul, [Pl[i][j] for j in B], t)) for i in F])
+            if x_f is None:
+                return None
+            for i, v in zip(F, x_f):
+                xs[i] = v
+        mu = [-(cl[i] + sum(map(_mul, Pl[i], xs))) for i in B]
+    for i, ti in zip(B, t):
+        xs[i] = ti
+    return xs, mu
+
+
+def _broken_conditions(state: list, xs: list, mu_of: dict, lo: list, hi: list, tol: float) -> list:
+    """(variable, new state) for every variable that breaks its KKT condition: a free one outside
+    the box (-> the bound it crossed), a bound one with the wrong sign of mu (-> free)."""
+    broken = []
+    for i in range(len(xs)):
+        s = state[i]
+        if s == 0:
+            if xs[i] < lo[i] - tol:
+                broken.append((i, -1))
+            elif xs[i] > hi[i] + tol:
+                broken.append((i, 1))
+        elif lo[i] != hi[i] and (mu_of[i] > tol if s < 0 else mu_of[i] < -tol):
+            broken.append((i, 0))
+    return broken
+
+
 def solve_box_qp(P: np.ndarray, c: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  max_iterations: int = 10) -> np.ndarray | None:
     """argmin 1/2 x^T P x + c^T x s.t. lower <= x <= upper for a symmetric positive definite P
@@ -204,38 +248,11 @@ def solve_box_qp(P: np.ndarray, c: np.ndarray, lower: np.ndarray, upper: np.ndar
     for _ in range(max_iterations):
         B = [i for i in range(n) if state[i] != 0]
         t = [lo[i] if state[i] < 0 else hi[i] for i in B]
-        if 2 * len(B) <= n:  # few bounds: the multipliers' system (|B| x |B|)
-            mu = _solve_small([[Pi[i][j] for j in B] for i in B], [xu_l[i] - ti for i, ti in zip(B, t)])
-            if mu is None:
-                return None
-            xs = [xu_l[k] - sum(map(_mul, [Pi[k][j] for j in B], mu)) for k in range(n)]
-        else:  # many bounds: the free variables' system (|F| x |F|), mu = -(P x + c)_B
-            F = [i for i in range(n) if state[i] == 0]
-            xs = lo[:]
-            for i, ti in zip(B, t):
-                xs[i] = ti
-            if F:
-                x_f = _solve_small([[Pl[i][j] for j in F] for i in F],
-                                   [-cl[i] - sum(map(_mul, [Pl[i][j] for j in B], t)) for i in F])
-                if x_f is None:
-                    return None
-                for i, v in zip(F, x_f):
-                    xs[i] = v
-            mu = [-(cl[i] + sum(map(_mul, Pl[i], xs))) for i in B]
-        for i, ti in zip(B, t):
-            xs[i] = ti
-        tol = 1e-12 * scale
-        broken = []
-        mu_of = dict(zip(B, mu))
-        for i in range(n):
-            s = state[i]
-            if s == 0:
-                if xs[i] < lo[i] - tol:
-                    broken.append((i, -1))
-                elif xs[i] > hi[i] + tol:
-                    broken.append((i, 1))
-            elif lo[i] != hi[i] and (mu_of[i] > tol if s < 0 else mu_of[i] < -tol):
-                broken.append((i, 0))
+        candidate = _bound_set_minimizer(B, t, state, lo, Pi, Pl, cl, xu_l)
+        if candidate is None:
+            return None
+        xs, mu = candidate
+        broken = _broken_conditions(state, xs, dict(zip(B, mu)), lo, hi, 1e-12 * scale)
         if not broken:
             return np.minimum(np.maximum(np.array(xs), lower), upper)  # round-off of the free ones
         if len(broken) < best:

@@ -162,82 +162,131 @@ class WholeBodyPlanner:
         return self.estimator.estimate.copy()
 
     def step(self, m: PlannerInput) -> PlannerOutput:
-        clock = time.perf_counter
-        t_start = clock()
+        """One control step: the first phase handler that is still active answers (unlatch ->
+        probing -> done -> recovery / the search before the first pull -> the online pull); a
+        handler returns None once its phase has ended, and the next one takes the same step."""
+        t_start = time.perf_counter()
         timings: dict[str, float] = {}
         R_base_ee = np.asarray(m.R_base_ee, dtype=float)
         J = np.asarray(m.J_base_ee, dtype=float)
-        gravity_dir_ee = R_base_ee[2]  # = R_base_ee^T Z_BASE (a view: only read)
         self.recovery.set_origin(m.p_world_ee)  # kept from the episode's first step (no-op after it)
+        for phase in (self._unlatch_phase, self._probing_phase, self._done_phase, self._recovery_phase):
+            out = phase(m, R_base_ee, J, timings, t_start)
+            if out is not None:
+                return out
+        return self._online_phase(m, R_base_ee, J, timings, t_start)
 
-        if self.unlatching:
-            if m.torque_ee is None:
-                self.unlatching = False
-            else:
-                t = clock()
-                cmd = self.unlatcher.step(m.force_ee, m.torque_ee, m.R_world_ee)
-                timings["unlatch"] = clock() - t
-                if not cmd.done:  # base fixed, the arm turns the hand
-                    v = R_base_ee @ cmd.velocity_ee
-                    qp = self._joint_qp(J, np.concatenate([v, R_base_ee @ cmd.omega_ee]), m, timings)
-                    e = self.estimator.estimate
-                    return self._output(qp, _ZERO3, "unlatch", e, R_base_ee, v, v, _ZERO3, cmd.omega_ee, 0.0,
-                                        "unlatch_" + cmd.stage, timings, t_start)
-                self.unlatching = False
+    def _unlatch_phase(self, m, R_base_ee, J, timings, t_start) -> PlannerOutput | None:
+        """Turning the handle (``policies.unlatch``, base fixed); skipped without a torque reading."""
+        if not self.unlatching:
+            return None
+        if m.torque_ee is None:
+            self.unlatching = False
+            return None
+        t = time.perf_counter()
+        cmd = self.unlatcher.step(m.force_ee, m.torque_ee, m.R_world_ee)
+        timings["unlatch"] = time.perf_counter() - t
+        if cmd.done:
+            self.unlatching = False
+            return None
+        v = R_base_ee @ cmd.velocity_ee  # the arm turns the hand
+        qp = self._joint_qp(J, np.concatenate([v, R_base_ee @ cmd.omega_ee]), m, timings)
+        return self._output(qp, _ZERO3, "unlatch", self.estimator.estimate, R_base_ee, v, v, _ZERO3, cmd.omega_ee, 0.0,
+                            "unlatch_" + cmd.stage, timings, t_start)
 
-        if self.probing:
-            t = clock()
-            fx, fy, fz = np.asarray(m.force_ee, dtype=float).tolist()
-            probe = self.prober.step(math.sqrt(fx * fx + fy * fy + fz * fz), gravity_dir_ee)
-            timings["probing"] = clock() - t
-            if not probe.done:
-                v_probe = R_base_ee @ probe.velocity_ee  # V d in the base frame
-                qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
-                e = self.estimator.estimate
-                return self._output(
-                    qp, _ZERO3, "probing", e, R_base_ee, v_probe, v_probe, _ZERO3, _ZERO3,
-                    0.0, "probing", timings, t_start,
-                )
+    def _probing_phase(self, m, R_base_ee, J, timings, t_start) -> PlannerOutput | None:
+        """Algorithm 1 (base fixed); its d_init then starts the online estimator."""
+        if not self.probing:
+            return None
+        t = time.perf_counter()
+        fx, fy, fz = np.asarray(m.force_ee, dtype=float).tolist()
+        gravity_dir_ee = R_base_ee[2]  # = R_base_ee^T Z_BASE (a view: only read)
+        probe = self.prober.step(math.sqrt(fx * fx + fy * fy + fz * fz), gravity_dir_ee)
+        timings["probing"] = time.perf_counter() - t
+        if probe.done:
             self.probing = False
             self.estimator.reset(probe.direction_ee)
+            return None
+        v_probe = R_base_ee @ probe.velocity_ee  # V d in the base frame
+        qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
+        return self._output(qp, _ZERO3, "probing", self.estimator.estimate, R_base_ee, v_probe, v_probe, _ZERO3, _ZERO3,
+                            0.0, "probing", timings, t_start)
 
-        if self.k >= self._n_total:
-            e = self.estimator.estimate
-            qp = JointQPResult(np.zeros(7), "done", 0.0)
-            return self._output(qp, _ZERO3, "done", e, R_base_ee, _ZERO3, _ZERO3, _ZERO3, _ZERO3, 0.0, "done", timings, t_start)
+    def _done_phase(self, m, R_base_ee, J, timings, t_start) -> PlannerOutput | None:
+        """After N_total online iterations: zero commands."""
+        if self.k < self._n_total:
+            return None
+        qp = JointQPResult(np.zeros(7), "done", 0.0)
+        return self._output(qp, _ZERO3, "done", self.estimator.estimate, R_base_ee, _ZERO3, _ZERO3, _ZERO3, _ZERO3, 0.0,
+                            "done", timings, t_start)
 
+    def _recovery_phase(self, m, R_base_ee, J, timings, t_start) -> PlannerOutput | None:
+        """The probing search (``policies.recovery``, base fixed): once before the first pull
+        (``RecoveryConfig.probe_at_start``, phase "probing") or after a blocked pull ("recovery");
+        its result restarts the online loop's start-up from the new estimate."""
         recovery = self.recovery
-        if self._probe_at_start:  # once, before the first pull (RecoveryConfig.probe_at_start)
+        if self._probe_at_start:  # once, before the first pull
             self._probe_at_start = False
             R_world_ee = np.asarray(m.R_world_ee, dtype=float)
             recovery.start_probe(m.p_world_ee, R_world_ee @ self.estimator.estimate,
                                  R_world_ee @ np.asarray(m.force_ee, dtype=float), R_world_ee[:, 1])
-        if recovery.active:
-            t = clock()
-            R_world_ee = np.asarray(m.R_world_ee, dtype=float)
-            cmd = recovery.step(m.p_world_ee, R_world_ee @ np.asarray(m.force_ee, dtype=float))
-            timings["recovery"] = clock() - t
-            self.k += 1
-            if not cmd.done:  # base fixed, the arm moves the hand
-                v_probe = R_base_ee @ (R_world_ee.T @ cmd.velocity_world)
-                qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
-                # the search before the first pull is an initial estimation (phase "probing", like
-                # Algorithm 1); one after a blocked pull is a "recovery"
-                phase, status = ("probing", "start_probe_") if recovery.initial else ("recovery", "recovery_")
-                return self._output(qp, _ZERO3, phase, self.estimator.estimate, R_base_ee, v_probe, v_probe, _ZERO3,
-                                    _ZERO3, 0.0, status + cmd.stage, timings, t_start)
+        if not recovery.active:
+            return None
+        t = time.perf_counter()
+        R_world_ee = np.asarray(m.R_world_ee, dtype=float)
+        cmd = recovery.step(m.p_world_ee, R_world_ee @ np.asarray(m.force_ee, dtype=float))
+        timings["recovery"] = time.perf_counter() - t
+        self.k += 1
+        if cmd.done:
             self.estimator.reset(R_world_ee.T @ cmd.direction_world)
             self.classifier.reset()
             self._k0 = self.k
             self._force_prev = None
+            return None
+        v_probe = R_base_ee @ (R_world_ee.T @ cmd.velocity_world)  # the arm moves the hand
+        qp = self._joint_qp(J, np.concatenate([v_probe, _ZERO3]), m, timings)
+        # the search before the first pull is an initial estimation (phase "probing", like
+        # Algorithm 1); one after a blocked pull is a "recovery"
+        phase, status = ("probing", "start_probe_") if recovery.initial else ("recovery", "recovery_")
+        return self._output(qp, _ZERO3, phase, self.estimator.estimate, R_base_ee, v_probe, v_probe, _ZERO3,
+                            _ZERO3, 0.0, status + cmd.stage, timings, t_start)
 
+    def _online_phase(self, m, R_base_ee, J, timings, t_start) -> PlannerOutput:
+        """Online iteration k (start-up, then regular): estimate, pull velocity, angular velocity,
+        split, joint QP."""
         k = self.k - self._k0
         phase = "startup" if k <= self._n_startup else "regular"
+        clock = time.perf_counter
         t = clock()
-        e = self.estimator.update(k, m.force_ee, m.p_world_ee, m.R_world_ee, gravity_dir_ee)
+        e = self.estimator.update(k, m.force_ee, m.p_world_ee, m.R_world_ee, R_base_ee[2])
         timings["estimation"] = clock() - t
 
         t = clock()
+        speed, factor, v_des, e_base = self._pull_velocity(k, m, R_base_ee, e)
+        timings["profile"] = clock() - t
+
+        t = clock()
+        kind, omega_ee = self._angular_velocity(phase, m, e)
+        if self.recovery.config.enabled:
+            R_world_ee = np.asarray(m.R_world_ee, dtype=float)
+            self.recovery.observe(m.p_world_ee, R_world_ee @ e, speed, R_world_ee @ np.asarray(m.force_ee, dtype=float),
+                                  R_world_ee[:, 1])
+        timings["angular"] = clock() - t
+
+        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed, base_pose=m.base_pose)
+        timings["splitter"] = split.solve_time_s
+
+        v_total = np.concatenate((split.v_arm_base, R_base_ee @ omega_ee))
+        qp = self._joint_qp(J, v_total, m, timings)
+        self.k += 1
+        return self._output(
+            qp, split.v_base_base, phase, e, R_base_ee, v_des, split.v_arm_base, split.v_base_base, omega_ee,
+            split.lam, split.status, timings, t_start, e_base=e_base, kind=kind, factor=factor,
+        )
+
+    def _pull_velocity(self, k: int, m: PlannerInput, R_base_ee: np.ndarray, e: np.ndarray):
+        """-> (|v| [m/s], force regulation's factor, v_des (3,) base frame, e_base): the profile's
+        speed (eq. 5.2) scaled by the force regulation, along the estimate, plus the lateral compliance."""
         speed = self.profile(k)
         factor = 1.0
         force_reg = m.force_ee
@@ -256,9 +305,11 @@ class WholeBodyPlanner:
             lateral = force_regulation.lateral_velocity(self._force, force_reg, e)
             if lateral is not None:  # follow the mechanism across the pull (lateral compliance)
                 v_des = v_des + R_base_ee @ lateral
-        timings["profile"] = clock() - t
+        return speed, factor, v_des, e_base
 
-        t = clock()
+    def _angular_velocity(self, phase: str, m: PlannerInput, e: np.ndarray) -> tuple[str, np.ndarray]:
+        """-> (mechanism type, omega_EE (3,)): eq. 5.6 in the regular phase (once the type is
+        revolute when typing is on), plus the rotational compliance."""
         # the path is logged once the pull is steady (regular phase): during start-up the handle
         # may still settle in the grip, which bends the path of a slider
         if not self._typing:
@@ -275,22 +326,7 @@ class WholeBodyPlanner:
             turn = force_regulation.turn_rate(self._force, m.torque_ee)
             if turn is not None:  # let the handle turn the hand (rotational compliance)
                 omega_ee = omega_ee + turn
-        if recovery.config.enabled:
-            R_world_ee = np.asarray(m.R_world_ee, dtype=float)
-            recovery.observe(m.p_world_ee, R_world_ee @ e, speed, R_world_ee @ np.asarray(m.force_ee, dtype=float),
-                             R_world_ee[:, 1])
-        timings["angular"] = clock() - t
-
-        split: SplitResult = self.splitter.split(v_des, m.p_base_ee, J[:3], m.q, speed, base_pose=m.base_pose)
-        timings["splitter"] = split.solve_time_s
-
-        v_total = np.concatenate((split.v_arm_base, R_base_ee @ omega_ee))
-        qp = self._joint_qp(J, v_total, m, timings)
-        self.k += 1
-        return self._output(
-            qp, split.v_base_base, phase, e, R_base_ee, v_des, split.v_arm_base, split.v_base_base, omega_ee,
-            split.lam, split.status, timings, t_start, e_base=e_base, kind=kind, factor=factor,
-        )
+        return kind, omega_ee
 
     def _joint_qp(self, J: np.ndarray, v_total: np.ndarray, m: PlannerInput, timings: dict[str, float]) -> JointQPResult:
         qp = self.joint_qp.solve(J, v_total, m.q, m.qdot, m.bias_torque)
