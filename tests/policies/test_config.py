@@ -94,6 +94,17 @@ def test_thesis_at_another_period_keeps_the_per_iteration_numbers(dt):
     assert cfg.online.cutoff == pytest.approx(1 / (50 * dt))
 
 
+@pytest.mark.parametrize("dt", [0.05, 0.02, 0.01, 1.0 / 60.0])
+def test_a_change_of_period_keeps_the_presets_time_base(dt):
+    """``for_env`` adopts the env's period with ``at_control_dt``: the thesis's per-iteration values
+    stay (it is the thesis at that period), the default's physical ones stay."""
+    assert ClassicalPolicyConfig.thesis().at_control_dt(dt) == ClassicalPolicyConfig.thesis(control_dt=dt)
+    default = ClassicalPolicyConfig()
+    assert default.at_control_dt(dt) == dataclasses.replace(default, control_dt=dt)
+    tuned = ClassicalPolicyConfig.tuned().at_control_dt(dt)
+    assert tuned.online.haptic_step(dt) == 0.1 and tuned.online.cutoff == pytest.approx(1 / (20 * dt))
+
+
 def test_per_second_is_exact():
     for dt in (0.05, 0.025, 0.02, 0.01, THESIS_DT, 1.0 / 60.0, 0.003):
         for a in (0.1, 0.5, 0.01, 0.3):
@@ -167,6 +178,7 @@ def test_q_mid():
         (lambda: ClassicalPolicyConfig(online=OnlineEstimationConfig(cutoff_hz=100.0)), "cutoff_hz"),
         (lambda: ClassicalPolicyConfig(duration=-1.0), "duration"),
         (lambda: ClassicalPolicyConfig(n_total=5), "n_total"),
+        (lambda: ClassicalPolicyConfig(time_base="seconds"), "time_base"),
     ],
 )
 def test_bad_values_name_the_field(factory, field):
