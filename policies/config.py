@@ -764,12 +764,14 @@ class ClassicalPolicyConfig:
 
     @classmethod
     def thesis(cls, control_dt: float = 1.0 / 240.0, n_total: int = 1100) -> "ClassicalPolicyConfig":
-        """The values printed in sec. 7.1, per iteration, at the thesis's 1/240 s by default:
+        """The values printed in sec. 7.1, per iteration at ``control_dt`` (the thesis's 1/240 s by
+        default), converted to this configuration's physical units exactly (:func:`per_second`) and
+        kept per iteration across a change of period (``time_base="iteration"``, :meth:`at_control_dt`):
         N_total 1100 (600 for lid and dishwasher), N_start-up = N_total / 10 = L_buff, alpha 0.1,
         m 0.5, f_c = f0 = 1/(50 dt), v1 0.025, v2 0.1 m/s, alpha_init = alpha_regular = 0.5,
         t0 = floor(T_init / 3), k 0.2, c1 = c2 = 1, beta 0.5, lambda rate 0.1, R_lim 0.1, N_p 32,
         e0 = [0, 0, -1] (initial estimation off; if turned on: N_m = 3 iterations, no settling).
-        gamma (eq. 5.13) is not printed for the simulation: 0.01 per iteration (see ``SplitterConfig.gamma``).
+        gamma (eq. 5.13) is not printed for the simulation: 0.01 per iteration (see ``SplitterConfig.mid_range_rate``).
 
         Off: the v2 modules that change the pull (unlatching, the search before the first pull and
         blocked-pull recovery, force regulation and compliance, mechanism typing, the force-proportional

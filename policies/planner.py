@@ -1,8 +1,10 @@
 """One control step of the classical whole-body pipeline (Fig. 2.1), independent of MuJoCo.
 
-Phases: "probing" (Algorithm 1, base fixed, only if enabled) -> "startup" (online iterations
-k <= N_start-up: haptic estimate only, no angular velocity, slow profile) -> "regular" (PCA
-mixing and angular planner on) -> "done" (after N_total online iterations: zero commands).
+Phases, one handler each (``WholeBodyPlanner.step`` dispatches to the first one still active):
+"unlatch" (turning a lever/knob, :mod:`policies.unlatch`) -> "probing" (Algorithm 1, base fixed,
+only if enabled) -> "startup" (online iterations k <= N_start-up: haptic estimate only, no angular
+velocity, slow profile) -> "regular" (PCA mixing and angular planner on) -> "done" (after N_total
+online iterations: zero commands).
 v2 adds "recovery" (:mod:`policies.recovery`: a blocked pull is backed off and the free axis
 probed, base fixed; afterwards the online loop restarts its start-up from the new estimate), the
 mechanism-type gate of the angular planner (:mod:`policies.mechanism_type`) and the force
