@@ -1,32 +1,41 @@
 """Configuration of the classical whole-body door-opening pipeline (Maljkovic, ETH 2021).
 
-One frozen dataclass per concern, with the thesis's nominal values (sec. 7.1 for the
-simulation study, ch. 8 for the real robot) as defaults. Bad values raise ``ValueError``
-naming the offending field.
+One frozen dataclass per concern; its field defaults are the default policy (v2.4), so
+``ClassicalPolicyConfig()`` and e.g. ``RecoveryConfig()`` say what the shipped pipeline does. Bad
+values raise ``ValueError`` naming the offending field. The control laws live in their modules
+(``policies.force_regulation``, ``policies.velocity_profile``, ...); these classes are data.
 
 Presets
 -------
 * ``ClassicalPolicyConfig()`` (the default, v2): every time constant in physical units (seconds,
   Hz, rad/s), so the behaviour does not depend on the control period, plus the v2 modules the
-  thesis does not have: a force-proportional haptic step, mechanism-type awareness (the angular
-  planner only on revolute mechanisms), blocked-pull recovery by probing, force regulation and
-  sensor-fault safe stops. docs/policy.md gives the measurement behind each deviation.
-* ``ClassicalPolicyConfig.thesis(control_dt)``: the values printed in sec. 7.1, with their
-  per-iteration meaning (the study runs it at the thesis's 1/240 s); none of the v2 modules.
+  thesis does not have: unlatching, the probing search before the first pull and blocked-pull
+  recovery, force regulation with lateral and rotational compliance, a force-proportional haptic
+  step, mechanism-type awareness (the angular planner only on revolute mechanisms), the joint-limit
+  horizon, sensor-fault safe stops and wall avoidance. docs/policy.md gives the measurement behind
+  each deviation.
+* ``ClassicalPolicyConfig.thesis(control_dt)``: the values printed in sec. 7.1 (the study runs it at
+  the thesis's 1/240 s), converted to physical units at ``control_dt``; the v2 modules off except
+  sensor faults and walls (see its docstring).
 * ``ClassicalPolicyConfig.real_robot()``: ch. 8.
 * ``ClassicalPolicyConfig.tuned()``: the v0 tuned preset (thesis values, f_c = 1/(20 dt)).
+* Previous releases (v2.3, v2.2) for comparisons: ``experiments/policy_releases`` (not the library).
 
-Time base
----------
-The sub-configurations' own defaults are the thesis's printed values with their per-iteration
-meaning: iteration counts (``n_total``, ``probe_steps``) and per-iteration rates (``alpha_init``,
-``alpha_regular`` of eq. 5.2, the haptic step ``alpha`` of eq. 4.3, ``gamma`` of eq. 5.13), and the
-cut-off ``f0 = 1 / (50 control_dt)`` relative to the sampling rate. The thesis tuned them for
-its 240 Hz loop; at 20 Hz the same numbers mean a ~12x slower estimator in physical time.
-Each has a physical-unit twin (``duration``, ``startup_time``, ``buffer_time``,
-``probe_time``, ``rate_init``/``rate_regular``, ``haptic_rate``, ``mid_range_rate``, ``cutoff_hz``);
-when the twin is set (not None) it wins, and the per-iteration value is derived from it and the
-control period in :meth:`ClassicalPolicyConfig.per_iteration` (one place).
+Units
+-----
+One unit per parameter, physical: the thesis's per-iteration numbers are rates here
+(``haptic_rate`` for eq. 4.3's alpha, ``rate_init``/``rate_regular`` for eq. 5.2's alpha_init and
+alpha_regular, ``mid_range_rate`` for eq. 5.13's gamma, ``probe_time`` for N_m, ``cutoff_hz`` for
+f_c). The per-iteration value is computed where it is used, from the control period:
+``OnlineEstimationConfig.haptic_step(dt)``, ``SplitterConfig.gamma(dt)``,
+``InitialEstimationConfig.probe_steps(dt)``, ``policies.velocity_profile.VelocityProfile``.
+``thesis(control_dt)`` converts the printed numbers with :func:`per_second`, exactly (rate * dt
+is the printed float). The thesis tuned them for its 240 Hz loop; at 20 Hz the same per-iteration
+numbers mean a ~12x slower estimator in physical time.
+
+The online loop's length and start-up keep the thesis's rule as an option: ``duration``,
+``startup_time``, ``buffer_time`` [s], or (None) ``n_total`` iterations with N_start-up =
+floor(N_total / 10) = L_buff (eq. 2.1, sec. 7.1) as ``thesis()`` uses it.
 """
 
 from __future__ import annotations
@@ -48,6 +57,20 @@ def _positive(obj: object, *names: str) -> None:
         value = getattr(obj, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{type(obj).__name__}.{name} must be a finite number > 0, got {value!r}")
+
+
+def per_second(per_iteration: float, control_dt: float) -> float:
+    """The rate [1/s] whose per-iteration value at ``control_dt`` is ``per_iteration`` *exactly*:
+    ``per_second(a, dt) * dt == a`` in floating point (the nearest float to a / dt, nudged by an ulp
+    where the product would round off), so a preset given per iteration (the thesis's) runs with
+    the printed number itself."""
+    rate = per_iteration / control_dt
+    for _ in range(4):
+        product = rate * control_dt
+        if product == per_iteration:
+            return rate
+        rate = math.nextafter(rate, math.inf if product < per_iteration else -math.inf)
+    raise ValueError(f"no rate gives {per_iteration!r} per iteration at control_dt={control_dt!r}")
 
 
 def _in_closed_unit(obj: object, *names: str) -> None:
@@ -77,13 +100,12 @@ class InitialEstimationConfig:
     """N_y, odd number of grid points on [-1, 1] along y_EE (eq. 3.1)."""
     probe_speed: float = 0.005
     """V [m/s], speed of each probing movement (ch. 8: 0.005)."""
-    probe_steps: int = 3
-    """N_m [iterations], length of each forth and each back movement (ch. 8: 3 at 0.05 s)."""
-    probe_time: float | None = None
-    """[s] length of each forth and back movement; None: ``probe_steps`` iterations (thesis)."""
-    settle_time: float = 0.0
+    probe_time: float = 0.15
+    """[s] length of each forth and each back movement: N_m = probe_time / dt iterations
+    (:meth:`probe_steps`; ch. 8: N_m = 3 at 0.05 s, i.e. 0.15 s)."""
+    settle_time: float = 0.25
     """[s] wait (zero command) before each probe's |F_start| is read, so the previous probe's
-    back-movement transient has decayed (thesis: none; v2 default 0.25 s)."""
+    back-movement transient has decayed (thesis: none)."""
     force_reference: str = "max_end"
     """Reference of the weights (eq. 3.3): "start" = |F_start| as printed in the thesis; "max_end" =
     the largest |F_end| over all probes (our default: a compensated wrench reads ~0 N at rest, which
@@ -94,92 +116,84 @@ class InitialEstimationConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 3 or value % 2 == 0:
                 raise ValueError(f"InitialEstimationConfig.{name} must be an odd int >= 3, got {value!r}")
-        _positive(self, "probe_speed")
-        if self.probe_time is not None:
-            _positive(self, "probe_time")
+        _positive(self, "probe_speed", "probe_time")
         if not (isinstance(self.settle_time, (int, float)) and self.settle_time >= 0):
             raise ValueError(f"InitialEstimationConfig.settle_time must be >= 0, got {self.settle_time!r}")
         if self.force_reference not in ("start", "max_end"):
             raise ValueError(f"InitialEstimationConfig.force_reference must be 'start' or 'max_end', got {self.force_reference!r}")
-        if not isinstance(self.probe_steps, int) or self.probe_steps < 1:
-            raise ValueError(f"InitialEstimationConfig.probe_steps must be an int >= 1, got {self.probe_steps!r}")
+
+    def probe_steps(self, control_dt: float) -> int:
+        """N_m [iterations] of Algorithm 1 at the control period: round(probe_time / dt), at least 1."""
+        return max(1, int(round(self.probe_time / control_dt)))
 
 
 @dataclass(frozen=True)
 class OnlineEstimationConfig:
     """Online direction estimation, ch. 4 (Algorithm 2)."""
 
-    alpha: float = 0.1
-    """alpha [-], haptic update step per iteration (eq. 4.3; sec. 7.1: 0.1)."""
-    haptic_rate: float | None = None
-    """[rad/s] haptic step per second (alpha = haptic_rate * dt); None: ``alpha`` per iteration."""
-    haptic_force_ref: float = 0.0
+    haptic_rate: float = 2.0
+    """[rad/s] haptic update step per second: eq. 4.3's alpha = haptic_rate * dt per iteration
+    (:meth:`haptic_step`; sec. 7.1: alpha 0.1 at 1/240 s, i.e. 24 rad/s)."""
+    haptic_force_ref: float = 10.0
     """F_ref [N]: with > 0 the haptic step is proportional to the lateral force,
     alpha_k = alpha * min(1, |P F| / F_ref), instead of eq. 4.3's unit step (0: thesis)."""
     mixing: float = 0.5
     """m [-], weight of the haptic estimate against the PCA one (eq. 4.19; sec. 7.1: 0.5)."""
-    cutoff_hz: float | None = None
-    """f_c [Hz] of the 2nd-order Butterworth filter; None means f0 = 1/(50 dt) (sec. 7.1)."""
+    cutoff_hz: float = 1.0
+    """f_c [Hz] of the 2nd-order Butterworth filter (sec. 7.1: f0 = 1/(50 dt), 4.8 Hz at 1/240 s)."""
     buffer_epsilon: float = 1e-4
     """epsilon [m], minimum EE displacement to log a new buffer point (eq. 4.5). Not given by
     the thesis; 0.1 mm is below one step at the slowest profile speed (0.005 m/s * 0.05 s)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "alpha")
-        if self.haptic_rate is not None:
-            _positive(self, "haptic_rate")
+        _positive(self, "haptic_rate")
         if not (isinstance(self.haptic_force_ref, (int, float)) and self.haptic_force_ref >= 0):
             raise ValueError(f"OnlineEstimationConfig.haptic_force_ref must be >= 0, got {self.haptic_force_ref!r}")
         _in_closed_unit(self, "mixing")
-        if self.cutoff_hz is not None:
-            _positive(self, "cutoff_hz")
-        _positive(self, "cutoff_scale")
+        _positive(self, "cutoff_hz", "cutoff_scale")
         if not (self.buffer_epsilon >= 0):
             raise ValueError(f"OnlineEstimationConfig.buffer_epsilon must be >= 0, got {self.buffer_epsilon!r}")
 
     cutoff_scale: float = 1.0
-    """f_c = cutoff_scale * (``cutoff_hz`` or f0); the thesis's sweep of sec. 7.1.4 uses 0.5, 1, 1.5."""
+    """The filter runs at cutoff_scale * ``cutoff_hz``; the thesis's sweep of sec. 7.1.4 uses 0.5, 1, 1.5."""
 
-    def cutoff(self, control_dt: float) -> float:
-        """f_c [Hz]: ``cutoff_scale`` x (``cutoff_hz`` or the nominal f0 = 1 / (50 control_dt), sec. 7.1)."""
-        base = self.cutoff_hz if self.cutoff_hz is not None else 1.0 / (50.0 * control_dt)
-        return self.cutoff_scale * base
+    @property
+    def cutoff(self) -> float:
+        """f_c [Hz] the filter runs at: ``cutoff_scale`` x ``cutoff_hz``."""
+        return self.cutoff_scale * self.cutoff_hz
+
+    def haptic_step(self, control_dt: float) -> float:
+        """alpha [-] of eq. 4.3, the haptic step per iteration: haptic_rate * dt."""
+        return self.haptic_rate * control_dt
 
 
 @dataclass(frozen=True)
 class VelocityProfileConfig:
-    """Linear speed profile |v|(t), eq. 5.2-5.4, t in iterations."""
+    """Linear speed profile |v|(t), eq. 5.2-5.4 (``policies.velocity_profile``; t in iterations there,
+    the arctan rates per iteration = the rates below x dt, t0 = floor(T_init / 3) as in sec. 7.1)."""
 
     v1: float = 0.025
     """v1 [m/s], start-up speed (sec. 7.1: 0.025; ch. 8: 0.005)."""
     v2: float = 0.1
     """v2 [m/s], regular speed, limit for t -> inf (sec. 7.1: 0.1; ch. 8: 0.01)."""
-    alpha_init: float = 0.5
-    """alpha_init [1/iteration], shape of the start-up arctan segment."""
-    alpha_regular: float = 0.5
-    """alpha_regular [1/iteration], shape of the regular arctan segment."""
-    t0: int | None = None
-    """t0 [iterations], switch point; None means floor(T_init / 3) with T_init = N_start-up."""
-    rate_init: float | None = None
-    """[1/s] alpha_init per second (alpha_init = rate_init * dt); None: ``alpha_init`` per iteration."""
-    rate_regular: float | None = None
-    """[1/s] alpha_regular per second; None: ``alpha_regular`` per iteration."""
+    rate_init: float = 10.0
+    """[1/s] shape of the start-up arctan segment: eq. 5.2's alpha_init = rate_init * dt per
+    iteration (sec. 7.1: 0.5 at 1/240 s, i.e. 120 1/s)."""
+    rate_regular: float = 10.0
+    """[1/s] shape of the regular arctan segment: alpha_regular = rate_regular * dt (sec. 7.1: 0.5)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "v1", "v2", "alpha_init", "alpha_regular")
-        for name in ("rate_init", "rate_regular"):
-            if getattr(self, name) is not None:
-                _positive(self, name)
-        if self.t0 is not None and (not isinstance(self.t0, int) or self.t0 < 0):
-            raise ValueError(f"VelocityProfileConfig.t0 must be None or an int >= 0, got {self.t0!r}")
+        _positive(self, "v1", "v2", "rate_init", "rate_regular")
 
 
 @dataclass(frozen=True)
 class AngularPlannerConfig:
     """Angular velocity planner, eq. 5.5-5.6."""
 
-    k: float = 0.2
-    """k [1/s] (rad/s of omega per rad of misalignment), gain of eq. 5.6 (sec. 7.1: 0.2)."""
+    k: float = 0.1
+    """k [1/s] (rad/s of omega per rad of misalignment), gain of eq. 5.6 (sec. 7.1: 0.2). 0.1: tuning
+    seeds 0-49 of room door, cabinet door and dishwasher opened 148/150 against 143/150 at 0.2,
+    139/150 at 0.35, 136/150 at 0.5, 121/150 with k = 0."""
     theta_des: float = 0.0
     """theta_des [rad], desired residual angle between z_EE and -n (eq. 5.5: 0)."""
 
@@ -194,7 +208,7 @@ class AngularPlannerConfig:
 class UnlatchConfig:
     """Turning a lever/knob before the pull, under torque sensing (v2; ``policies.unlatch``)."""
 
-    enabled: bool = False
+    enabled: bool = True
     turn_rate: float = 0.3
     """[rad/s] rate of the turn about the turning axis."""
     block_torque: float = 1.5
@@ -254,15 +268,13 @@ class SplitterConfig:
     """alpha [1/m] of eq. 5.9 (sec. 7.1: 0.1)."""
     n_polygon: int = 32
     """N_p, sides of the polygon circumscribing the disk of eq. 5.15 (eq. 5.35-5.38)."""
-    gamma: float = 0.01
-    """gamma [-] of eq. 5.13, fraction of the way to mid-range per iteration. The thesis used
-    0.5 on the real robot (ch. 8). At 0.05 s, 0.5 asks for 10 rad/s per rad of offset, which
-    saturates qdot_max for any offset > 0.22 rad and makes J qdot_mid ~1 m/s, dwarfing
-    |v| <= 0.1 m/s, so Delta always sits on the beta |v| bound. 0.01 is a 5 s time constant
-    (dt / gamma): 0.2 rad/s per rad of offset, of the order of the task speed."""
-
-    mid_range_rate: float | None = None
-    """[1/s] gamma per second (gamma = mid_range_rate * dt, eq. 5.13); None: ``gamma`` per iteration."""
+    mid_range_rate: float = 0.2
+    """[1/s] the joints' pull toward mid-range: eq. 5.13's gamma (fraction of the way per iteration)
+    = min(1, mid_range_rate * dt) (:meth:`gamma`). The thesis used gamma 0.5 on the real robot
+    (ch. 8; 10 1/s at 0.05 s): that asks for 10 rad/s per rad of offset, which saturates qdot_max
+    for any offset > 0.22 rad and makes J qdot_mid ~1 m/s, dwarfing |v| <= 0.1 m/s, so Delta always
+    sits on the beta |v| bound. 0.2 1/s is a 5 s time constant: 0.2 rad/s per rad of offset, of the
+    order of the task speed (the ``thesis()`` preset's 0.01 per iteration)."""
     lcqp_backend: str = "projection"
     """How c2's LCQP (eq. 5.30-5.39) is solved: "projection" (v2.3 default; its G is isotropic, so
     the minimizer is the closed-form projection of G^-1 a onto the polygon) or "piqp" (the QP
@@ -274,8 +286,7 @@ class SplitterConfig:
     clarabel where not certified) or "clarabel" (the conic solver, v1-v2.2)."""
 
     def __post_init__(self) -> None:
-        if self.mid_range_rate is not None:
-            _positive(self, "mid_range_rate")
+        _positive(self, "mid_range_rate")
         if self.socp_backend not in ("exact", "clarabel"):
             raise ValueError(f"SplitterConfig.socp_backend must be 'exact' or 'clarabel', got {self.socp_backend!r}")
         if self.lcqp_backend not in ("projection", "piqp"):
@@ -287,8 +298,10 @@ class SplitterConfig:
             raise ValueError(f"SplitterConfig.r_lim must be >= 0, got {self.r_lim!r}")
         if not isinstance(self.n_polygon, int) or self.n_polygon < 3:
             raise ValueError(f"SplitterConfig.n_polygon must be an int >= 3, got {self.n_polygon!r}")
-        if not (0.0 < self.gamma <= 1.0):
-            raise ValueError(f"SplitterConfig.gamma must lie in (0, 1], got {self.gamma!r}")
+
+    def gamma(self, control_dt: float) -> float:
+        """gamma [-] of eq. 5.13 per iteration: min(1, mid_range_rate * dt)."""
+        return min(1.0, self.mid_range_rate * control_dt)
 
 
 # The Panda's gains and limits come from door_gym's robot description (one source; door_gym.model.panda).
@@ -313,10 +326,13 @@ class JointQPConfig:
     """Include the torque rows of eq. 5.53-5.55."""
     limit_margin: float = 0.0
     """[rad] the position bounds of eq. 5.46 lie this far inside q_min, q_max (thesis: 0)."""
-    limit_horizon: float | None = None
+    limit_horizon: float | None = 0.25
     """[s] eq. 5.46 with this time in place of Delta T, (q_min + margin - q) / T: a joint
     approaches its limit at most at (distance / T), slowing down as it nears it, instead of
-    reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T."""
+    reaching it in one control step (None: Delta T, as printed). Values below Delta T act as Delta T.
+    0.25 s (v2.2): with the printed rows an arm joint ran into its hard stop at up to 1.8 rad/s (a
+    one-step 283 N spike on the wrist, the room door's remaining excessive_force failures: tuning
+    seeds base 8, 2 of 30; 30/30 with the horizon)."""
     solver: str = "active_set"
     """How the QP is solved: "active_set" (v2.3 default: Kp dt + Kd is diagonal, so each torque row
     is an interval on one joint and the QP is box-constrained; ``policies.joint_qp.solve_box_qp``,
@@ -377,7 +393,7 @@ class MechanismTypeConfig:
     aligns z_EE with the estimate: right for hinges (the handle turns with the panel), wrong on
     a slider bar (it twists the hand on the bar), so it runs only once the type is revolute."""
 
-    enabled: bool = False
+    enabled: bool = True
     """Decide the type online; False: the angular planner always runs after start-up (thesis)."""
     point_spacing: float = 0.004
     """[m] minimum EE displacement between two path points."""
@@ -403,17 +419,11 @@ class MechanismTypeConfig:
     a 0.10 m chord bows 1.25 mm (line RMS ~0.4 mm, twice ``line_tolerance``), so only a slider
     gets locked; a slider's path, bent later by a fraction of a millimetre (the bar turning in
     the grip), then no longer turns the angular planner on (see docs/policy.md)."""
-    rotation_ratio: float | None = None
-    """(v2.3 default preset: 0.25; None: off, this dataclass's default and v2.0-v2.2) a revolute decision also needs the hand's measured rotation about the
+    rotation_ratio: float | None = 0.25
+    """(v2.3; None: off, as v2.0-v2.2) a revolute decision also needs the hand's measured rotation about the
     fitted hinge axis, first to last kept point, to be at least this fraction of the arc's angle
     (a hinge turns the handle with its panel, and with it the hand; a slider's path bent by the
     grasp slipping does not turn the hand). See docs/policy.md."""
-    hinge_feedforward: bool = False
-    """Once revolute, add the panel's own rotation rate |v| / R about the fitted hinge axis to the
-    angular velocity of eq. 5.6 (feed-forward; eq. 5.6 stays the feedback). Off: measured on the
-    tuning seeds 0-49 of room door, cabinet door and dishwasher it opened 142/150 against 143/150
-    without it (it trades excessive_force failures for truncated ones)."""
-
     def __post_init__(self) -> None:
         _positive(self, "point_spacing", "min_path", "revolute_min_radius", "revolute_max_radius", "prismatic_min_radius", "line_tolerance",
                   "radius_consistency", "residual_ratio")
@@ -440,7 +450,7 @@ class RecoveryConfig:
     free one, which way the mechanism actually moved (the new estimate). A free probe ends the
     search at once; otherwise the freest wins (or the old estimate, if none moved)."""
 
-    enabled: bool = False
+    enabled: bool = True
     window: float = 0.6
     """[s] window over which progress is measured."""
     min_progress: float = 0.3
@@ -462,8 +472,8 @@ class RecoveryConfig:
     probe_force: float = 50.0
     """[N] rise of the force (vector change since the probe started) that ends a probe early (capped
     by ``probe_force_fraction`` once the policy is bound to an env)."""
-    probe_force_fraction: float | None = None
-    """(v2.4 default preset: 0.5; None: off, v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
+    probe_force_fraction: float | None = 0.5
+    """(v2.4; None: off, as v2.0-v2.3) bound to an env (``ClassicalPolicy(env=...)``
     or ``for_env``) with a finite force limit F_max (``SafetyConfig.max_force``), ``probe_force``
     becomes min(probe_force, fraction x F_max): 50 N at the standard 100 N (as before), 30 N at 60 N,
     still 50 N above 100 N; an unbound policy keeps ``probe_force``. A fixed 50 N let a probe into a
@@ -483,7 +493,7 @@ class RecoveryConfig:
     """The first pull of the search before the online loop is free once the hand moved this
     fraction of ``probe_distance`` (any direction across the fingers): a slider grasped at phi to
     its axis follows the pull only by sin(phi), and that motion is along its axis."""
-    probe_at_start: bool = False
+    probe_at_start: bool = True
     """Run the probing search once before the online loop starts (after any unlatching), with the
     pull e0 itself as the first candidate: the online pull then starts along the measured motion
     instead of along e0 (v2.2; not counted in ``max_recoveries``)."""
@@ -516,9 +526,17 @@ class ForceRegulationConfig:
     removes a lateral force. v2.1 adds compliance across the pull: the hand moves along the
     measured force's component across the estimate (``lateral_gain``) and turns about the
     measured torque (``torque_gain``), each beyond a deadband, so it follows the mechanism's
-    constraint instead of loading it (see docs/policy.md)."""
+    constraint instead of loading it (see docs/policy.md).
 
-    enabled: bool = False
+    v2.1 compliance: tuning seeds episode_seed(7, family, 0..39), c2: 239/240 opened against 234/240
+    without it; median peak |F| 51 -> 24 N on the dishwasher, 27 -> 15 N on the room door. The lateral
+    term alone lost 3 of 30 cabinet doors (the bar twisted in the grip), hence the rotational term.
+    v2.2 removed v2.0's give-way along the force beyond the stop force (it changed nothing on the
+    standard seeds and lost Hard sliding doors to a force oscillation). v2.3: the Nyquist notch, paired
+    on fresh seeds episode_seed(4000/5000, family, 0..49): standard c4 599 -> 600/600, Hard c2 580 ->
+    581/600, c4 578 -> 583/600, largest peaks lower."""
+
+    enabled: bool = True
     force_limit: float = 100.0
     """[N] the interaction force limit the policy must respect."""
     slow_fraction: float = 0.35
@@ -527,12 +545,7 @@ class ForceRegulationConfig:
     """Fraction of ``force_limit`` at which the pull speed reaches ``min_factor``."""
     min_factor: float = 0.0
     """Smallest speed factor."""
-    yield_gain: float = 0.0
-    """[m/s per N] beyond the stop force the hand also gives way along the measured force,
-    v += yield_gain (|F| - stop) F/|F| (0: off); bounded by ``max_yield_speed``."""
-    max_yield_speed: float = 0.05
-    """[m/s] bound on the give-way speed."""
-    lateral_gain: float = 0.0
+    lateral_gain: float = 0.002
     """[m/s per N] lateral compliance (v2.1): the hand also moves along the part of the measured force
     that lies across the pull, v += lateral_gain (|F_lat| - lateral_deadband) F_lat/|F_lat| (0: off).
     A velocity along the estimate and a force-free motion across it: the hand follows the
@@ -542,7 +555,7 @@ class ForceRegulationConfig:
     """[N] lateral force below which the lateral compliance does nothing (sensor bias, noise)."""
     max_lateral_speed: float = 0.05
     """[m/s] bound on the lateral compliance's speed."""
-    torque_gain: float = 0.0
+    torque_gain: float = 0.05
     """[rad/s per N m] rotational compliance (v2.1): the hand also turns about the measured torque,
     omega += torque_gain (|T| - torque_deadband) T/|T| (0: off), so a handle that turns with its
     panel turns the hand with it instead of twisting in the grip."""
@@ -550,14 +563,14 @@ class ForceRegulationConfig:
     """[N m] torque below which the rotational compliance does nothing."""
     max_turn_rate: float = 0.5
     """[rad/s] bound on the rotational compliance's rate."""
-    nyquist_notch: bool = False
-    """(v2.3 default preset: on, ``V2_FORCE``; off in this dataclass's default and v2.0-v2.2) the speed factor and the lateral compliance act on the mean of the last two force
+    nyquist_notch: bool = True
+    """(v2.3; off in v2.0-v2.2) the speed factor and the lateral compliance act on the mean of the last two force
     samples, (F(k) + F(k-1)) / 2 (a zero at the Nyquist frequency), instead of F(k). Both are
     integral actions (a force sets a velocity) on a stiff grasp; against a stiff slider contact
     their loop gain passes 2 and the force grows in a period-2 oscillation (see docs/policy.md)."""
 
     def __post_init__(self) -> None:
-        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_yield_speed", "max_lateral_speed",
+        _positive(self, "force_limit", "slow_fraction", "stop_fraction", "max_lateral_speed",
                   "max_turn_rate")
         for name in ("torque_gain", "torque_deadband"):
             v = getattr(self, name)
@@ -570,55 +583,8 @@ class ForceRegulationConfig:
         if not self.slow_fraction < self.stop_fraction <= 1.0:
             raise ValueError("ForceRegulationConfig needs slow_fraction < stop_fraction <= 1")
         _in_closed_unit(self, "min_factor")
-        if not (self.yield_gain >= 0 and math.isfinite(self.yield_gain)):
-            raise ValueError(f"ForceRegulationConfig.yield_gain must be a finite number >= 0, got {self.yield_gain!r}")
         if not isinstance(self.nyquist_notch, bool):
             raise ValueError(f"ForceRegulationConfig.nyquist_notch must be a bool, got {self.nyquist_notch!r}")
-
-    def yield_velocity(self, force_ee) -> np.ndarray | None:
-        """The give-way velocity (3,) [m/s] in the force's frame, or None below the stop force."""
-        fx, fy, fz = (float(v) for v in force_ee)
-        n = math.sqrt(fx * fx + fy * fy + fz * fz)
-        excess = n - self.stop_fraction * self.force_limit
-        if self.yield_gain <= 0.0 or excess <= 0.0:
-            return None
-        speed = min(self.max_yield_speed, self.yield_gain * excess)
-        return np.array([fx, fy, fz]) * (speed / n)
-
-    def lateral_velocity(self, force_ee, e_ee) -> np.ndarray | None:
-        """The lateral-compliance velocity (3,) [m/s] in the frame of force and estimate (unit e),
-        or None when off or below the deadband."""
-        if self.lateral_gain <= 0.0:
-            return None
-        fx, fy, fz = (float(v) for v in force_ee)
-        ex, ey, ez = (float(v) for v in e_ee)
-        along = fx * ex + fy * ey + fz * ez
-        lx, ly, lz = fx - along * ex, fy - along * ey, fz - along * ez
-        n = math.sqrt(lx * lx + ly * ly + lz * lz)
-        excess = n - self.lateral_deadband
-        if excess <= 0.0:
-            return None
-        speed = min(self.max_lateral_speed, self.lateral_gain * excess)
-        return np.array([lx, ly, lz]) * (speed / n)
-
-    def turn_rate(self, torque_ee) -> np.ndarray | None:
-        """The rotational-compliance angular velocity (3,) [rad/s] in the torque's frame, or None
-        when off or below the deadband."""
-        if self.torque_gain <= 0.0:
-            return None
-        tx, ty, tz = (float(v) for v in torque_ee)
-        n = math.sqrt(tx * tx + ty * ty + tz * tz)
-        excess = n - self.torque_deadband
-        if excess <= 0.0:
-            return None
-        rate = min(self.max_turn_rate, self.torque_gain * excess)
-        return np.array([tx, ty, tz]) * (rate / n)
-
-    def factor(self, force_norm: float) -> float:
-        slow, stop = self.slow_fraction * self.force_limit, self.stop_fraction * self.force_limit
-        f = (stop - force_norm) / (stop - slow)
-        return max(self.min_factor, min(1.0, f))
-
 
 @dataclass(frozen=True)
 class SensorFaultConfig:
@@ -707,53 +673,9 @@ class WallAvoidanceConfig:
             raise ValueError(f"WallAvoidanceConfig.min_lambda must be < 1 (|lambda| < 1), got {self.min_lambda!r}")
 
 
-#: v2 defaults of the sub-configurations (physical units; see the module docstring and docs/policy.md).
-V2_INITIAL = InitialEstimationConfig(probe_time=0.15, settle_time=0.25)
-V2_ONLINE = OnlineEstimationConfig(haptic_rate=2.0, haptic_force_ref=10.0, cutoff_hz=1.0)
-V2_PROFILE = VelocityProfileConfig(rate_init=10.0, rate_regular=10.0)
-V2_SPLITTER = SplitterConfig(mid_range_rate=0.2)
-#: k = 0.1 1/s instead of the thesis's 0.2 (tuning seeds 0-49 of room door, cabinet door and dishwasher:
-#: 148/150 opened against 143/150 at 0.2, 139/150 at 0.35, 136/150 at 0.5, 121/150 with k = 0).
-V2_ANGULAR = AngularPlannerConfig(k=0.1)
-#: v2.1: lateral (0.002 m/s per N) and rotational (0.05 rad/s per N m) compliance on top of the
-#: slow-down and give-way. Tuning seeds episode_seed(7, family, 0..39), c2: 239/240 opened against
-#: 234/240 without them (dishwasher 38 -> 40, room door 39 -> 40, sliding door 39 -> 40, lid 38 ->
-#: 39, cabinet 40 -> 40); median peak |F| 51 -> 24 N on the dishwasher, 27 -> 15 N on the room door.
-#: Lateral alone (0.002): 177/180 on seeds 0..29, the cabinet door lost 3 (the bar twisted in the
-#: grip: a steady 6 N m about the fingers' axis until the pads slipped), hence the rotational term.
-#: v2.2: the give-way (yield_gain 0.005 m/s per N beyond 70 N, v2.0) is off: with the joint-limit
-#: horizon and the search before the first pull it changed nothing on the standard tuning seeds
-#: (episode_seed(7 and 8, family, 0..29), 360/360 either way) and lost Hard sliding doors to a
-#: force oscillation against the Hard wrench delay (base 7: 26/30 with it, 28/30 without).
-#: v2.3: the Nyquist notch on (``nyquist_notch``), with ``MechanismTypeConfig.rotation_ratio`` 0.25
-#: (``V2_MECHANISM_TYPE``). Paired on fresh seeds (never used before) episode_seed(4000 and 5000,
-#: family, 0..49), one run each: standard c2 600/600 both, c4 599/600 -> 600/600 (the default's
-#: failure a cabinet door at 105 N); Hard c2 580 -> 581/600, c4 578 -> 583/600 (7 won, 1 lost);
-#: largest peaks lower (standard c2 cabinet 93 -> 85 N, room door 84 -> 55 N, sliding door 88 -> 70 N).
-V2_FORCE = ForceRegulationConfig(enabled=True, yield_gain=0.0, lateral_gain=0.002, torque_gain=0.05, nyquist_notch=True)
-#: v2.3: a revolute decision also needs the hand to turn with the arc (tuning seeds
-#: episode_seed(10, ...): sliding doors ever typed revolute 12/50 -> 0/50; see V2_FORCE for the
-#: fresh-seed check of v2.3).
-V2_MECHANISM_TYPE = MechanismTypeConfig(enabled=True, rotation_ratio=0.25)
-#: v2.2: eq. 5.46 over a 0.25 s horizon instead of one control step: the joints slow down as they
-#: near a limit. With the printed rows (reach the limit within Delta T) an arm joint ran into its
-#: hard stop at up to 1.8 rad/s while another sat on its limit (joint 5 at 2.897 rad, joint 2 then
-#: -1.59 -> -1.76 rad in two steps): a one-step 283 N spike on the wrist, the room door's remaining
-#: excessive_force failures (tuning seeds base 8: 2 of 30, both joint-limit hits; 30/30 with the
-#: horizon). A 0.05 rad margin as well lost dishwashers to the smaller workspace (1-3 of 30).
-V2_JOINT_QP = JointQPConfig(limit_horizon=0.25)
-#: v2.4: the probe's early stop at half the env's force limit (``probe_force_fraction``), 50 N at the
-#: standard and Hard ids' 100 N as before (their results unchanged), 35 N on GentleAnyMechanism-v1 (70 N) and
-#: 30 N with the residual experiment's 60 N (a cap: never above ``probe_force``). 12 of v2.3's 21 Gentle
-#: failures at 60 N ended in the probing search: probes into a slider's rail or a closed dishwasher that reached
-#: the limit before |F| had risen by a fixed 50 N (tuning seeds 20000-20099, ``max_force=60``, c2: 79/100
-#: opened with v2.3, 84/100 with v2.4; docs/policy.md has the fresh-seed check).
-V2_RECOVERY = RecoveryConfig(enabled=True, probe_at_start=True, probe_force_fraction=0.5)
-
-
 @dataclass(frozen=True)
 class ClassicalPolicyConfig:
-    """Top-level configuration of the classical pipeline (defaults: the v2 pipeline)."""
+    """Top-level configuration of the classical pipeline; the defaults are the default policy (v2.4)."""
 
     control_dt: float = 0.05
     """Delta T [s], control period (ch. 8 real robot; the PyBullet study used 1/240). Must match
@@ -767,32 +689,58 @@ class ClassicalPolicyConfig:
     """[s] start-up period (eq. 2.1's N_start-up = startup_time / dt); None: floor(N_total / 10)."""
     buffer_time: float | None = 1.0
     """[s] EE position buffer of the PCA estimate (L_buff); None: N_start-up iterations (sec. 7.1)."""
-    initial: InitialEstimationConfig = field(default_factory=lambda: V2_INITIAL)
-    online: OnlineEstimationConfig = field(default_factory=lambda: V2_ONLINE)
-    profile: VelocityProfileConfig = field(default_factory=lambda: V2_PROFILE)
-    angular: AngularPlannerConfig = field(default_factory=lambda: V2_ANGULAR)
-    splitter: SplitterConfig = field(default_factory=lambda: V2_SPLITTER)
-    joint_qp: JointQPConfig = field(default_factory=lambda: V2_JOINT_QP)
+    initial: InitialEstimationConfig = field(default_factory=InitialEstimationConfig)
+    online: OnlineEstimationConfig = field(default_factory=OnlineEstimationConfig)
+    profile: VelocityProfileConfig = field(default_factory=VelocityProfileConfig)
+    angular: AngularPlannerConfig = field(default_factory=AngularPlannerConfig)
+    splitter: SplitterConfig = field(default_factory=SplitterConfig)
+    joint_qp: JointQPConfig = field(default_factory=JointQPConfig)
     limits: RobotLimits = field(default_factory=RobotLimits)
-    mechanism_type: MechanismTypeConfig = field(default_factory=lambda: V2_MECHANISM_TYPE)
-    recovery: RecoveryConfig = field(default_factory=lambda: V2_RECOVERY)
-    force: ForceRegulationConfig = field(default_factory=lambda: V2_FORCE)
+    mechanism_type: MechanismTypeConfig = field(default_factory=MechanismTypeConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    force: ForceRegulationConfig = field(default_factory=ForceRegulationConfig)
     sensors: SensorFaultConfig = field(default_factory=SensorFaultConfig)
-    unlatch: UnlatchConfig = field(default_factory=lambda: UnlatchConfig(enabled=True))
+    unlatch: UnlatchConfig = field(default_factory=UnlatchConfig)
     walls: WallAvoidanceConfig = field(default_factory=WallAvoidanceConfig)
+    time_base: str = "physical"
+    """What a change of control period (:meth:`at_control_dt`, ``ClassicalPolicy.for_env`` adopting
+    the env's period) keeps: ``"physical"`` (the default) the rates [1/s], times [s] and f_c [Hz];
+    ``"iteration"`` (``thesis()`` and the presets built on it: the algorithm as printed, defined in
+    iterations) their per-iteration values, N_m, alpha, alpha_init, alpha_regular, gamma and f_c dt."""
 
     def __post_init__(self) -> None:
         _positive(self, "control_dt")
+        if self.time_base not in ("physical", "iteration"):
+            raise ValueError(f"ClassicalPolicyConfig.time_base must be 'physical' or 'iteration', got {self.time_base!r}")
         if not isinstance(self.n_total, int) or self.n_total < 10:
             raise ValueError(f"ClassicalPolicyConfig.n_total must be an int >= 10, got {self.n_total!r}")
         for name in ("duration", "startup_time", "buffer_time"):
             if getattr(self, name) is not None:
                 _positive(self, name)
-        cutoff = self.online.cutoff(self.control_dt)
+        cutoff = self.online.cutoff
         if cutoff >= 0.5 / self.control_dt:
             raise ValueError(
                 f"OnlineEstimationConfig.cutoff_hz must be below Nyquist 1/(2 control_dt), got {cutoff!r}"
             )
+
+    def at_control_dt(self, control_dt: float) -> "ClassicalPolicyConfig":
+        """The configuration at another control period, by ``time_base``: physical rates stay, or
+        (``"iteration"``) the per-iteration values stay, converted exactly (:func:`per_second`)."""
+        old, dt = self.control_dt, float(control_dt)
+        if self.time_base == "physical" or dt == old:
+            return replace(self, control_dt=dt)
+        ini, onl, pro, spl = self.initial, self.online, self.profile, self.splitter
+        samples_per_cycle = 1.0 / (onl.cutoff_hz * old)  # f_c = 1 / (N dt): thesis N = 50, tuned N = 20
+        n = round(samples_per_cycle)
+        cutoff = 1.0 / (n * dt) if abs(samples_per_cycle - n) < 1e-6 * n else onl.cutoff_hz * old / dt
+        return replace(
+            self, control_dt=dt,
+            initial=replace(ini, probe_time=ini.probe_steps(old) * dt),
+            online=replace(onl, haptic_rate=per_second(onl.haptic_step(old), dt), cutoff_hz=cutoff),
+            profile=replace(pro, rate_init=per_second(pro.rate_init * old, dt),
+                            rate_regular=per_second(pro.rate_regular * old, dt)),
+            splitter=replace(spl, mid_range_rate=per_second(spl.gamma(old), dt)),
+        )
 
     def _iterations(self, seconds: float) -> int:
         return max(1, int(round(seconds / self.control_dt)))
@@ -814,37 +762,39 @@ class ClassicalPolicyConfig:
         """L_buff [points]: buffer_time / dt, or N_start-up (sec. 7.1)."""
         return self._iterations(self.buffer_time) if self.buffer_time is not None else self.n_startup
 
-    def per_iteration(self) -> "ClassicalPolicyConfig":
-        """The same configuration with every physical-unit twin turned into its per-iteration value
-        at ``control_dt`` (and the twin cleared): what the thesis's per-iteration equations use."""
-        dt = self.control_dt
-        ini, onl, pro, spl = self.initial, self.online, self.profile, self.splitter
-        if ini.probe_time is not None:
-            ini = replace(ini, probe_steps=self._iterations(ini.probe_time), probe_time=None)
-        if onl.haptic_rate is not None:
-            onl = replace(onl, alpha=onl.haptic_rate * dt, haptic_rate=None)
-        if pro.rate_init is not None:
-            pro = replace(pro, alpha_init=pro.rate_init * dt, rate_init=None)
-        if pro.rate_regular is not None:
-            pro = replace(pro, alpha_regular=pro.rate_regular * dt, rate_regular=None)
-        if spl.mid_range_rate is not None:
-            spl = replace(spl, gamma=min(1.0, spl.mid_range_rate * dt), mid_range_rate=None)
-        return replace(self, initial=ini, online=onl, profile=pro, splitter=spl)
-
     @classmethod
     def thesis(cls, control_dt: float = 1.0 / 240.0, n_total: int = 1100) -> "ClassicalPolicyConfig":
-        """The values printed in sec. 7.1, per iteration, at the thesis's 1/240 s by default:
+        """The values printed in sec. 7.1, per iteration at ``control_dt`` (the thesis's 1/240 s by
+        default), converted to this configuration's physical units exactly (:func:`per_second`) and
+        kept per iteration across a change of period (``time_base="iteration"``, :meth:`at_control_dt`):
         N_total 1100 (600 for lid and dishwasher), N_start-up = N_total / 10 = L_buff, alpha 0.1,
         m 0.5, f_c = f0 = 1/(50 dt), v1 0.025, v2 0.1 m/s, alpha_init = alpha_regular = 0.5,
         t0 = floor(T_init / 3), k 0.2, c1 = c2 = 1, beta 0.5, lambda rate 0.1, R_lim 0.1, N_p 32,
-        e0 = [0, 0, -1] (initial estimation off), none of the v2 modules. gamma (eq. 5.13) is not
-        printed for the simulation: 0.01 per iteration (see ``SplitterConfig.gamma``)."""
+        e0 = [0, 0, -1] (initial estimation off; if turned on: N_m = 3 iterations, no settling).
+        gamma (eq. 5.13) is not printed for the simulation: 0.01 per iteration (see ``SplitterConfig.mid_range_rate``).
+
+        Off: the v2 modules that change the pull (unlatching, the search before the first pull and
+        blocked-pull recovery, force regulation and compliance, mechanism typing, the force-proportional
+        haptic step, the joint-limit horizon). Kept on, because they only act where the thesis's
+        pipeline has no answer: the sensor-fault safe stop (``SensorFaultConfig``: non-finite,
+        saturated or frozen readings) and wall avoidance in the split (``WallAvoidanceConfig``:
+        only once walls are known; without any the split is the thesis's). Also kept: the
+        initial estimation's ``force_reference="max_end"`` (the printed "start" weights are all 0
+        with a compensated wrench) and the buffer's ``buffer_epsilon``."""
         return cls(
             control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
-            initial=InitialEstimationConfig(), online=OnlineEstimationConfig(), profile=VelocityProfileConfig(),
-            angular=AngularPlannerConfig(), splitter=SplitterConfig(), joint_qp=JointQPConfig(),
-            mechanism_type=MechanismTypeConfig(enabled=False),
-            recovery=RecoveryConfig(enabled=False), force=ForceRegulationConfig(enabled=False), unlatch=UnlatchConfig(),
+            time_base="iteration",
+            initial=InitialEstimationConfig(probe_time=3 * control_dt, settle_time=0.0),
+            online=OnlineEstimationConfig(haptic_rate=per_second(0.1, control_dt), haptic_force_ref=0.0,
+                                          cutoff_hz=1.0 / (50.0 * control_dt)),
+            profile=VelocityProfileConfig(rate_init=per_second(0.5, control_dt), rate_regular=per_second(0.5, control_dt)),
+            angular=AngularPlannerConfig(k=0.2),
+            splitter=SplitterConfig(mid_range_rate=per_second(0.01, control_dt)),
+            joint_qp=JointQPConfig(limit_horizon=None),
+            mechanism_type=MechanismTypeConfig(enabled=False, rotation_ratio=None),
+            recovery=RecoveryConfig(enabled=False, probe_at_start=False, probe_force_fraction=None),
+            force=ForceRegulationConfig(enabled=False, lateral_gain=0.0, torque_gain=0.0, nyquist_notch=False),
+            unlatch=UnlatchConfig(enabled=False),
         )
 
     @classmethod
@@ -861,24 +811,6 @@ class ClassicalPolicyConfig:
         return replace(base, online=replace(base.online, cutoff_hz=1.0 / (20.0 * base.control_dt)))
 
     @classmethod
-    def v2_3(cls) -> "ClassicalPolicyConfig":
-        """The previous release's default (policy v2.3), for paired comparisons with v2.4: the probes'
-        early stop at a fixed ``probe_force`` (50 N) whatever the env's force limit."""
-        base = cls()
-        return replace(base, recovery=replace(base.recovery, probe_force_fraction=None))
-
-    @classmethod
-    def v2_2(cls) -> "ClassicalPolicyConfig":
-        """The default of policy v2.2, for paired comparisons with v2.3: v2.3's preset (:meth:`v2_3`)
-        without the Nyquist notch and the rotation ratio, piqp for c2's LCQP and for the joint QP,
-        clarabel for c4's SOCP."""
-        base = cls.v2_3()
-        return replace(base, force=replace(base.force, nyquist_notch=False),
-                       mechanism_type=replace(base.mechanism_type, rotation_ratio=None),
-                       joint_qp=replace(base.joint_qp, solver="piqp"),
-                       splitter=replace(base.splitter, lcqp_backend="piqp", socp_backend="clarabel"))
-
-    @classmethod
     def real_robot(cls) -> "ClassicalPolicyConfig":
         """Preset of the real-robot experiments (ch. 8): dt 0.05 s, N_total 500, v1 0.005,
         v2 0.01 m/s, gamma 0.5, initial estimation on with N_m = 3, V = 0.005 m/s."""
@@ -887,7 +819,7 @@ class ClassicalPolicyConfig:
             base,
             control_dt=0.05,
             n_total=500,
-            initial=InitialEstimationConfig(enabled=True, probe_speed=0.005, probe_steps=3),
+            initial=replace(base.initial, enabled=True, probe_speed=0.005),
             profile=replace(base.profile, v1=0.005, v2=0.01),
-            splitter=replace(base.splitter, gamma=0.5),
+            splitter=replace(base.splitter, mid_range_rate=per_second(0.5, base.control_dt)),
         )

@@ -36,11 +36,12 @@ PRESETS = ("default", "v2.3")
 
 
 def _preset_config(preset: str):
+    from experiments.policy_releases.presets import v2_3
     from policies.config import ClassicalPolicyConfig
 
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
-    return ClassicalPolicyConfig() if preset == "default" else ClassicalPolicyConfig.v2_3()
+    return ClassicalPolicyConfig() if preset == "default" else v2_3()
 
 
 def run(env_id: str, seeds: range, rule: tuple[float, ...] | None, env_kwargs: dict | None = None,

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 import door_gym
+from experiments.policy_releases.presets import v2_2, v2_3
 from policies import ClassicalPolicy
+from policies import force_regulation as FR
 from policies.config import ClassicalPolicyConfig, MechanismTypeConfig, RecoveryConfig
 from policies.mechanism_type import MechanismTypeClassifier, fit_circle
 from policies.recovery import BlockedPullRecovery
@@ -72,9 +74,10 @@ def test_same_physical_behaviour_at_any_control_rate(family, misalignment, start
 def test_thesis_preset_is_rate_dependent_by_design():
     """The thesis's per-iteration values mean different physical behaviour at another rate: at 0.01 s
     its haptic step per second is 5x that at 0.05 s (why v2 uses physical units)."""
-    a = ClassicalPolicyConfig.thesis(control_dt=0.05).per_iteration().online.alpha / 0.05
-    b = ClassicalPolicyConfig.thesis(control_dt=0.01).per_iteration().online.alpha / 0.01
-    assert b == pytest.approx(5 * a)
+    a = ClassicalPolicyConfig.thesis(control_dt=0.05).online
+    b = ClassicalPolicyConfig.thesis(control_dt=0.01).online
+    assert a.haptic_step(0.05) == b.haptic_step(0.01) == 0.1  # the printed alpha per iteration
+    assert b.haptic_rate == pytest.approx(5 * a.haptic_rate)
 
 
 def test_control_period_mismatch_is_a_clear_error():
@@ -318,29 +321,6 @@ def test_recovery_measures_the_opening_from_the_episode_start():
     assert results[False] < 0.5  # the pull-start reference keeps the old (blocked) estimate
 
 
-def test_lateral_and_rotational_compliance_formulas():
-    from policies.config import ForceRegulationConfig
-
-    cfg = ForceRegulationConfig(enabled=True, lateral_gain=0.002, lateral_deadband=5.0, max_lateral_speed=0.05,
-                                torque_gain=0.05, torque_deadband=0.5, max_turn_rate=0.5)
-    e = np.array([0.0, 0.0, -1.0])
-    assert cfg.lateral_velocity([0.0, 0.0, 80.0], e) is None  # along the pull: the slow-down's job
-    assert cfg.lateral_velocity([3.0, 0.0, 50.0], e) is None  # within the deadband
-    v = cfg.lateral_velocity([0.0, 25.0, 40.0], e)
-    np.testing.assert_allclose(v, [0.0, 0.002 * 20.0, 0.0])  # along the lateral force, (25 - 5) N x gain
-    np.testing.assert_allclose(cfg.lateral_velocity([500.0, 0.0, 0.0], e), [0.05, 0.0, 0.0])  # capped
-    assert cfg.turn_rate([0.3, 0.0, 0.0]) is None
-    np.testing.assert_allclose(cfg.turn_rate([0.0, -6.5, 0.0]), [0.0, -0.05 * 6.0, 0.0])
-    np.testing.assert_allclose(np.linalg.norm(cfg.turn_rate([40.0, 0.0, 30.0])), 0.5)
-    off = ForceRegulationConfig(enabled=True)
-    assert off.lateral_velocity([0.0, 50.0, 0.0], e) is None and off.turn_rate([0.0, 5.0, 0.0]) is None
-    for field_name in ("lateral_gain", "lateral_deadband", "torque_gain", "torque_deadband"):
-        with pytest.raises(ValueError, match=field_name):
-            ForceRegulationConfig(**{field_name: -1.0})
-        with pytest.raises(ValueError, match=field_name):
-            ForceRegulationConfig(**{field_name: float("nan")})
-
-
 def test_lateral_compliance_bounds_the_force_across_a_misaimed_pull():
     """Pulling 30 deg off a free slider's axis: the arm's spring across the constraint loads up
     without bound; with the lateral compliance the hand follows the constraint and the force
@@ -355,7 +335,7 @@ def test_lateral_compliance_bounds_the_force_across_a_misaimed_pull():
         force = np.zeros(3)
         for _ in range(60):  # 3 s at 0.05 s
             v = 0.05 * e
-            lat = cfg.lateral_velocity(force, e) if compliant else None
+            lat = FR.lateral_velocity(cfg, force, e) if compliant else None
             force = world.step(v if lat is None else v + lat, 0.05)
         peaks[compliant] = float(np.linalg.norm(force - (force @ e) * e))
     assert peaks[False] > 60.0
@@ -390,7 +370,7 @@ def test_start_probe_sets_the_estimate_before_the_first_pull():
 
 def _v22(config: ClassicalPolicyConfig) -> ClassicalPolicyConfig:
     """``config`` with v2.3's changes undone (Nyquist notch off, no rotation_ratio, piqp for both
-    QPs): v2.2 (``ClassicalPolicyConfig.v2_2()`` is this of ``v2_3()``)."""
+    QPs): v2.2 (``experiments.policy_releases.presets.v2_2()`` is this of ``v2_3()``)."""
     return dataclasses.replace(config, force=dataclasses.replace(config.force, nyquist_notch=False),
                                mechanism_type=dataclasses.replace(config.mechanism_type, rotation_ratio=None),
                                joint_qp=dataclasses.replace(config.joint_qp, solver="piqp"),
@@ -404,7 +384,7 @@ def test_v23_and_later_defaults_are_v22_plus_the_notch_and_the_rotation_ratio():
     assert cfg.splitter.socp_backend == "exact"
     thesis = ClassicalPolicyConfig.thesis()
     assert not thesis.force.enabled and not thesis.mechanism_type.enabled
-    assert ClassicalPolicyConfig.v2_2() == _v22(ClassicalPolicyConfig.v2_3())
+    assert v2_2() == _v22(v2_3())
 
 
 def test_v24_binds_the_probe_force_to_the_env_force_limit():
@@ -416,7 +396,7 @@ def test_v24_binds_the_probe_force_to_the_env_force_limit():
 
     cfg = ClassicalPolicyConfig()
     assert cfg.recovery.probe_force_fraction == 0.5
-    assert ClassicalPolicyConfig.v2_3() == dataclasses.replace(
+    assert v2_3() == dataclasses.replace(
         cfg, recovery=dataclasses.replace(cfg.recovery, probe_force_fraction=None))
     for env_id, kwargs, v24, v23 in (("door_gym/AnyMechanism-v1", {}, 50.0, 50.0),
                                      ("door_gym/HardAnyMechanism-v1", {}, 50.0, 50.0),
@@ -424,7 +404,7 @@ def test_v24_binds_the_probe_force_to_the_env_force_limit():
         env = gym.make(env_id, **kwargs)
         assert ClassicalPolicy.for_env(env).config.recovery.probe_force == pytest.approx(v24)
         assert ClassicalPolicy(ClassicalPolicyConfig(), env=env).config.recovery.probe_force == pytest.approx(v24)
-        assert ClassicalPolicy.for_env(env, ClassicalPolicyConfig.v2_3()).config.recovery.probe_force == v23
+        assert ClassicalPolicy.for_env(env, v2_3()).config.recovery.probe_force == v23
         # the planner's recovery uses the bound value
         assert ClassicalPolicy.for_env(env)._planners[0].recovery.config.probe_force == pytest.approx(v24)
         env.close()
@@ -524,7 +504,7 @@ def test_v24_probe_stops_before_a_60n_limit_on_a_stiff_rail():
     early stop at 30 N the search finds the axis and the lid is opening by step 60 (peak ~37 N)."""
     env = gym.make("door_gym/GentleAnyMechanism-v1", max_force=60.0)
     out = {}
-    for name, cfg in (("v2.3", ClassicalPolicyConfig.v2_3()), ("v2.4", ClassicalPolicyConfig())):
+    for name, cfg in (("v2.3", v2_3()), ("v2.4", ClassicalPolicyConfig())):
         policy = ClassicalPolicy.for_env(env, cfg)
         obs, info = env.reset(seed=20007)
         policy.reset()

@@ -78,8 +78,8 @@ def _numpy_joint_problem(qp, J, v, q, qdot, bias):
     return out
 
 
-@pytest.mark.parametrize("config", [JointQPConfig(), JointQPConfig(use_acceleration_limits=False),
-                                    JointQPConfig(use_torque_limits=False)])
+@pytest.mark.parametrize("config", [JointQPConfig(limit_horizon=None), JointQPConfig(limit_horizon=None, use_acceleration_limits=False),
+                                    JointQPConfig(limit_horizon=None, use_torque_limits=False)])
 def test_joint_qp_float_path_is_the_numpy_build(config):
     qp = JointVelocityQP(config, LIMITS, DT)
     rng = np.random.default_rng(0)
@@ -115,7 +115,7 @@ def test_joint_qp_float_path_is_the_numpy_build(config):
 
 
 def test_split_mid_range_term_is_the_public_formula():
-    cfg = ClassicalPolicyConfig(splitter=SplitterConfig(controller="c2", gamma=0.5))
+    cfg = ClassicalPolicyConfig(splitter=SplitterConfig(controller="c2", mid_range_rate=10.0))  # gamma 0.5 at 0.05 s
     splitter = make_splitter(cfg)
     seen = []
 
