@@ -30,8 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from door_gym_lab import metrics as M  # noqa: E402
-
-ONLINE_PHASES = (1, 2, -1)
+from door_gym_lab.names import FAMILY_ORDER, ONLINE_PHASES  # noqa: E402,F401  (ONLINE_PHASES re-exported)
 
 
 def online(ser: Mapping[str, np.ndarray], name: str) -> np.ndarray:
@@ -158,8 +157,7 @@ def plot_results(records: Sequence[Mapping], series: Mapping[str, Mapping[str, n
     families) and one velocity figure per label that reports a velocity split."""
     out_dir = Path(out_dir)
     labels = list(dict.fromkeys(r["label"] for r in records))
-    fam_order = ("dishwasher", "drawer", "room_door", "sliding_door", "sliding_lid", "cabinet_door")
-    families = [f for f in fam_order if any(r["family"] == f for r in records)]
+    families = [f for f in FAMILY_ORDER if any(r["family"] == f for r in records)]
     paths = [performance_figure(records, series, labels, families, out_dir / "performance.png",
                                 "mean +-2 sigma over successful runs")]
     dt = float(next((r.get("control_dt") for r in records if r.get("control_dt")), 0.05))
