@@ -197,7 +197,7 @@ def _reset(env, seed: int, options, attempts: int, make_env):
 
 def play_episode(env, policy, seed: int, observers: Sequence[EpisodeObserver] = (),
                  options: Mapping[str, Any] | Callable[[int], Mapping[str, Any] | None] | None = None,
-                 max_steps: int | None = None, *, deterministic: bool = True,
+                 max_steps: int | None = None, *, deterministic: bool = True, action_dtype: Any = np.float32,
                  reset_attempts: int = RESET_ATTEMPTS, make_env: Callable[[], Any] | None = None,
                  close: bool = False) -> EpisodeOutcome:
     """Run one episode of ``policy`` on ``env`` from ``reset(seed=seed)`` until the env ends it
@@ -207,7 +207,9 @@ def play_episode(env, policy, seed: int, observers: Sequence[EpisodeObserver] = 
     misalignment drawn from it). A reset that raises ``RuntimeError`` (no feasible placement) is
     retried with :func:`reset_seed` ``(seed, attempt)`` up to ``reset_attempts`` times, on a fresh env
     from ``make_env()`` when given (the old one is closed) or on ``env`` itself; after that the
-    outcome is ``"reset_failed"``. ``close``: close the env at the end (the one in use: with
+    outcome is ``"reset_failed"``. ``action_dtype``: what the policy's action is cast to before
+    ``env.step`` (None: as the policy returns it); ``deterministic`` goes to ``predict``. ``close``:
+    close the env at the end (the one in use: with
     ``make_env`` it may not be ``env``). Never raises for a policy's exception (``"policy_error"``)
     nor a failed placement; an exception of the env's ``step`` propagates."""
     call = _policy_call(policy)
@@ -236,7 +238,7 @@ def play_episode(env, policy, seed: int, observers: Sequence[EpisodeObserver] = 
             t = time.perf_counter()
             action, state = call(obs, info, state, n == 0, deterministic)
             policy_s = time.perf_counter() - t
-            action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
+            action = np.asarray(action, dtype=action_dtype).reshape(env.action_space.shape)
         except Exception as err:  # noqa: BLE001 - a crashing policy is a failed run, not a crashed study
             error = f"{type(err).__name__}: {err}"
             break

@@ -47,30 +47,38 @@ MODES: dict[str, tuple[str, dict]] = {
 SLAM_GAIN = 30.0
 
 
+class _ModePolicy:
+    """The row's policy in ``mode``: "idle" (zero actions), "classical" (``ClassicalPolicy`` bound to
+    the joint-velocity id, its command mapped to ``mode``) or "slam" (that command x ``SLAM_GAIN``, clipped)."""
+
+    def __init__(self, env, env_id: str, mode: str, policy: str, **kwargs) -> None:
+        from policies import ClassicalPolicy
+
+        self.base, self.mode, self.policy, self.shape = env.unwrapped, mode, policy, env.action_space.shape
+        self.classical = ClassicalPolicy.for_env(gym.make(env_id, **kwargs)) if policy != "idle" else None
+
+    def reset(self) -> None:
+        if self.classical is not None:
+            self.classical.reset()
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        if self.classical is None:
+            return np.zeros(self.shape), state
+        joint_action, _ = self.classical.predict(_joint_obs(obs))
+        action = self.base._action.from_joint_command(self.base, joint_action) if self.mode == "ee_velocity" else joint_action
+        if self.policy == "slam":
+            action = np.clip(SLAM_GAIN * np.asarray(action, float), -1.0, 1.0)
+        return action, state
+
+
 def episode_return(env_id: str, mode: str, policy: str, seed: int, **kwargs) -> tuple[float, dict]:
     """Undiscounted return of one episode and its last info."""
-    from policies import ClassicalPolicy
+    from door_gym_lab.episode import play_episode
 
     env = gym.make(env_id, action_mode=mode, **kwargs)
-    base = env.unwrapped
-    classical = ClassicalPolicy.for_env(gym.make(env_id, **kwargs)) if policy != "idle" else None
-    obs, info = env.reset(seed=seed)
-    if classical is not None:
-        classical.reset()
-    total = 0.0
-    while True:
-        if classical is None:
-            action = np.zeros(env.action_space.shape)
-        else:
-            joint_action, _ = classical.predict(_joint_obs(obs))
-            action = base._action.from_joint_command(base, joint_action) if mode == "ee_velocity" else joint_action
-            if policy == "slam":
-                action = np.clip(SLAM_GAIN * np.asarray(action, float), -1.0, 1.0)
-        obs, reward, term, trunc, info = env.step(action)
-        total += float(reward)
-        if term or trunc:
-            env.close()
-            return total, info
+    outcome = play_episode(env, _ModePolicy(env, env_id, mode, policy, **kwargs), seed, reset_attempts=1,
+                           action_dtype=None, close=True)
+    return outcome.episode_return, outcome.final_info
 
 
 def _joint_obs(obs):

@@ -17,7 +17,7 @@ Parts (``--only`` selects some):
 
 Every number in the generated results.md comes from the runs, except the thesis's own values,
 copied from its text into ``THESIS`` below (table numbers cited). The same base seed gives every
-controller and every variant the same initial configurations (``door_gym_lab.evaluate.episode_seed``).
+controller and every variant the same initial configurations (``door_gym_lab.specs.episode_seed``).
 """
 
 from __future__ import annotations
@@ -39,21 +39,12 @@ from typing import Any
 import numpy as np
 
 from door_gym_lab import metrics as M
-from door_gym_lab.evaluate import (
-    CONTROLLER_NAMES,
-    FAMILY_SYMBOL,
-    METRICS,
-    THESIS_FAMILIES,
-    EpisodeTask,
-    PolicySpec,
-    aggregate,
-    episode_seed,
-    fmt,
-    markdown_table,
-    run_tasks,
-    save_results,
-    write_json,
-)
+from door_gym_lab.aggregate import aggregate, fmt, markdown_table
+from door_gym_lab.episode import NOT_OPENED
+from door_gym_lab.names import CONTROLLER_NAMES, FAMILY_SYMBOL, METRICS, THESIS_FAMILIES
+from door_gym_lab.pool import run_tasks
+from door_gym_lab.results_io import save_results, write_json
+from door_gym_lab.specs import EpisodeTask, PolicySpec, episode_seed
 
 # --------------------------------------------------------------------------------------------------
 # The thesis's numbers (Maljkovic, "Interaction of a Mobile Manipulator With Articulated Objects", ETH master thesis 2021), verbatim.
@@ -360,227 +351,295 @@ def _same(values: Sequence[float], rel: float = 0.01) -> bool:
     return len(v) == len(values) and (max(v) - min(v)) <= rel * max(abs(x) for x in v) + 1e-12
 
 
+_SAME_SPLIT = ("c2, c3 and c4 give the same runs here (metrics within 1 %): they solve the same split "
+               "(eqs. 5.14-5.39) to solver tolerance, so no ranking among them can show.")
+
+
+def _control_dt(records: Sequence[Mapping]) -> float:
+    """Our control period [s]: the records' (0.05 s when none says)."""
+    return float(next((r.get("control_dt") for r in records if r.get("control_dt")), 0.05))
+
+
+def _finding_mu_end(agg: Mapping) -> list[str]:
+    """F1: the mobile base raises mu_end over the fixed base (Tables 7.1-7.5, sec. 7.1.2)."""
+    lines: list[str] = []
+    fams = list(THESIS_FAMILIES)
+    per = {}
+    for c in ("c2", "c3", "c4"):
+        pairs = [(_metric(agg, f"ctrl:{c}", f, "mu_end"), _metric(agg, "ctrl:c1", f, "mu_end")) for f in fams]
+        wins = sum(1 for a, b in pairs if _all_finite(a, b) and a > b)
+        n = sum(1 for a, b in pairs if _all_finite(a, b))
+        per[c] = (wins, n)
+    ov = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["mu_end"] for c in ("c1", "c2", "c3", "c4")}
+    usable = [(w, n) for w, n in per.values() if n]
+    ok = None if not usable else all(2 * w > n for w, n in usable)
+    lines.append(
+        f"- {_verdict(ok)}: *the mobile base raises mu_end over the fixed base* (Tables 7.1-7.5: thesis mu_end "
+        f"0.0585 (c1) vs 0.0603 / 0.0735 / 0.0741 (c2 / c3 / c4)). Ours, mean over families: "
+        + ", ".join(f"{c} {fmt(ov[c], 'mu_end')}" for c in ov) + " (over different sets of successful families); "
+        "families (with successful runs of both) where the mobile controller has the higher mu_end (the verdict needs a "
+        "majority for each of c2-c4): " + ", ".join(f"{c} {w}/{n}" for c, (w, n) in per.items()) + "."
+        + _why(ok, "higher on average, but not in most families with successful runs of both"
+               if all(_all_finite(ov[c], ov["c1"]) and ov[c] > ov["c1"] for c in ("c2", "c3", "c4")) else
+               "lambda of eq. 5.9 stays below 0.06 in this geometry, so the split gives nearly all of v_des to the base "
+               "and the arm's mid-range term hardly acts (docs/policy.md)."))
+    return lines
+
+
+def _finding_reliability(agg: Mapping) -> list[str]:
+    """F2: QCCO (c3) and SOCP (c4) are the most reliable (Table 7.5)."""
+    lines: list[str] = []
+    nf = {c: agg[f"ctrl:{c}"]["overall"]["expected_n_fail"] for c in ("c1", "c2", "c3", "c4")}
+    ok = None if not all(_all_finite(v) for v in nf.values()) else (
+        max(nf["c3"], nf["c4"]) < min(nf["c1"], nf["c2"]))
+    lines.append(
+        f"- {_verdict(ok)}: *QCCO (c3) and SOCP (c4) are the most reliable* (Table 7.5: hat N_fail 7 / 4.10 / 3.86 / "
+        f"3.86 for c1-c4, weights = thesis run counts). Ours (eq. 7.7, weights = our run counts): "
+        + ", ".join(f"{c} {fmt(v, 'expected_n_fail')}" for c, v in nf.items()) + "; success rates "
+        + ", ".join(f"{c} {fmt(agg[f'ctrl:{c}']['overall']['success_rate'], 'success_rate')}" for c in nf) + "."
+        + _why(ok, _SAME_SPLIT if _same([nf["c2"], nf["c3"], nf["c4"]]) else
+               "the controllers fail on different runs, but not in the thesis's order."))
+    return lines
+
+
+def _finding_planning_time(agg: Mapping) -> list[str]:
+    """F3: the planning-time ordering (Fig. 7.1, Table 7.5)."""
+    lines: list[str] = []
+    dts = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["dt_avr"] for c in ("c1", "c2", "c3", "c4")}
+    if all(_all_finite(v) for v in dts.values()):
+        fastest = min(dts, key=dts.get)
+        slowest = max(dts, key=dts.get)
+        ok = fastest == "c1" and slowest == "c3"
+        lines.append(
+            f"- {_verdict(ok)}: *the fixed base is fastest, QCCO the slowest; LCQP about 0.8 ms above the fixed "
+            f"base, SOCP and QCCO about 2.5x and 3.5x slower* (Fig. 7.1, Table 7.5: Delta t^avr 1.55 / 2.43 / "
+            f"7.90 / 4.67 ms). Ours: " + " / ".join(f"{1e3 * dts[c]:.3f}" for c in dts)
+            + f" ms for c1-c4 (fastest {fastest}, slowest {slowest}); c2 - c1 = {1e3 * (dts['c2'] - dts['c1']):.3f} ms; "
+            f"c4 / c2 = {dts['c4'] / dts['c2']:.2f}, c3 / c2 = {dts['c3'] / dts['c2']:.2f} (thesis 1.92, 3.25). "
+            "Wall-clock numbers: they depend on the machine and its load.")
+    else:
+        lines.append("- **Undetermined**: planning-time ordering (Fig. 7.1): a controller has no successful run.")
+    return lines
+
+
+def _finding_convergence(records: Sequence[Mapping], series: Mapping, chosen: str) -> list[str]:
+    """F4: estimator convergence without initial estimation (Figs. 7.3 and 7.4)."""
+    lines: list[str] = []
+    dt_ours = _control_dt(records)
+    items = []
+    oks = []
+    for fam, bound in (("drawer", 10.0), ("room_door", 10.0), ("sliding_door", 10.0), ("dishwasher", 20.0),
+                       ("sliding_lid", 20.0)):
+        for c in dict.fromkeys(("c1", chosen)):
+            cv = convergence(records, series, f"ctrl:{c}", fam, bound)
+            if cv["k"] is None:
+                items.append(f"{fam} {c} (< {bound:g} deg): never (n={cv['n']})" if cv["n"] >= 2
+                             else f"{fam} {c}: n={cv['n']} successful runs")
+                if cv["n"] >= 2:
+                    oks.append(False)
+            else:
+                items.append(f"{fam} {c} (< {bound:g} deg): {cv['t']:.2f} s = {cv['k']} it. (n={cv['n']})")
+                oks.append(cv["t"] <= 400 * THESIS_DT * 1.5)
+    ok = None if not oks else all(oks)
+    lines.append(
+        f"- {_verdict(ok)}: *the +-2 sigma band of the estimation error is below 10 deg after about 400 iterations "
+        f"(= {400 * THESIS_DT:.2f} s at 240 Hz) for drawer, room door and sliding door, below 20 deg for dishwasher "
+        f"and sliding lid* (sec. 7.1.2, Figs. 7.3-7.4; thesis iterations converted to seconds; confirmed here "
+        f"when our time is at most 1.5 x {400 * THESIS_DT:.2f} s). Ours (iterations of {dt_ours:g} s; band over the "
+        f"successful runs while at least half of them still run): " + "; ".join(items) + "."
+        + _why(ok, "our band takes longer than the bound in the cells listed (times above)."))
+    return lines
+
+
+def _finding_estimation(agg: Mapping) -> list[str]:
+    """F5: QCCO has the best estimation (Table 7.5)."""
+    lines: list[str] = []
+    rm = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["rmse_init"] for c in ("c1", "c2", "c3", "c4")}
+    dots = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["dot_avr"] for c in ("c1", "c2", "c3", "c4")}
+    ok = None if not all(_all_finite(v) for v in [*rm.values(), *dots.values()]) else (
+        all(rm["c3"] < rm[c] and dots["c3"] > dots[c] for c in ("c1", "c2", "c4")))
+    lines.append(
+        f"- {_verdict(ok)}: *QCCO has the smallest RMSE_init and the largest mean dot product* (Table 7.5: RMSE_init "
+        f"0.0875 / 0.0768 / 0.0576 / 0.0781, dot 0.9862 / 0.9733 / 0.9900 / 0.9844). Ours: RMSE_init "
+        + " / ".join(fmt(v, "rmse_init") for v in rm.values()) + ", dot " + " / ".join(fmt(v, "dot_avr") for v in dots.values()) + "."
+        + _why(ok, _SAME_SPLIT if _same([rm["c2"], rm["c3"], rm["c4"]]) and _same([dots["c2"], dots["c3"], dots["c4"]])
+               else "another controller has the smaller RMSE_init or the larger dot product (values above)."))
+
+    return lines
+
+
+def _findings_init(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: str) -> list[str]:
+    """Table 7.6 and Fig. 7.6: with initial direction estimation."""
+    lines: list[str] = []
+    mob = f"init:{chosen}"
+    me = [(_metric(agg, mob, f, "mu_end"), _metric(agg, "init:c1", f, "mu_end")) for f in HYPER_FAMILIES]
+    ma = [(_metric(agg, mob, f, "mu_avr"), _metric(agg, "init:c1", f, "mu_avr")) for f in HYPER_FAMILIES]
+    ok = _cmp_all(me, lambda a, b: a > b)
+    lines.append(
+        f"- {_verdict(ok)}: *with initial estimation, the mobile base raises mu_end significantly and mu_avr less "
+        f"so, for drawer and room door* (Table 7.6: mu_end 0.0337 -> 0.0736 and 0.0332 -> 0.0678). Ours (c1 -> "
+        f"{chosen}): mu_end " + ", ".join(f"{f} {fmt(b, 'mu_end')} -> {fmt(a, 'mu_end')}" for f, (a, b) in zip(HYPER_FAMILIES, me))
+        + "; mu_avr " + ", ".join(f"{f} {fmt(b, 'mu_avr')} -> {fmt(a, 'mu_avr')}" for f, (a, b) in zip(HYPER_FAMILIES, ma)) + "."
+        + _why(ok, "the mobile controller's mu_end is not higher in every family (values above)."))
+    rm = [(_metric(agg, "init:c1", f, "rmse_init"), _metric(agg, mob, f, "rmse_init")) for f in HYPER_FAMILIES]
+    ok = _cmp_all(rm, lambda a, b: a < b)
+    lines.append(
+        f"- {_verdict(ok)}: *the fixed base has the smaller RMSE_init with initial estimation* (Table 7.6: 0.0373 vs "
+        f"0.0503, 0.0442 vs 0.0505). Ours (c1 vs {chosen}): " + ", ".join(
+            f"{f} {fmt(a, 'rmse_init')} vs {fmt(b, 'rmse_init')}" for f, (a, b) in zip(HYPER_FAMILIES, rm)) + "."
+        + _why(ok, "the mobile controller's RMSE_init is the smaller one in a family (values above)."))
+    items, oks = [], []
+    for fam in HYPER_FAMILIES:
+        for c in dict.fromkeys(("c1", chosen)):
+            cv = convergence(records, series, f"init:{c}", fam, 10.0)
+            if cv["k"] is None:
+                items.append(f"{fam} {c}: " + ("never" if cv["n"] >= 2 else "too few successful runs") + f" (n={cv['n']})")
+                if cv["n"] >= 2:
+                    oks.append(False)
+            else:
+                items.append(f"{fam} {c}: {cv['t']:.2f} s = {cv['k']} it. (n={cv['n']})")
+                oks.append(cv["t"] <= 150 * THESIS_DT * 1.5)
+    ok = None if not oks else all(oks)
+    lines.append(
+        f"- {_verdict(ok)}: *with initial estimation the +-2 sigma band of the error is below 10 deg after about 150 "
+        f"iterations (= {150 * THESIS_DT:.3f} s at 240 Hz)* (sec. 7.1.3, Fig. 7.6; confirmed when at most 1.5 x "
+        f"that time). Ours, from the start of the online loop: " + "; ".join(items) + "."
+        + _why(ok, "our band takes longer than the bound, or never gets below it, in the cells listed (above)."))
+
+    return lines
+
+
+class _Sweeps:
+    """The hyper-parameter sweeps' numbers (Tables 7.7-7.14) from the aggregates."""
+
+    def __init__(self, agg: Mapping) -> None:
+        self.agg = agg
+
+    def combined_fail(self, name: str, v: float) -> float:
+        return sum(_metric(self.agg, f"{name}:{_vlabel(v)}", f, "n_fail") for f in HYPER_FAMILIES)
+
+    def per_fam(self, name: str, v: float, key: str) -> list[float]:
+        return [_metric(self.agg, f"{name}:{_vlabel(v)}", f, key) for f in HYPER_FAMILIES]
+
+    def fails_text(self, name):
+        return ", ".join(f"{HYPER[name][4]} = {_vlabel(v)}: {fmt(self.combined_fail(name, v))}" for v in HYPER[name][1])
+
+    def metric_text(self, name, key):
+        return "; ".join(f"{HYPER[name][4]} = {_vlabel(v)}: " + " / ".join(fmt(x, key) for x in self.per_fam(name, v, key))
+                         for v in HYPER[name][1])
+
+    def extreme_fail(self, name, value, most: bool) -> bool | None:
+        vals = {v: self.combined_fail(name, v) for v in HYPER[name][1]}
+        if not all(_all_finite(x) for x in vals.values()):
+            return None
+        target = vals[value]
+        others = [x for v, x in vals.items() if v != value]
+        return target > max(others) if most else target < min(others)
+
+    def best_in(self, name, value, key, larger=True) -> bool | None:
+        res = []
+        for i in range(len(HYPER_FAMILIES)):
+            vals = {v: self.per_fam(name, v, key)[i] for v in HYPER[name][1]}
+            if not all(_all_finite(x) for x in vals.values()):
+                continue
+            others = [x for v, x in vals.items() if v != value]
+            res.append(vals[value] > max(others) if larger else vals[value] < min(others))
+        return None if not res else all(res)
+
+    def sweep_why(self, name: str, ok: bool | None) -> str:
+        vals = [self.combined_fail(name, v) for v in HYPER[name][1]]
+        if not all(_all_finite(x) for x in vals):
+            return _why(ok, "a setting has no runs.")
+        spread = max(vals) - min(vals)
+        if spread <= 2:
+            return _why(ok, f"the settings' N_fail differ by at most {spread:g} runs, within the noise of "
+                            f"{sum(THESIS_RUNS[f] for f in HYPER_FAMILIES)} runs per setting; the swept parameter "
+                            "hardly changes the runs here.")
+        return _why(ok, "N_fail or the manipulability is ordered differently from the thesis's (values above).")
+
+
+def _both(*flags):
+    if any(f is None for f in flags):
+        return None
+    return all(flags)
+
+
+def _findings_hyper(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: str) -> list[str]:
+    """Tables 7.7-7.14 and Fig. 7.8a: the hyper-parameter sweeps."""
+    lines: list[str] = []
+    sw = _Sweeps(agg)
+    note = f"(ours with {chosen}; the thesis's sweeps used QCCO; drawer / room door; N_fail summed over both)"
+
+    ok = _both(sw.extreme_fail("m", 0.75, most=False), sw.best_in("m", 0.75, "mu_avr"), sw.best_in("m", 0.75, "mu_end"))
+    lines.append(f"- {_verdict(ok)}: *m = 0.75 has the fewest failed runs and the best mu_avr and mu_end* (Tables 7.7-7.8: "
+                 f"N_fail 13 / 11 / 10) {note}. Ours: N_fail {sw.fails_text('m')}; mu_avr {sw.metric_text('m', 'mu_avr')}; "
+                 f"mu_end {sw.metric_text('m', 'mu_end')}." + sw.sweep_why("m", ok))
+    ok = sw.extreme_fail("fc", 1.5, most=False)
+    spreads = {v: end_spread(records, series, f"fc:{_vlabel(v)}", "drawer") for v in HYPER["fc"][1]}
+    wide = None if not all(_all_finite(x) for x in spreads.values()) else spreads[1.5] > max(
+        x for v, x in spreads.items() if v != 1.5)
+    lines.append(f"- {_verdict(ok)}: *f_c = 1.5 f0 has the fewest failed runs* (Tables 7.9-7.10: N_fail 13 / 11 / 8) {note}. "
+                 f"Ours: N_fail {sw.fails_text('fc')}." + sw.sweep_why("fc", ok))
+    lines.append(f"- {_verdict(wide)}: *f_c = 1.5 f0 widens the +-2 sigma band of the dot product at the end of the drawer "
+                 f"runs* (Fig. 7.8a). Ours, std of the dot product over the last {M.N_LAST} iterations: "
+                 + ", ".join(f"{_vlabel(v)} f0: {fmt(x)}" for v, x in spreads.items()) + "."
+                 + _why(wide, "the 1.5 f0 spread is not the largest of the three (values above)."))
+    ok = _both(sw.extreme_fail("beta", 0.75, most=True),
+              _cmp_all([(a, b) for a, b in zip(sw.per_fam("beta", 0.5, "mu_end"), sw.per_fam("beta", 0.25, "mu_end"))], lambda a, b: a > b),
+              _cmp_all([(a, b) for a, b in zip(sw.per_fam("beta", 0.5, "mu_avr"), sw.per_fam("beta", 0.25, "mu_avr"))], lambda a, b: a > b))
+    lines.append(f"- {_verdict(ok)}: *beta = 0.75 has the most failed runs; beta = 0.5 beats 0.25 in mu_avr and mu_end* "
+                 f"(Tables 7.11-7.12: N_fail 11 / 11 / 17) {note}. Ours: N_fail {sw.fails_text('beta')}; mu_avr "
+                 f"{sw.metric_text('beta', 'mu_avr')}; mu_end {sw.metric_text('beta', 'mu_end')}." + sw.sweep_why("beta", ok))
+    ok = _both(sw.extreme_fail("c1c2", 0.5, most=True), sw.best_in("c1c2", 2.0, "mu_avr"), sw.best_in("c1c2", 2.0, "mu_end"),
+              _cmp_all([(a, b) for a, b in zip(sw.per_fam("c1c2", 1.0, "rmse_init"), sw.per_fam("c1c2", 2.0, "rmse_init"))], lambda a, b: a < b))
+    lines.append(f"- {_verdict(ok)}: *c1/c2 = 0.5 has the most failed runs; c1/c2 = 2 the best mu_avr and mu_end; c1/c2 = 1 a "
+                 f"smaller RMSE_init than 2* (Tables 7.13-7.14: N_fail 18 / 11 / 11) {note}. Ours: N_fail {sw.fails_text('c1c2')}; "
+                 f"mu_avr {sw.metric_text('c1c2', 'mu_avr')}; mu_end {sw.metric_text('c1c2', 'mu_end')}; RMSE_init "
+                 f"{sw.metric_text('c1c2', 'rmse_init')}." + sw.sweep_why("c1c2", ok))
+
+    return lines
+
+
+def _findings_init_error(init_error: Mapping, dt_ours: float) -> list[str]:
+    """Table 8.1: the initial estimate against the grasp misalignment."""
+    lines: list[str] = []
+    mu = {k: v["mean_dot"] for k, v in init_error.items()}
+    sd = {k: v["std_dot"] for k, v in init_error.items()}
+    if all(_all_finite(mu[k]) for k in ("0", "-45", "+45")):
+        ok = mu["0"] > max(mu["-45"], mu["+45"])
+        lines.append(
+            f"- {_verdict(ok)}: *the initial estimate is best for a grasp aligned with the direction and degrades with "
+            f"|theta|* (Table 8.1: mean dot 0.9896 at 0 deg, 0.8109 / 0.8783 at -45 / +45 deg). Ours: "
+            + ", ".join(f"{k} deg {fmt(mu[k], 'dot_avr')} ({fmt(init_error[k]['mean_angle_deg'])} deg)" for k in mu) + "."
+            + _why(ok, "an oblique grasp gives a better initial estimate than the aligned one here (values above)."))
+        ok2 = sd["0"] < min(sd["-45"], sd["+45"]) if all(_all_finite(sd[k]) for k in ("0", "-45", "+45")) else None
+        lines.append(
+            f"- {_verdict(ok2)}: *the spread grows with |theta|* (Table 8.1: sigma 0.0035 at 0 deg, 0.0506 / 0.0308 at "
+            f"-45 / +45 deg). Ours: " + ", ".join(f"{k} deg {fmt(sd[k], 'dot_avr')}" for k in sd) + "."
+            + _why(ok2, "the aligned grasp's spread is not the smallest (values above)."))
+    durations = [v["probing_s"] for v in init_error.values() if _all_finite(v["probing_s"])]
+    if durations:
+        lines.append(f"- (Context) probing takes {np.mean(durations):.2f} s here ({dt_ours:g} s steps) vs 1.91 s on the "
+                     f"thesis's real robot (Table 8.1 text).")
+    return lines
+
+
 def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: str, parts: Sequence[str],
              init_error: Mapping | None) -> list[str]:
+    """The thesis's findings checked on our runs: one markdown bullet each (verdict, claim, our numbers)."""
     lines: list[str] = []
-    same_split = ("c2, c3 and c4 give the same runs here (metrics within 1 %): they solve the same split "
-                  "(eqs. 5.14-5.39) to solver tolerance, so no ranking among them can show.")
-    fams = list(THESIS_FAMILIES)
-    dt_ours = float(next((r.get("control_dt") for r in records if r.get("control_dt")), 0.05))
-
     if "controllers" in parts:
-        # F1: mobile base raises mu_end over the fixed base (Tables 7.1-7.5, sec. 7.1.2).
-        per = {}
-        for c in ("c2", "c3", "c4"):
-            pairs = [(_metric(agg, f"ctrl:{c}", f, "mu_end"), _metric(agg, "ctrl:c1", f, "mu_end")) for f in fams]
-            wins = sum(1 for a, b in pairs if _all_finite(a, b) and a > b)
-            n = sum(1 for a, b in pairs if _all_finite(a, b))
-            per[c] = (wins, n)
-        ov = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["mu_end"] for c in ("c1", "c2", "c3", "c4")}
-        usable = [(w, n) for w, n in per.values() if n]
-        ok = None if not usable else all(2 * w > n for w, n in usable)
-        lines.append(
-            f"- {_verdict(ok)}: *the mobile base raises mu_end over the fixed base* (Tables 7.1-7.5: thesis mu_end "
-            f"0.0585 (c1) vs 0.0603 / 0.0735 / 0.0741 (c2 / c3 / c4)). Ours, mean over families: "
-            + ", ".join(f"{c} {fmt(ov[c], 'mu_end')}" for c in ov) + " (over different sets of successful families); "
-            "families (with successful runs of both) where the mobile controller has the higher mu_end (the verdict needs a "
-            "majority for each of c2-c4): " + ", ".join(f"{c} {w}/{n}" for c, (w, n) in per.items()) + "."
-            + _why(ok, "higher on average, but not in most families with successful runs of both"
-                   if all(_all_finite(ov[c], ov["c1"]) and ov[c] > ov["c1"] for c in ("c2", "c3", "c4")) else
-                   "lambda of eq. 5.9 stays below 0.06 in this geometry, so the split gives nearly all of v_des to the base "
-                   "and the arm's mid-range term hardly acts (docs/policy.md)."))
-        # F2: QCCO / SOCP most reliable (Table 7.5).
-        nf = {c: agg[f"ctrl:{c}"]["overall"]["expected_n_fail"] for c in ("c1", "c2", "c3", "c4")}
-        ok = None if not all(_all_finite(v) for v in nf.values()) else (
-            max(nf["c3"], nf["c4"]) < min(nf["c1"], nf["c2"]))
-        lines.append(
-            f"- {_verdict(ok)}: *QCCO (c3) and SOCP (c4) are the most reliable* (Table 7.5: hat N_fail 7 / 4.10 / 3.86 / "
-            f"3.86 for c1-c4, weights = thesis run counts). Ours (eq. 7.7, weights = our run counts): "
-            + ", ".join(f"{c} {fmt(v, 'expected_n_fail')}" for c, v in nf.items()) + "; success rates "
-            + ", ".join(f"{c} {fmt(agg[f'ctrl:{c}']['overall']['success_rate'], 'success_rate')}" for c in nf) + "."
-            + _why(ok, same_split if _same([nf["c2"], nf["c3"], nf["c4"]]) else
-                   "the controllers fail on different runs, but not in the thesis's order."))
-        # F3: planning time ordering (Fig. 7.1, Table 7.5).
-        dts = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["dt_avr"] for c in ("c1", "c2", "c3", "c4")}
-        if all(_all_finite(v) for v in dts.values()):
-            fastest = min(dts, key=dts.get)
-            slowest = max(dts, key=dts.get)
-            ok = fastest == "c1" and slowest == "c3"
-            lines.append(
-                f"- {_verdict(ok)}: *the fixed base is fastest, QCCO the slowest; LCQP about 0.8 ms above the fixed "
-                f"base, SOCP and QCCO about 2.5x and 3.5x slower* (Fig. 7.1, Table 7.5: Delta t^avr 1.55 / 2.43 / "
-                f"7.90 / 4.67 ms). Ours: " + " / ".join(f"{1e3 * dts[c]:.3f}" for c in dts)
-                + f" ms for c1-c4 (fastest {fastest}, slowest {slowest}); c2 - c1 = {1e3 * (dts['c2'] - dts['c1']):.3f} ms; "
-                f"c4 / c2 = {dts['c4'] / dts['c2']:.2f}, c3 / c2 = {dts['c3'] / dts['c2']:.2f} (thesis 1.92, 3.25). "
-                "Wall-clock numbers: they depend on the machine and its load.")
-        else:
-            lines.append("- **Undetermined**: planning-time ordering (Fig. 7.1): a controller has no successful run.")
-        # F4: estimator convergence without initial estimation (Figs. 7.3 and 7.4).
-        items = []
-        oks = []
-        for fam, bound in (("drawer", 10.0), ("room_door", 10.0), ("sliding_door", 10.0), ("dishwasher", 20.0),
-                           ("sliding_lid", 20.0)):
-            for c in dict.fromkeys(("c1", chosen)):
-                cv = convergence(records, series, f"ctrl:{c}", fam, bound)
-                if cv["k"] is None:
-                    items.append(f"{fam} {c} (< {bound:g} deg): never (n={cv['n']})" if cv["n"] >= 2
-                                 else f"{fam} {c}: n={cv['n']} successful runs")
-                    if cv["n"] >= 2:
-                        oks.append(False)
-                else:
-                    items.append(f"{fam} {c} (< {bound:g} deg): {cv['t']:.2f} s = {cv['k']} it. (n={cv['n']})")
-                    oks.append(cv["t"] <= 400 * THESIS_DT * 1.5)
-        ok = None if not oks else all(oks)
-        lines.append(
-            f"- {_verdict(ok)}: *the +-2 sigma band of the estimation error is below 10 deg after about 400 iterations "
-            f"(= {400 * THESIS_DT:.2f} s at 240 Hz) for drawer, room door and sliding door, below 20 deg for dishwasher "
-            f"and sliding lid* (sec. 7.1.2, Figs. 7.3-7.4; thesis iterations converted to seconds; confirmed here "
-            f"when our time is at most 1.5 x {400 * THESIS_DT:.2f} s). Ours (iterations of {dt_ours:g} s; band over the "
-            f"successful runs while at least half of them still run): " + "; ".join(items) + "."
-            + _why(ok, "our band takes longer than the bound in the cells listed (times above)."))
-        # F5: QCCO best estimation (Table 7.5).
-        rm = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["rmse_init"] for c in ("c1", "c2", "c3", "c4")}
-        dots = {c: agg[f"ctrl:{c}"]["overall"]["successful"]["dot_avr"] for c in ("c1", "c2", "c3", "c4")}
-        ok = None if not all(_all_finite(v) for v in [*rm.values(), *dots.values()]) else (
-            all(rm["c3"] < rm[c] and dots["c3"] > dots[c] for c in ("c1", "c2", "c4")))
-        lines.append(
-            f"- {_verdict(ok)}: *QCCO has the smallest RMSE_init and the largest mean dot product* (Table 7.5: RMSE_init "
-            f"0.0875 / 0.0768 / 0.0576 / 0.0781, dot 0.9862 / 0.9733 / 0.9900 / 0.9844). Ours: RMSE_init "
-            + " / ".join(fmt(v, "rmse_init") for v in rm.values()) + ", dot " + " / ".join(fmt(v, "dot_avr") for v in dots.values()) + "."
-            + _why(ok, same_split if _same([rm["c2"], rm["c3"], rm["c4"]]) and _same([dots["c2"], dots["c3"], dots["c4"]])
-                   else "another controller has the smaller RMSE_init or the larger dot product (values above)."))
-
+        lines += _finding_mu_end(agg)
+        lines += _finding_reliability(agg)
+        lines += _finding_planning_time(agg)
+        lines += _finding_convergence(records, series, chosen)
+        lines += _finding_estimation(agg)
     if "init" in parts:
-        mob = f"init:{chosen}"
-        me = [(_metric(agg, mob, f, "mu_end"), _metric(agg, "init:c1", f, "mu_end")) for f in HYPER_FAMILIES]
-        ma = [(_metric(agg, mob, f, "mu_avr"), _metric(agg, "init:c1", f, "mu_avr")) for f in HYPER_FAMILIES]
-        ok = _cmp_all(me, lambda a, b: a > b)
-        lines.append(
-            f"- {_verdict(ok)}: *with initial estimation, the mobile base raises mu_end significantly and mu_avr less "
-            f"so, for drawer and room door* (Table 7.6: mu_end 0.0337 -> 0.0736 and 0.0332 -> 0.0678). Ours (c1 -> "
-            f"{chosen}): mu_end " + ", ".join(f"{f} {fmt(b, 'mu_end')} -> {fmt(a, 'mu_end')}" for f, (a, b) in zip(HYPER_FAMILIES, me))
-            + "; mu_avr " + ", ".join(f"{f} {fmt(b, 'mu_avr')} -> {fmt(a, 'mu_avr')}" for f, (a, b) in zip(HYPER_FAMILIES, ma)) + "."
-            + _why(ok, "the mobile controller's mu_end is not higher in every family (values above)."))
-        rm = [(_metric(agg, "init:c1", f, "rmse_init"), _metric(agg, mob, f, "rmse_init")) for f in HYPER_FAMILIES]
-        ok = _cmp_all(rm, lambda a, b: a < b)
-        lines.append(
-            f"- {_verdict(ok)}: *the fixed base has the smaller RMSE_init with initial estimation* (Table 7.6: 0.0373 vs "
-            f"0.0503, 0.0442 vs 0.0505). Ours (c1 vs {chosen}): " + ", ".join(
-                f"{f} {fmt(a, 'rmse_init')} vs {fmt(b, 'rmse_init')}" for f, (a, b) in zip(HYPER_FAMILIES, rm)) + "."
-            + _why(ok, "the mobile controller's RMSE_init is the smaller one in a family (values above)."))
-        items, oks = [], []
-        for fam in HYPER_FAMILIES:
-            for c in dict.fromkeys(("c1", chosen)):
-                cv = convergence(records, series, f"init:{c}", fam, 10.0)
-                if cv["k"] is None:
-                    items.append(f"{fam} {c}: " + ("never" if cv["n"] >= 2 else "too few successful runs") + f" (n={cv['n']})")
-                    if cv["n"] >= 2:
-                        oks.append(False)
-                else:
-                    items.append(f"{fam} {c}: {cv['t']:.2f} s = {cv['k']} it. (n={cv['n']})")
-                    oks.append(cv["t"] <= 150 * THESIS_DT * 1.5)
-        ok = None if not oks else all(oks)
-        lines.append(
-            f"- {_verdict(ok)}: *with initial estimation the +-2 sigma band of the error is below 10 deg after about 150 "
-            f"iterations (= {150 * THESIS_DT:.3f} s at 240 Hz)* (sec. 7.1.3, Fig. 7.6; confirmed when at most 1.5 x "
-            f"that time). Ours, from the start of the online loop: " + "; ".join(items) + "."
-            + _why(ok, "our band takes longer than the bound, or never gets below it, in the cells listed (above)."))
-
+        lines += _findings_init(agg, records, series, chosen)
     if "hyper" in parts:
-        def combined_fail(name: str, v: float) -> float:
-            return sum(_metric(agg, f"{name}:{_vlabel(v)}", f, "n_fail") for f in HYPER_FAMILIES)
-
-        def per_fam(name: str, v: float, key: str) -> list[float]:
-            return [_metric(agg, f"{name}:{_vlabel(v)}", f, key) for f in HYPER_FAMILIES]
-
-        def fails_text(name):
-            return ", ".join(f"{HYPER[name][4]} = {_vlabel(v)}: {fmt(combined_fail(name, v))}" for v in HYPER[name][1])
-
-        def metric_text(name, key):
-            return "; ".join(f"{HYPER[name][4]} = {_vlabel(v)}: " + " / ".join(fmt(x, key) for x in per_fam(name, v, key))
-                             for v in HYPER[name][1])
-
-        def extreme_fail(name, value, most: bool) -> bool | None:
-            vals = {v: combined_fail(name, v) for v in HYPER[name][1]}
-            if not all(_all_finite(x) for x in vals.values()):
-                return None
-            target = vals[value]
-            others = [x for v, x in vals.items() if v != value]
-            return target > max(others) if most else target < min(others)
-
-        def best_in(name, value, key, larger=True) -> bool | None:
-            res = []
-            for i in range(len(HYPER_FAMILIES)):
-                vals = {v: per_fam(name, v, key)[i] for v in HYPER[name][1]}
-                if not all(_all_finite(x) for x in vals.values()):
-                    continue
-                others = [x for v, x in vals.items() if v != value]
-                res.append(vals[value] > max(others) if larger else vals[value] < min(others))
-            return None if not res else all(res)
-
-        def both(*flags):
-            if any(f is None for f in flags):
-                return None
-            return all(flags)
-
-        note = f"(ours with {chosen}; the thesis's sweeps used QCCO; drawer / room door; N_fail summed over both)"
-
-        def sweep_why(name: str, ok: bool | None) -> str:
-            vals = [combined_fail(name, v) for v in HYPER[name][1]]
-            if not all(_all_finite(x) for x in vals):
-                return _why(ok, "a setting has no runs.")
-            spread = max(vals) - min(vals)
-            if spread <= 2:
-                return _why(ok, f"the settings' N_fail differ by at most {spread:g} runs, within the noise of "
-                                f"{sum(THESIS_RUNS[f] for f in HYPER_FAMILIES)} runs per setting; the swept parameter "
-                                "hardly changes the runs here.")
-            return _why(ok, "N_fail or the manipulability is ordered differently from the thesis's (values above).")
-        ok = both(extreme_fail("m", 0.75, most=False), best_in("m", 0.75, "mu_avr"), best_in("m", 0.75, "mu_end"))
-        lines.append(f"- {_verdict(ok)}: *m = 0.75 has the fewest failed runs and the best mu_avr and mu_end* (Tables 7.7-7.8: "
-                     f"N_fail 13 / 11 / 10) {note}. Ours: N_fail {fails_text('m')}; mu_avr {metric_text('m', 'mu_avr')}; "
-                     f"mu_end {metric_text('m', 'mu_end')}." + sweep_why("m", ok))
-        ok = extreme_fail("fc", 1.5, most=False)
-        spreads = {v: end_spread(records, series, f"fc:{_vlabel(v)}", "drawer") for v in HYPER["fc"][1]}
-        wide = None if not all(_all_finite(x) for x in spreads.values()) else spreads[1.5] > max(
-            x for v, x in spreads.items() if v != 1.5)
-        lines.append(f"- {_verdict(ok)}: *f_c = 1.5 f0 has the fewest failed runs* (Tables 7.9-7.10: N_fail 13 / 11 / 8) {note}. "
-                     f"Ours: N_fail {fails_text('fc')}." + sweep_why("fc", ok))
-        lines.append(f"- {_verdict(wide)}: *f_c = 1.5 f0 widens the +-2 sigma band of the dot product at the end of the drawer "
-                     f"runs* (Fig. 7.8a). Ours, std of the dot product over the last {M.N_LAST} iterations: "
-                     + ", ".join(f"{_vlabel(v)} f0: {fmt(x)}" for v, x in spreads.items()) + "."
-                     + _why(wide, "the 1.5 f0 spread is not the largest of the three (values above)."))
-        ok = both(extreme_fail("beta", 0.75, most=True),
-                  _cmp_all([(a, b) for a, b in zip(per_fam("beta", 0.5, "mu_end"), per_fam("beta", 0.25, "mu_end"))], lambda a, b: a > b),
-                  _cmp_all([(a, b) for a, b in zip(per_fam("beta", 0.5, "mu_avr"), per_fam("beta", 0.25, "mu_avr"))], lambda a, b: a > b))
-        lines.append(f"- {_verdict(ok)}: *beta = 0.75 has the most failed runs; beta = 0.5 beats 0.25 in mu_avr and mu_end* "
-                     f"(Tables 7.11-7.12: N_fail 11 / 11 / 17) {note}. Ours: N_fail {fails_text('beta')}; mu_avr "
-                     f"{metric_text('beta', 'mu_avr')}; mu_end {metric_text('beta', 'mu_end')}." + sweep_why("beta", ok))
-        ok = both(extreme_fail("c1c2", 0.5, most=True), best_in("c1c2", 2.0, "mu_avr"), best_in("c1c2", 2.0, "mu_end"),
-                  _cmp_all([(a, b) for a, b in zip(per_fam("c1c2", 1.0, "rmse_init"), per_fam("c1c2", 2.0, "rmse_init"))], lambda a, b: a < b))
-        lines.append(f"- {_verdict(ok)}: *c1/c2 = 0.5 has the most failed runs; c1/c2 = 2 the best mu_avr and mu_end; c1/c2 = 1 a "
-                     f"smaller RMSE_init than 2* (Tables 7.13-7.14: N_fail 18 / 11 / 11) {note}. Ours: N_fail {fails_text('c1c2')}; "
-                     f"mu_avr {metric_text('c1c2', 'mu_avr')}; mu_end {metric_text('c1c2', 'mu_end')}; RMSE_init "
-                     f"{metric_text('c1c2', 'rmse_init')}." + sweep_why("c1c2", ok))
-
+        lines += _findings_hyper(agg, records, series, chosen)
     if "init_error" in parts and init_error:
-        mu = {k: v["mean_dot"] for k, v in init_error.items()}
-        sd = {k: v["std_dot"] for k, v in init_error.items()}
-        if all(_all_finite(mu[k]) for k in ("0", "-45", "+45")):
-            ok = mu["0"] > max(mu["-45"], mu["+45"])
-            lines.append(
-                f"- {_verdict(ok)}: *the initial estimate is best for a grasp aligned with the direction and degrades with "
-                f"|theta|* (Table 8.1: mean dot 0.9896 at 0 deg, 0.8109 / 0.8783 at -45 / +45 deg). Ours: "
-                + ", ".join(f"{k} deg {fmt(mu[k], 'dot_avr')} ({fmt(init_error[k]['mean_angle_deg'])} deg)" for k in mu) + "."
-                + _why(ok, "an oblique grasp gives a better initial estimate than the aligned one here (values above)."))
-            ok2 = sd["0"] < min(sd["-45"], sd["+45"]) if all(_all_finite(sd[k]) for k in ("0", "-45", "+45")) else None
-            lines.append(
-                f"- {_verdict(ok2)}: *the spread grows with |theta|* (Table 8.1: sigma 0.0035 at 0 deg, 0.0506 / 0.0308 at "
-                f"-45 / +45 deg). Ours: " + ", ".join(f"{k} deg {fmt(sd[k], 'dot_avr')}" for k in sd) + "."
-                + _why(ok2, "the aligned grasp's spread is not the smallest (values above)."))
-        durations = [v["probing_s"] for v in init_error.values() if _all_finite(v["probing_s"])]
-        if durations:
-            lines.append(f"- (Context) probing takes {np.mean(durations):.2f} s here ({dt_ours:g} s steps) vs 1.91 s on the "
-                         f"thesis's real robot (Table 8.1 text).")
+        lines += _findings_init_error(init_error, _control_dt(records))
     return lines
 
 
@@ -621,11 +680,10 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def report(agg: Mapping, records: Sequence[Mapping], series: Mapping, settings: Mapping[str, Any],
-           img: Mapping[str, str], parts: Sequence[str]) -> str:
-    chosen = settings["chosen"]
-    fams = list(THESIS_FAMILIES)
+def _report_intro(settings: Mapping[str, Any]) -> list[str]:
+    """Title, provenance and the setup section."""
     L: list[str] = []
+    chosen = settings["chosen"]
     L += ["# Results: the thesis's simulation study on door_gym", "",
           f"Generated by `{settings['command']}` on {settings['date']} (commit {settings['commit']}, {settings['machine']}); "
           f"{settings['n_episodes']} distinct episodes in {settings['wall_s']:.0f} s wall with {settings['workers']} worker(s). "
@@ -663,82 +721,119 @@ def report(agg: Mapping, records: Sequence[Mapping], series: Mapping, settings: 
           "success; the thesis counted slip and an empty feasible set). hat N_fail is eq. 7.7 with our run counts as weights. "
           "`-` = no successful run.", ""]
 
+    return L
+
+
+def _report_controllers(agg: Mapping, img: Mapping[str, str], chosen: str) -> list[str]:
+    """Tables 7.1-7.5 (and Figs. 7.3-7.5 analogues)."""
+    L: list[str] = []
+    fams = list(THESIS_FAMILIES)
+    L += ["## Tables 7.1-7.4: each controller on the five mechanisms", ""]
+    for table in ("7.1", "7.2", "7.3", "7.4"):
+        c = THESIS[table]["controller"]
+        cols = [(f"{FAMILY_SYMBOL[f]} {f}", _ours_column(agg, f"ctrl:{c}", f), _thesis_column(table, i))
+                for i, f in enumerate(fams)]
+        L += [f"### Table {table}: {c} ({CONTROLLER_NAMES[c]})", "", compare_table(cols, _ROWS), "",
+              _counts_line(agg, [f"ctrl:{c}"], fams), ""]
+    L += ["## Table 7.5: average performance of all controllers (mean over the five mechanisms)", ""]
+    cols = []
+    for i, c in enumerate(("c1", "c2", "c3", "c4")):
+        ov = agg[f"ctrl:{c}"]["overall"]
+        ours = dict(ov["successful"])
+        ours["expected_n_fail"] = ov["expected_n_fail"]
+        cols.append((c, ours, _thesis_column("7.5", i)))
+    L += [compare_table(cols, [k for k, _ in METRICS] + ["expected_n_fail"]), ""]
+    for table, key in sorted(THESIS_INCONSISTENT):
+        c = THESIS[table]["controller"]
+        L += [f"(Thesis inconsistency: the mean of Table {table}'s {_row_name(key)} over the five mechanisms is "
+              f"{np.mean(THESIS[table]['rows'][key]):.4f}, Table 7.5 prints "
+              f"{THESIS['7.5']['rows'][key][int(c[1]) - 1]:g} for {c}.)", ""]
+    if "perf" in img:
+        L += [f"![Figs. 7.3/7.4 analogue]({img['perf']})", "",
+              f"*Figs. 7.3/7.4 analogue: c1 vs {chosen}, mean +-2 sigma over successful runs.*", ""]
+    if "velocity" in img:
+        L += [f"![Fig. 7.5 analogue]({img['velocity']})", "",
+              f"*Fig. 7.5 analogue: EE velocity of {chosen}, measured (solid) and planned arm / base shares.*", ""]
+
+    return L
+
+
+def _report_init(agg: Mapping, img: Mapping[str, str], chosen: str) -> list[str]:
+    """Table 7.6 (and the Fig. 7.6 analogue)."""
+    L: list[str] = []
+    L += ["## Table 7.6: with initial direction estimation", ""]
+    cols = []
+    th_idx = {("drawer", "c1"): 0, ("drawer", "mobile"): 1, ("room_door", "c1"): 2, ("room_door", "mobile"): 3}
+    for f in HYPER_FAMILIES:
+        for c in dict.fromkeys(("c1", chosen)):
+            kind = "c1" if c == "c1" else "mobile"
+            cols.append((f"{f} {c}", _ours_column(agg, f"init:{c}", f), _thesis_column("7.6", th_idx[(f, kind)])))
+    L += [compare_table(cols, list(_ROWS)), "", _counts_line(agg, [f"init:{c}" for c in dict.fromkeys(("c1", chosen))],
+                                                              list(HYPER_FAMILIES)), ""]
+    L += ["(The thesis's Table 7.6 has no N_fail row; its mobile columns are QCCO.)", ""]
+    if "init" in img:
+        L += [f"![Fig. 7.6 analogue]({img['init']})", "", "*Fig. 7.6 analogue: with initial estimation.*", ""]
+
+    return L
+
+
+def _report_hyper(agg: Mapping, img: Mapping[str, str], chosen: str) -> list[str]:
+    """Tables 7.7-7.14 (and the Figs. 7.7-7.10 analogues)."""
+    L: list[str] = []
+    L += ["## Tables 7.7-7.14: hyper-parameter variation", ""]
+    for name, (_, values, nominal, tables, sym) in HYPER.items():
+        for fam, table in zip(HYPER_FAMILIES, tables):
+            cols = [(f"{sym} = {_vlabel(v)}", _ours_column(agg, f"{name}:{_vlabel(v)}", fam), _thesis_column(table, i))
+                    for i, v in enumerate(values)]
+            L += [f"### Table {table}: {sym}, {fam} ({chosen}; nominal {sym} = {_vlabel(nominal)})", "",
+                  compare_table(cols, _ROWS), "",
+                  _counts_line(agg, [f"{name}:{_vlabel(v)}" for v in values], [fam]), ""]
+        if name in img:
+            L += [f"![{sym}]({img[name]})", "", f"*Figs. 7.7-7.10 analogue: {sym}.*", ""]
+
+    return L
+
+
+def _report_init_error(records: Sequence[Mapping]) -> tuple[list[str], dict[str, dict[str, Any]]]:
+    """Table 8.1 -> (lines, ``init_error_stats(records)``)."""
+    L: list[str] = []
+    init_error = init_error_stats(records)
+    L += ["## Table 8.1: initial direction estimation vs grasp misalignment (drawer)", "",
+          "Dot product between the estimate of Algorithm 1 right after probing and the true direction (EE frame), "
+          "per run, with mean mu and standard deviation sigma (population). The thesis's values are from the real robot "
+          f"(5 runs each). Probing with N_m = {_probe_cfg().probe_steps}, V = {_probe_cfg().probe_speed:g} m/s (thesis ch. 8: "
+          "3 and 0.005 m/s), base fixed while probing (c1 "
+          "afterwards; the estimate does not depend on the controller). Misalignment sign: the env's convention "
+          "(rotation about the fingers' closing axis).", ""]
+    header = ["theta [deg]", "ours: runs", "ours mu", "ours sigma", "ours mean angle [deg]", "thesis runs", "thesis mu", "thesis sigma"]
+    body = []
+    for cond, st in init_error.items():
+        th_runs, th_mu, th_sd = THESIS["8.1"]["rows"][cond]
+        body.append([INIT_ERROR_DISPLAY[cond], " ".join(f"{d:.4f}" for d in st["dots"]) or "-", fmt(st["mean_dot"], "dot_avr"),
+                     fmt(st["std_dot"], "dot_avr"), fmt(st["mean_angle_deg"]), " ".join(f"{d:.4f}" for d in th_runs),
+                     f"{th_mu:.4f}", f"{th_sd:.4f}"])
+    L += [markdown_table(header, body), ""]
+    src = sorted({s for st in init_error.values() for s in st["sources"]})
+    if src and src != ["prober"]:
+        L += [f"(Estimate source: {', '.join(src)}; 'first_online_estimate' is one online update after probing.)", ""]
+    return L, init_error
+
+
+def report(agg: Mapping, records: Sequence[Mapping], series: Mapping, settings: Mapping[str, Any],
+           img: Mapping[str, str], parts: Sequence[str]) -> str:
+    """The study's markdown (docs/results.md): setup, the tables of the parts run, the findings."""
+    chosen = settings["chosen"]
+    L = _report_intro(settings)
     if "controllers" in parts:
-        L += ["## Tables 7.1-7.4: each controller on the five mechanisms", ""]
-        for table in ("7.1", "7.2", "7.3", "7.4"):
-            c = THESIS[table]["controller"]
-            cols = [(f"{FAMILY_SYMBOL[f]} {f}", _ours_column(agg, f"ctrl:{c}", f), _thesis_column(table, i))
-                    for i, f in enumerate(fams)]
-            L += [f"### Table {table}: {c} ({CONTROLLER_NAMES[c]})", "", compare_table(cols, _ROWS), "",
-                  _counts_line(agg, [f"ctrl:{c}"], fams), ""]
-        L += ["## Table 7.5: average performance of all controllers (mean over the five mechanisms)", ""]
-        cols = []
-        for i, c in enumerate(("c1", "c2", "c3", "c4")):
-            ov = agg[f"ctrl:{c}"]["overall"]
-            ours = dict(ov["successful"])
-            ours["expected_n_fail"] = ov["expected_n_fail"]
-            cols.append((c, ours, _thesis_column("7.5", i)))
-        L += [compare_table(cols, [k for k, _ in METRICS] + ["expected_n_fail"]), ""]
-        for table, key in sorted(THESIS_INCONSISTENT):
-            c = THESIS[table]["controller"]
-            L += [f"(Thesis inconsistency: the mean of Table {table}'s {_row_name(key)} over the five mechanisms is "
-                  f"{np.mean(THESIS[table]['rows'][key]):.4f}, Table 7.5 prints "
-                  f"{THESIS['7.5']['rows'][key][int(c[1]) - 1]:g} for {c}.)", ""]
-        if "perf" in img:
-            L += [f"![Figs. 7.3/7.4 analogue]({img['perf']})", "",
-                  f"*Figs. 7.3/7.4 analogue: c1 vs {chosen}, mean +-2 sigma over successful runs.*", ""]
-        if "velocity" in img:
-            L += [f"![Fig. 7.5 analogue]({img['velocity']})", "",
-                  f"*Fig. 7.5 analogue: EE velocity of {chosen}, measured (solid) and planned arm / base shares.*", ""]
-
+        L += _report_controllers(agg, img, chosen)
     if "init" in parts:
-        L += ["## Table 7.6: with initial direction estimation", ""]
-        cols = []
-        th_idx = {("drawer", "c1"): 0, ("drawer", "mobile"): 1, ("room_door", "c1"): 2, ("room_door", "mobile"): 3}
-        for f in HYPER_FAMILIES:
-            for c in dict.fromkeys(("c1", chosen)):
-                kind = "c1" if c == "c1" else "mobile"
-                cols.append((f"{f} {c}", _ours_column(agg, f"init:{c}", f), _thesis_column("7.6", th_idx[(f, kind)])))
-        L += [compare_table(cols, list(_ROWS)), "", _counts_line(agg, [f"init:{c}" for c in dict.fromkeys(("c1", chosen))],
-                                                                  list(HYPER_FAMILIES)), ""]
-        L += ["(The thesis's Table 7.6 has no N_fail row; its mobile columns are QCCO.)", ""]
-        if "init" in img:
-            L += [f"![Fig. 7.6 analogue]({img['init']})", "", "*Fig. 7.6 analogue: with initial estimation.*", ""]
-
+        L += _report_init(agg, img, chosen)
     if "hyper" in parts:
-        L += ["## Tables 7.7-7.14: hyper-parameter variation", ""]
-        for name, (_, values, nominal, tables, sym) in HYPER.items():
-            for fam, table in zip(HYPER_FAMILIES, tables):
-                cols = [(f"{sym} = {_vlabel(v)}", _ours_column(agg, f"{name}:{_vlabel(v)}", fam), _thesis_column(table, i))
-                        for i, v in enumerate(values)]
-                L += [f"### Table {table}: {sym}, {fam} ({chosen}; nominal {sym} = {_vlabel(nominal)})", "",
-                      compare_table(cols, _ROWS), "",
-                      _counts_line(agg, [f"{name}:{_vlabel(v)}" for v in values], [fam]), ""]
-            if name in img:
-                L += [f"![{sym}]({img[name]})", "", f"*Figs. 7.7-7.10 analogue: {sym}.*", ""]
-
+        L += _report_hyper(agg, img, chosen)
     init_error = None
     if "init_error" in parts:
-        init_error = init_error_stats(records)
-        L += ["## Table 8.1: initial direction estimation vs grasp misalignment (drawer)", "",
-              "Dot product between the estimate of Algorithm 1 right after probing and the true direction (EE frame), "
-              "per run, with mean mu and standard deviation sigma (population). The thesis's values are from the real robot "
-              f"(5 runs each). Probing with N_m = {_probe_cfg().probe_steps}, V = {_probe_cfg().probe_speed:g} m/s (thesis ch. 8: "
-              "3 and 0.005 m/s), base fixed while probing (c1 "
-              "afterwards; the estimate does not depend on the controller). Misalignment sign: the env's convention "
-              "(rotation about the fingers' closing axis).", ""]
-        header = ["theta [deg]", "ours: runs", "ours mu", "ours sigma", "ours mean angle [deg]", "thesis runs", "thesis mu", "thesis sigma"]
-        body = []
-        for cond, st in init_error.items():
-            th_runs, th_mu, th_sd = THESIS["8.1"]["rows"][cond]
-            body.append([INIT_ERROR_DISPLAY[cond], " ".join(f"{d:.4f}" for d in st["dots"]) or "-", fmt(st["mean_dot"], "dot_avr"),
-                         fmt(st["std_dot"], "dot_avr"), fmt(st["mean_angle_deg"]), " ".join(f"{d:.4f}" for d in th_runs),
-                         f"{th_mu:.4f}", f"{th_sd:.4f}"])
-        L += [markdown_table(header, body), ""]
-        src = sorted({s for st in init_error.values() for s in st["sources"]})
-        if src and src != ["prober"]:
-            L += [f"(Estimate source: {', '.join(src)}; 'first_online_estimate' is one online update after probing.)", ""]
-
+        lines, init_error = _report_init_error(records)
+        L += lines
     L += ["## Findings of the thesis, checked on our runs", "",
           "Each line: the verdict, the thesis's claim (with its numbers), our numbers. *Undetermined* = not enough "
           "successful runs to decide.", ""]
@@ -788,7 +883,7 @@ def thesis_success(record: dict) -> dict:
     reached door_gym's success opening (1100 iterations at 0.1 m/s are ~0.4 m: short of a room door's
     45 deg or a sliding door's 0.5 m). Such runs keep ``completed_n_total=True``."""
     r = dict(record)
-    if r.get("failure_reason") == "not_opened" and r.get("truncated"):
+    if r.get("failure_reason") == NOT_OPENED and r.get("truncated"):
         r.update(success=True, failure_reason=None, completed_n_total=True)
     return r
 

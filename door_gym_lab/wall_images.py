@@ -25,15 +25,10 @@ def render(env_id: str, seed: int, steps: int, distance: float, azimuth: float, 
     import door_gym  # noqa: F401
     from policies import ClassicalPolicy
 
+    from door_gym_lab.episode import play_episode
+
     env = gym.make(env_id, render_mode="rgb_array", width=size[0], height=size[1])
-    obs, info = env.reset(seed=seed)
-    policy = ClassicalPolicy.for_env(env, controller="c2")
-    policy.set_wall_map(info["wall_map"])
-    policy.reset()
-    for _ in range(steps):
-        obs, _, term, trunc, _ = env.step(policy.predict(obs)[0])
-        if term or trunc:
-            break
+    play_episode(env, ClassicalPolicy.for_env(env, controller="c2"), seed, max_steps=steps, reset_attempts=1)
     import mujoco
 
     u = env.unwrapped

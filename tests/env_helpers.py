@@ -46,12 +46,8 @@ def check_random_action_health(env, seed, steps):
 
 def run_oracle(env, seed=0):
     """The privileged oracle from ``reset(seed)`` until the env ends the episode (its own time
-    limit at the latest); returns the last info."""
+    limit at the latest), through the project's episode runner; returns the last info."""
     from door_gym.oracle import OraclePolicy
+    from door_gym_lab.episode import play_episode
 
-    obs, info = env.reset(seed=seed)
-    oracle = OraclePolicy()
-    while True:
-        obs, _, term, trunc, info = env.step(oracle.act(obs, info))
-        if term or trunc:
-            return info
+    return play_episode(env, OraclePolicy(), seed).final_info

@@ -12,6 +12,7 @@ from door_gym.env import DoorEnv
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import PANDA_QDOT_MAX
 from door_gym.oracle import OraclePolicy
+from door_gym_lab.episode import play_episode
 from tests.env_helpers import run_oracle, assert_same, rollout
 
 FAMILIES = door_gym.FAMILIES
@@ -110,14 +111,9 @@ def test_oracle_opens_every_family_with_friction_grasp(family):
 
 def test_weld_grasp_ablation_holds_the_handle():
     env = DoorEnv(family="drawer", grasp="weld", grasp_force=10.0)
-    obs, info = env.reset(seed=0)
-    oracle = OraclePolicy()
-    for _ in range(200):
-        obs, r, term, trunc, info = env.step(oracle.act(obs, info))
-        if term:
-            break
-    assert info["is_success"]
-    assert info["slip"] < 2e-3
+    outcome = play_episode(env, OraclePolicy(), seed=0, max_steps=200)
+    assert outcome.outcome == "success"
+    assert outcome.final_info["slip"] < 2e-3
 
 
 def _pull_back_action(obs, kin, speed):

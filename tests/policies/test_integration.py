@@ -1,14 +1,16 @@
 """Integration: the classical policy opens every mechanism family in the env, friction grasp.
 
-Nominal mechanism parameters, the thesis's 45 deg grasp misalignment, the policy's ``tuned`` preset
-(the thesis's values with the filter cut-off raised for the 20 Hz loop, see docs/policy.md), each
-controller, initial direction estimation off and on.
+Nominal mechanism parameters, the thesis's 45 deg grasp misalignment, the policy's default
+configuration (``ClassicalPolicyConfig()``, the v2 pipeline, bound to the env with
+``ClassicalPolicy.for_env`` as the evaluation does), each controller, initial direction estimation off
+and on; the episodes run through the project's runner (``door_gym_lab.episode.play_episode``).
 
 The mobile-base controllers (c2, c3, c4) must open all six families. The fixed base (c1) runs out
 of room on three of them, as the thesis's fixed-base baseline does more often than its mobile ones:
 the room door swings into the base before reaching its 45 deg target (measured at base distances
 up to 1.0 m; the env counts it as a failure and the test asserts exactly that), and the sliding
-door's 0.5 m travel and the dishwasher's arc leave the arm's workspace (grasp lost; not asserted).
+door's 0.5 m travel and the dishwasher's arc leave the arm's workspace (it stops short, or the
+force limit trips; not asserted).
 """
 
 import numpy as np
@@ -16,7 +18,8 @@ import pytest
 
 import door_gym
 from door_gym.env import DoorEnv
-from policies import ClassicalPolicy, ClassicalPolicyConfig
+from door_gym_lab.episode import play_episode
+from policies import ClassicalPolicy
 
 FAMILIES = door_gym.FAMILIES
 
@@ -24,16 +27,10 @@ FAMILIES = door_gym.FAMILIES
 def run_episode(family: str, controller: str, initial_estimation: bool, max_steps: int = 600):
     env = DoorEnv(family=family, randomization=0.0, placement="ik_search", settle_time=0.3,
                   finger_gap=0.003)  # v1's reset (seed chosen on it)
-    obs, info = env.reset(seed=0, options={"misalignment": np.radians(45.0)})
     assert env.config.grasp == "friction"
-    policy = ClassicalPolicy(ClassicalPolicyConfig.tuned(), controller=controller,
-                             initial_estimation=initial_estimation)
-    for _ in range(max_steps):
-        action, _ = policy.predict(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            break
-    return info, policy
+    policy = ClassicalPolicy.for_env(env, controller=controller, initial_estimation=initial_estimation)
+    outcome = play_episode(env, policy, seed=0, options={"misalignment": np.radians(45.0)}, max_steps=max_steps)
+    return outcome, policy
 
 
 @pytest.mark.slow
@@ -42,8 +39,8 @@ def run_episode(family: str, controller: str, initial_estimation: bool, max_step
 def test_policy_opens_every_family(controller, initial_estimation):
     outcomes = {}
     for family in FAMILIES:
-        info, policy = run_episode(family, controller, initial_estimation)
-        outcomes[family] = "success" if info["is_success"] else info["failure_reason"] or "not_opened"
+        outcome, policy = run_episode(family, controller, initial_estimation)
+        outcomes[family] = outcome.outcome
         if initial_estimation:
             assert policy.diagnostics["initial_direction_ee"] is not None
     expected = {f: "success" for f in FAMILIES}
