@@ -1,5 +1,6 @@
 """door_gym_lab: what composes ``door_gym`` (the environments) and ``policies`` (the classical
-pipeline) into experiments: the episode runner and its thesis metrics (``evaluate``, ``metrics``),
+pipeline) into experiments: the one episode runner and its outcome vocabulary (``episode``), the
+evaluation and its thesis metrics (``evaluate`` and its parts by role, ``metrics``),
 reports and plots (``plots``, ``study``, ``policy_quality``) and residual-RL training
 (``train_residual``, ``residual_experiment``).
 

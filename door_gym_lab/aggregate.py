@@ -10,13 +10,14 @@ from typing import Any
 import numpy as np
 
 from door_gym_lab import metrics as M
+from door_gym_lab.episode import RESET_FAILED
 from door_gym_lab.names import CONTROLLER_NAMES, FAMILY_ORDER, FAMILY_SYMBOL, METRIC_FORMAT, METRICS
 
 
 def aggregate_cell(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Metrics of one (policy, family) cell: over the successful runs (as the thesis, sec. 7.1.1)
     and over all runs; runs whose reset failed (infeasible placement) are not runs."""
-    runs = [r for r in records if r.get("failure_reason") != "reset_failed"]
+    runs = [r for r in records if r.get("failure_reason") != RESET_FAILED]
     succ = [r for r in runs if r.get("success")]
     walls = {}
     if any("base_wall_contact_steps" in r for r in runs):  # ids with walls only
@@ -56,7 +57,7 @@ def aggregate(records: Sequence[Mapping[str, Any]], labels: Sequence[str] | None
             recs = [r for r in records if r["label"] == lab and r["family"] == fam]
             if recs:
                 cells[fam] = aggregate_cell(recs)
-        runs = [r for r in records if r["label"] == lab and r.get("failure_reason") != "reset_failed"]
+        runs = [r for r in records if r["label"] == lab and r.get("failure_reason") != RESET_FAILED]
         overall = {
             "families": list(cells),
             "n_runs": len(runs),

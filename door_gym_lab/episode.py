@@ -212,6 +212,10 @@ def play_episode(env, policy, seed: int, observers: Sequence[EpisodeObserver] = 
     close the env at the end (the one in use: with
     ``make_env`` it may not be ``env``). Never raises for a policy's exception (``"policy_error"``)
     nor a failed placement; an exception of the env's ``step`` propagates."""
+    if reset_attempts < 1:
+        raise ValueError(f"reset_attempts must be >= 1, got {reset_attempts}")
+    if max_steps is not None and max_steps < 0:
+        raise ValueError(f"max_steps must be None or >= 0, got {max_steps}")
     call = _policy_call(policy)
     t0 = time.perf_counter()
     env, obs, info, env_seed, attempts, error = _reset(env, seed, options, reset_attempts, make_env)

@@ -14,7 +14,16 @@ import numpy as np
 
 from door_gym.layout import OBS_SIZE, split_flat
 from door_gym_lab import metrics as M
-from door_gym_lab.episode import INFEASIBLE_QP, RESET_ATTEMPTS, EpisodeObserver, EpisodeOutcome, Step, classify, play_episode
+from door_gym_lab.episode import (
+    INFEASIBLE_QP,
+    RESET_ATTEMPTS,
+    RESET_FAILED,
+    EpisodeObserver,
+    EpisodeOutcome,
+    Step,
+    classify,
+    play_episode,
+)
 from door_gym_lab.names import ONLINE_PHASES, PHASE_CODES
 from door_gym_lab.specs import EpisodeTask, PolicySpec, _load_callable, variant_env_id
 from door_gym_lab.video import record_video
@@ -280,8 +289,8 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     series_obs, walls_obs = SeriesObserver(policy, control_dt), WallClearanceObserver()
     outcome = play_episode(env, policy, task.seed, (series_obs, walls_obs), options=_misalignment_options(task),
                            make_env=make_env, close=True)
-    if outcome.outcome == "reset_failed":
-        record.update(success=False, failure_reason="reset_failed", error=outcome.error, steps=0,
+    if outcome.outcome == RESET_FAILED:
+        record.update(success=False, failure_reason=RESET_FAILED, error=outcome.error, steps=0,
                       reset_attempts=RESET_ATTEMPTS)
         return record, {}
     record.update(env_seed=outcome.env_seed, reset_attempts=outcome.reset_attempts, reset_wall_s=outcome.reset_wall_s)

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from door_gym.registration import VERSION
+from door_gym_lab.episode import RESET_FAILED
 from door_gym_lab.evaluate import CONTROLLERS, FAMILY_ORDER, EvalConfig, run_evaluation
 
 
@@ -37,7 +38,7 @@ def _force_cell(values: list[float]) -> str:
 
 
 def _section(title: str, res, controllers, wall: float, workers: int) -> list[str]:
-    agg, records = res.aggregates, [r for r in res.records if r.get("failure_reason") != "reset_failed"]
+    agg, records = res.aggregates, [r for r in res.records if r.get("failure_reason") != RESET_FAILED]
     lines = [title, "", f"{len(res.records)} episodes in {wall:.0f} s with {workers} workers.", ""]
     header = "| controller | " + " | ".join(FAMILY_ORDER) + " | all |"
     rule = "|---" * (len(FAMILY_ORDER) + 2) + "|"

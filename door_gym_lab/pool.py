@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from door_gym_lab import ray_backend
+from door_gym_lab.episode import POLICY_ERROR
 from door_gym_lab.episode_record import run_episode
 from door_gym_lab.specs import EpisodeTask
 
@@ -24,7 +25,7 @@ def _run_task_safe(task: EpisodeTask):
         import traceback
 
         rec = {"run_id": task.run_id, "label": task.policy.label, "kind": task.policy.kind, "family": task.family,
-               "episode": task.episode, "seed": task.seed, "success": False, "failure_reason": "policy_error",
+               "episode": task.episode, "seed": task.seed, "success": False, "failure_reason": POLICY_ERROR,
                "error": f"{type(err).__name__}: {err}\n{traceback.format_exc(limit=5)}", "steps": 0}
         return rec, {}
 

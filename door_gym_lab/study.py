@@ -40,7 +40,7 @@ import numpy as np
 
 from door_gym_lab import metrics as M
 from door_gym_lab.aggregate import aggregate, fmt, markdown_table
-from door_gym_lab.episode import NOT_OPENED
+from door_gym_lab.episode import NOT_OPENED, RESET_FAILED
 from door_gym_lab.names import CONTROLLER_NAMES, FAMILY_SYMBOL, METRICS, THESIS_FAMILIES
 from door_gym_lab.pool import run_tasks
 from door_gym_lab.results_io import save_results, write_json
@@ -649,7 +649,7 @@ def findings(agg: Mapping, records: Sequence[Mapping], series: Mapping, chosen: 
 def init_error_stats(records: Sequence[Mapping]) -> dict[str, dict[str, Any]]:
     out = {}
     for cond in INIT_ERROR_CONDITIONS:
-        recs = [r for r in records if r["label"] == f"t81:{cond}" and r.get("failure_reason") != "reset_failed"]
+        recs = [r for r in records if r["label"] == f"t81:{cond}" and r.get("failure_reason") != RESET_FAILED]
         dots = [r["init_est_dot"] for r in recs if r.get("init_est_dot") is not None]
         ang = [r["init_est_angle_deg"] for r in recs if r.get("init_est_angle_deg") is not None]
         mis = [r.get("misalignment_deg") for r in recs if r.get("misalignment_deg") is not None]

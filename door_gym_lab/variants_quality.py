@@ -59,7 +59,7 @@ def main(argv=None) -> int:
         for c in controllers:
             recs = [r for r in res.records if r["label"] == c]
             k = sum(bool(r["success"]) for r in recs)
-            reasons = Counter(r["failure_reason"] or "timeout" for r in recs if not r["success"])
+            reasons = Counter(r["failure_reason"] for r in recs if not r["success"])
             unl = [float(np.sum(res.series[r["run_id"]]["phase"] == 6)) * r["control_dt"] for r in recs
                    if r["run_id"] in res.series]
             walls = [r for r in recs if "base_wall_contact_steps" in r]

@@ -149,6 +149,13 @@ def test_act_policies_get_obs_and_info():
         EP.play_episode(_ScriptedEnv(), object(), 0)
 
 
+def test_bad_arguments_name_the_field():
+    with pytest.raises(ValueError, match="reset_attempts"):
+        EP.play_episode(_ScriptedEnv(), _Zero(), 0, reset_attempts=0)
+    with pytest.raises(ValueError, match="max_steps"):
+        EP.play_episode(_ScriptedEnv(), _Zero(), 0, max_steps=-1)
+
+
 def test_classify_orders_the_reasons():
     assert EP.classify(True) == "success"
     assert EP.classify(True, error="E") == "policy_error"  # a policy error is never a success
