@@ -144,7 +144,8 @@ class EvalConfig:
     video_size: tuple[int, int] = (480, 360)
     """(width, height) of the video frames."""
     variant: str = ""
-    """"" (standard ids) or "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``)."""
+    """"" (standard ids), "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``), "Wall" or "Hallway"
+    (``door_gym/<Stem>Wall-v1``, ``<Stem>Hallway-v1``; see :func:`variant_env_id`)."""
     backend: str = "process"
     """"process" (``workers`` processes; 1 = in this process) or "ray" (Ray tasks, ``workers`` at a
     time; needs the "distributed" extra)."""
@@ -154,8 +155,6 @@ class EvalConfig:
     ray_working_dir: str | None = None
     """backend "ray" with ``address``: the checkout to upload to the cluster (``runtime_env``
     working_dir) when its nodes do not have the project installed."""
-    """"" (standard ids), "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``), "Wall" or "Hallway"
-    (``door_gym/<Stem>Wall-v1``, ``<Stem>Hallway-v1``; see :func:`variant_env_id`)."""
 
     def policy_specs(self) -> list[PolicySpec]:
         over = dict(mixing=self.mixing, cutoff_scale=self.cutoff_scale, beta=self.beta, c1c2_ratio=self.c1c2_ratio)
