@@ -667,9 +667,11 @@ def init_error_stats(records: Sequence[Mapping]) -> dict[str, dict[str, Any]]:
 
 
 def _probe_cfg():
+    """The default policy's probing (initial estimation) configuration and its control period."""
     from policies.config import ClassicalPolicyConfig
 
-    return ClassicalPolicyConfig().initial
+    cfg = ClassicalPolicyConfig()
+    return cfg.initial, cfg.control_dt
 
 
 def _git_commit() -> str:
@@ -801,7 +803,7 @@ def _report_init_error(records: Sequence[Mapping]) -> tuple[list[str], dict[str,
     L += ["## Table 8.1: initial direction estimation vs grasp misalignment (drawer)", "",
           "Dot product between the estimate of Algorithm 1 right after probing and the true direction (EE frame), "
           "per run, with mean mu and standard deviation sigma (population). The thesis's values are from the real robot "
-          f"(5 runs each). Probing with N_m = {_probe_cfg().probe_steps}, V = {_probe_cfg().probe_speed:g} m/s (thesis ch. 8: "
+          f"(5 runs each). Probing with N_m = {_probe_cfg()[0].probe_steps(_probe_cfg()[1])}, V = {_probe_cfg()[0].probe_speed:g} m/s (thesis ch. 8: "
           "3 and 0.005 m/s), base fixed while probing (c1 "
           "afterwards; the estimate does not depend on the controller). Misalignment sign: the env's convention "
           "(rotation about the fingers' closing axis).", ""]

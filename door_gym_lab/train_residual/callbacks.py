@@ -19,32 +19,47 @@ except ImportError as err:  # pragma: no cover
 from door_gym_lab.train_residual.config import TrainConfig
 
 
+class _PredictOnly:
+    """An SB3 model on the wrapped observation: ``predict`` only (the runner calls no ``reset``)."""
+
+    def __init__(self, model) -> None:
+        self.model = model
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.model.predict(obs, deterministic=deterministic)
+
+
+class _RawAgent:
+    """A raw-observation agent: ``reset`` (when it has one) and ``predict``; no wall map, as before."""
+
+    def __init__(self, agent) -> None:
+        self.agent = agent
+
+    def reset(self) -> None:
+        if hasattr(self.agent, "reset"):
+            self.agent.reset()
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.agent.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
 def evaluate(model_or_agent, env: gym.Env, seeds, deterministic: bool = True, raw: bool = False) -> dict[str, Any]:
-    """Run one episode per seed; ``model_or_agent.predict`` gets the wrapped observation, or the raw
-    one with ``raw=True`` (then ``reset()`` is called per episode). Returns success rate, returns,
-    lengths, families and failure reasons."""
+    """Run one episode per seed through :func:`door_gym_lab.episode.play_episode`;
+    ``model_or_agent.predict`` gets the wrapped observation, or the raw one with ``raw=True`` (then
+    ``reset()`` is called per episode). Returns success rate, returns, lengths, families and the
+    outcomes (``failures``: the runner's vocabulary, "success" included)."""
+    from door_gym_lab.episode import play_episode
+
+    policy = _RawAgent(model_or_agent) if raw else _PredictOnly(model_or_agent)
     successes, returns, lengths, families, failures, peak_forces = [], [], [], [], [], []
     for s in seeds:
-        obs, info = env.reset(seed=int(s))
-        if raw and hasattr(model_or_agent, "reset"):
-            model_or_agent.reset()
-        done, ret, n, start = False, 0.0, 0, True
-        while not done:
-            if raw:
-                action, _ = model_or_agent.predict(obs, state=None, episode_start=np.array([start]), deterministic=deterministic)
-            else:
-                action, _ = model_or_agent.predict(obs, deterministic=deterministic)
-            start = False
-            obs, r, terminated, truncated, info = env.step(action)
-            ret += float(r)
-            n += 1
-            done = terminated or truncated
-        successes.append(bool(info.get("is_success", False)))
-        returns.append(ret)
-        lengths.append(n)
-        families.append(info.get("family"))
-        failures.append(info.get("failure_reason") or ("ok" if successes[-1] else "timeout"))
-        peak_forces.append(float(info.get("peak_force", np.nan)))
+        out = play_episode(env, policy, int(s), deterministic=deterministic, reset_attempts=1, action_dtype=None)
+        successes.append(out.success)
+        returns.append(out.episode_return)
+        lengths.append(out.steps)
+        families.append(out.final_info.get("family"))
+        failures.append(out.outcome)
+        peak_forces.append(float(out.final_info.get("peak_force", np.nan)))
     return {"success_rate": float(np.mean(successes)), "successes": successes, "returns": returns,
             "mean_return": float(np.mean(returns)), "lengths": lengths, "families": families, "failures": failures,
             "peak_forces": peak_forces}

@@ -42,25 +42,31 @@ def make_env(env_id: str, monitor_file: str | None = None):
     return env
 
 
+class _Deterministic:
+    """An SB3 model's deterministic action for the runner."""
+
+    def __init__(self, model) -> None:
+        self.model = model
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.model.predict(obs, deterministic=deterministic)
+
+
 def score(model, env_id: str, seeds) -> dict:
-    """Deterministic episodes on ``seeds``: success rate, mean return and length, failure reasons."""
+    """Deterministic episodes on ``seeds`` (the project's runner, ``door_gym_lab.episode``): success
+    rate, mean return and length, outcomes of the failed episodes ("not_opened": the time limit)."""
+    from door_gym_lab.episode import play_episode
+
     env = make_env(env_id)
+    policy = _Deterministic(model)
     wins, returns, lengths, reasons = 0, [], [], {}
     for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        total, n = 0.0, 0
-        while True:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, r, term, trunc, info = env.step(action)
-            total, n = total + r, n + 1
-            if term or trunc:
-                break
-        wins += bool(info["is_success"])
-        if not info["is_success"]:
-            key = (info["failure_reason"] if term else None) or "timeout"
-            reasons[key] = reasons.get(key, 0) + 1
-        returns.append(total)
-        lengths.append(n)
+        out = play_episode(env, policy, int(seed), reset_attempts=1, action_dtype=None)
+        wins += bool(out.success)
+        if not out.success:
+            reasons[out.outcome] = reasons.get(out.outcome, 0) + 1
+        returns.append(out.episode_return)
+        lengths.append(out.steps)
     env.close()
     return {"success": wins / len(seeds), "episodes": len(seeds), "mean_return": float(np.mean(returns)),
             "mean_length": float(np.mean(lengths)), "failures": reasons}

@@ -40,27 +40,34 @@ def make_env(env_id: str, monitor_file: str | None = None, **kwargs):
     return Monitor(env, monitor_file, info_keywords=("is_success",)) if monitor_file else env
 
 
+class _NormalizedPolicy:
+    """A trained SB3 model behind its ``VecNormalize`` statistics, on single raw observations."""
+
+    def __init__(self, model, vecnorm) -> None:
+        self.model, self.vecnorm = model, vecnorm
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        o = self.vecnorm.normalize_obs(obs[None]) if self.vecnorm is not None else obs[None]
+        action, _ = self.model.predict(o, deterministic=deterministic)
+        return action[0], state
+
+
 def score(model, vecnorm, env_id: str, seeds, **kwargs) -> dict:
-    """Deterministic episodes on ``seeds``: success rate, mean return, mean length, failure reasons."""
+    """Deterministic episodes on ``seeds`` (the project's runner, ``door_gym_lab.episode``): success
+    rate, mean return, mean length, outcomes of the failed episodes (the runner's vocabulary:
+    "not_opened" is the time limit; result files written before the runner say "timeout")."""
+    from door_gym_lab.episode import play_episode
+
     env = make_env(env_id, **kwargs)
+    policy = _NormalizedPolicy(model, vecnorm)
     wins, returns, lengths, reasons = 0, [], [], {}
     for seed in seeds:
-        obs, _ = env.reset(seed=int(seed))
-        total, n = 0.0, 0
-        while True:
-            o = vecnorm.normalize_obs(obs[None]) if vecnorm is not None else obs[None]
-            action, _ = model.predict(o, deterministic=True)
-            obs, r, term, trunc, info = env.step(action[0])
-            total += r
-            n += 1
-            if term or trunc:
-                break
-        wins += bool(info["is_success"])
-        key = info["failure_reason"] if term else "timeout"
-        if not info["is_success"]:
-            reasons[key or "timeout"] = reasons.get(key or "timeout", 0) + 1
-        returns.append(total)
-        lengths.append(n)
+        out = play_episode(env, policy, int(seed), reset_attempts=1, action_dtype=None)
+        wins += bool(out.success)
+        if not out.success:
+            reasons[out.outcome] = reasons.get(out.outcome, 0) + 1
+        returns.append(out.episode_return)
+        lengths.append(out.steps)
     env.close()
     return {"success": wins / len(seeds), "episodes": len(seeds), "mean_return": float(np.mean(returns)),
             "mean_length": float(np.mean(lengths)), "failures": reasons}

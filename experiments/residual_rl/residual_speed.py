@@ -20,13 +20,30 @@ from typing import Any
 import numpy as np
 
 
+class _SpeedFactors:
+    """Observer: the speed factor k the agent applied at every step (from ``agent.last_residual``)."""
+
+    def __init__(self, agent, speed_factor) -> None:
+        self.agent, self.speed_factor, self.k = agent, speed_factor, []
+
+    def on_reset(self, env, obs, info) -> None:
+        pass
+
+    def on_step(self, env, step) -> None:
+        a = self.agent
+        self.k.append(float(np.asarray(self.speed_factor(a.last_residual.reshape(-1)[0], a.scale[0], a.speed_range))))
+
+    def on_end(self, outcome) -> None:
+        pass
+
+
 def speed_factors(path: str, seeds) -> list[dict[str, Any]]:
     """One record per seed: family, outcome, length and the per-step speed factors."""
     import gymnasium as gym
 
     from door_gym.wrappers import speed_factor
+    from door_gym_lab.episode import play_episode
     from door_gym_lab.train_residual import load_agent
-    from experiments.residual_rl.episodes import outcome
 
     agent = load_agent(path)
     if agent.mode != "speed":
@@ -34,15 +51,10 @@ def speed_factors(path: str, seeds) -> list[dict[str, Any]]:
     env = gym.make(agent.config.env.env_id, **agent.config.env.env_kwargs)
     records = []
     for seed in seeds:
-        obs, info = env.reset(seed=int(seed))
-        agent.reset()
-        done, t, ks = False, 0, []
-        while not done:
-            action, _ = agent.predict(obs, episode_start=np.array([t == 0]))
-            ks.append(float(np.asarray(speed_factor(agent.last_residual.reshape(-1)[0], agent.scale[0], agent.speed_range))))
-            obs, _, terminated, truncated, info = env.step(action)
-            done, t = terminated or truncated, t + 1
-        records.append({"seed": int(seed), "family": info["family"], "outcome": outcome(info), "length": t, "k": ks})
+        ks = _SpeedFactors(agent, speed_factor)
+        out = play_episode(env, agent, int(seed), (ks,), reset_attempts=1, action_dtype=None)
+        records.append({"seed": int(seed), "family": out.final_info["family"], "outcome": out.outcome,
+                        "length": out.steps, "k": ks.k})
     env.close()
     return records
 

@@ -71,7 +71,7 @@ def main(argv=None) -> int:
             k = sum(bool(r["success"]) for r in recs)
             touched = sum(r.get("base_wall_contact_steps", 0) > 0 for r in recs)
             clearance = min(r.get("min_base_wall_clearance", float("inf")) for r in recs)
-            reasons = dict(Counter(r["failure_reason"] or "timeout" for r in recs if not r["success"]))
+            reasons = dict(Counter(r["failure_reason"] for r in recs if not r["success"]))  # the runner's outcomes
             lo, hi = wilson(k, len(recs))
             summary.append({"id": env_id, "source": source, "env_kwargs": kwargs, "episodes": len(recs), "successes": k,
                             "wilson95": [lo, hi], "runs_with_base_wall_contact": touched,
