@@ -200,4 +200,4 @@ def test_hard_baseline_measures_the_base_policy_per_env_id():
     r = res["door_gym/HardDrawer-v1"]
     assert set(r) == {"success_rate", "per_family", "outcomes"} and r["per_family"]["drawer"][1] == 1
     assert outcome({"is_success": True}) == "success" and outcome({"failure_reason": "excessive_force"}) == "excessive_force"
-    assert outcome({}) == "timeout"
+    assert outcome({}) == "not_opened"  # the runner's name for the time limit
