@@ -40,17 +40,33 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from door_gym.layout import action_scale
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_QDOT_MAX
 from door_gym.validation import check_reals
 
-if TYPE_CHECKING:  # pragma: no cover
-    from door_gym.env import DoorEnv
+
+class ActionEnv(Protocol):
+    """What an action mode reads and writes of its env (``door_gym.env.DoorEnv`` provides it); a
+    protocol, so that this module does not import the env module that imports it."""
+
+    config: Any
+    """The env's ``EnvConfig``."""
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    _sl: Any
+    """The env's qpos/qvel slices (``door_gym.model.scene.SceneIndices``-derived)."""
+    _idx: Any
+    """The scene's ids (``door_gym.model.scene.SceneIndices``)."""
+    _act_adr: Any
+    """Activation addresses of the arm's integrating actuators."""
+
+    def measured_wrench(self) -> np.ndarray: ...
 
 #: The action modes (``EnvConfig.action_mode``).
 ACTION_MODES = ("joint_velocity", "ee_velocity")
@@ -72,7 +88,7 @@ class JointVelocityConfig:
         if not 0.0 < self.action_scale <= 1.0:
             raise ValueError(f"action_scale must be in (0, 1] (a fraction of the joint and base limits), got {self.action_scale!r}")
 
-    def build(self, env: "DoorEnv") -> "JointVelocityAction":
+    def build(self, env: ActionEnv) -> "JointVelocityAction":
         return JointVelocityAction(self, env)
 
 
@@ -128,7 +144,7 @@ class EEVelocityConfig:
         lin, ang = self.max_linear_speed, self.max_angular_speed
         return np.array([lin, lin, lin, ang, ang, ang, self.max_base_speed, self.max_base_speed, self.max_base_yaw_rate])
 
-    def build(self, env: "DoorEnv") -> "EEVelocityAction":
+    def build(self, env: ActionEnv) -> "EEVelocityAction":
         return EEVelocityAction(self, env)
 
 
@@ -137,21 +153,17 @@ class JointVelocityAction:
 
     size = 10
 
-    def __init__(self, config: JointVelocityConfig, env: "DoorEnv") -> None:
-        from door_gym.layout import action_scale
-
+    def __init__(self, config: JointVelocityConfig, env: ActionEnv) -> None:
         self.config = config
         self.scale = action_scale(env.config.robot) * config.action_scale
         self.space = spaces.Box(-1.0, 1.0, shape=(self.size,), dtype=np.float32)
 
-    def apply(self, env: "DoorEnv", action: np.ndarray) -> None:
+    def apply(self, env: ActionEnv, action: np.ndarray) -> None:
         cmd = action * self.scale
         _command(env, cmd[:7], cmd[7], cmd[8], cmd[9])
 
-    def from_joint_command(self, env: "DoorEnv", joint_action: np.ndarray) -> np.ndarray:
+    def from_joint_command(self, env: ActionEnv, joint_action: np.ndarray) -> np.ndarray:
         """A joint-mode action (10,) of ``action_scale`` 1 in this mode's units (clipped to +-1)."""
-        from door_gym.layout import action_scale
-
         return np.clip(np.asarray(joint_action, float) * action_scale(env.config.robot) / self.scale, -1.0, 1.0)
 
 
@@ -160,7 +172,7 @@ class EEVelocityAction:
 
     size = 9
 
-    def __init__(self, config: EEVelocityConfig, env: "DoorEnv") -> None:
+    def __init__(self, config: EEVelocityConfig, env: ActionEnv) -> None:
         rc = env.config.robot
         if config.max_base_speed > rc.base_max_speed or config.max_base_yaw_rate > rc.base_max_yaw_rate:
             raise ValueError(f"EEVelocityConfig.max_base_speed/max_base_yaw_rate must be within RobotConfig's "
@@ -175,7 +187,7 @@ class EEVelocityAction:
         self._jac = None
 
     # ------------------------------------------------------------------ the controller
-    def joint_velocity(self, env: "DoorEnv", twist_base: np.ndarray, base_cmd: np.ndarray) -> np.ndarray:
+    def joint_velocity(self, env: ActionEnv, twist_base: np.ndarray, base_cmd: np.ndarray) -> np.ndarray:
         """Arm joint velocities (7,) [rad/s] for a hand twist (6,) in the base's axes [m/s, rad/s]
         and a base command (vx, vy [m/s] in the base frame, wz [rad/s])."""
         m, d, sl, r = env.model, env.data, env._sl, env._idx.robot
@@ -201,7 +213,7 @@ class EEVelocityAction:
         hi = np.maximum(hi, 0.0)
         return saturated_dls(jac[:, sl.arm_dof], v, lo, hi, self._lam2)
 
-    def _limit_force(self, env: "DoorEnv", v: np.ndarray) -> None:
+    def _limit_force(self, env: ActionEnv, v: np.ndarray) -> None:
         """Force limiting on the wrist F/T reading (in place on the world twist ``v``): above
         ``yield_force`` the part of the linear command that pushes against the measured force is
         removed (fully at twice that) and the hand yields along the force at ``yield_gain`` m/s per
@@ -226,7 +238,7 @@ class EEVelocityAction:
                 v[part] -= min(1.0, (mag - limit) / limit) * push * u
             v[part] += gain * (mag - limit) * u
 
-    def apply(self, env: "DoorEnv", action: np.ndarray) -> None:
+    def apply(self, env: ActionEnv, action: np.ndarray) -> None:
         cmd = action * self.scale
         qdot = self.joint_velocity(env, cmd[:6], cmd[6:])
         d, sl = env.data, env._sl
@@ -236,12 +248,10 @@ class EEVelocityAction:
         d.act[env._act_adr] = q + qdot * self.config.lead_time
         _command(env, np.zeros(7), cmd[6], cmd[7], cmd[8])
 
-    def from_joint_command(self, env: "DoorEnv", joint_action: np.ndarray) -> np.ndarray:
+    def from_joint_command(self, env: ActionEnv, joint_action: np.ndarray) -> np.ndarray:
         """A joint-mode action (10,) of ``action_scale`` 1 as this mode's action (9,): the hand's twist
         it produces (J qdot + the base's part, per ``twist_frame``) and its base command, normalized
         and clipped to +-1. Lets a joint-space policy (the classical pipeline) drive this mode."""
-        from door_gym.layout import action_scale
-
         m, d, sl, r = env.model, env.data, env._sl, env._idx.robot
         cmd = np.asarray(joint_action, float) * action_scale(env.config.robot)
         jac = np.zeros((6, m.nv))
@@ -283,7 +293,7 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return np.clip(qdot, lo, hi)
 
 
-def _command(env: "DoorEnv", qdot_cmd: np.ndarray, vx: float, vy: float, wz: float) -> None:
+def _command(env: ActionEnv, qdot_cmd: np.ndarray, vx: float, vy: float, wz: float) -> None:
     """Arm joint velocities to both impedance actuators, the base-frame base command rotated into
     the world, and the Coriolis compensation held over the control period (gravity: gravcomp)."""
     d, sl = env.data, env._sl

@@ -3,6 +3,10 @@
 ``gym.make("door_gym/Drawer-v1", **overrides)`` accepts any field of these dataclasses by name (for
 example ``control_dt=0.1`` or ``grasp_force=50.0``) or a whole dataclass (``robot=RobotConfig(...)``);
 unknown names raise ``ValueError``.
+
+Sections that belong to one part of the env live next to its code and are imported here:
+``WallConfig``/``HallwayConfig`` (``door_gym.model.walls``), the action modes' configs
+(``door_gym.actions``) and the sensors' (``door_gym.perception``); ``RobotConfig`` (``door_gym.model.robot``).
 """
 
 from __future__ import annotations
@@ -14,7 +18,9 @@ from typing import Any
 import numpy as np
 
 from door_gym.actions import ACTION_MODES, EEVelocityConfig, JointVelocityConfig
+from door_gym.model.mechanisms import FAMILIES, HANDLE_TYPES, TURN_HANDLE_FAMILIES
 from door_gym.model.robot import RobotConfig
+from door_gym.model.walls import HALLWAY_FAMILIES, WALL_FAMILIES, HallwayConfig, WallConfig
 from door_gym.perception import PERCEPTION, DepthCameraConfig, LidarConfig, RGBCameraConfig
 from door_gym.validation import check_real, check_reals
 
@@ -229,81 +235,6 @@ class SafetyConfig:
             raise ValueError(f"success_requires_grasp must be a bool, got {self.success_requires_grasp!r}")
 
 
-def _check_range(obj: Any, name: str, low: float = 0.0, strict: bool = True) -> None:
-    """``ValueError`` naming the field unless it is a (lo, hi) range with low < lo <= hi (or low <= lo)."""
-    lo, hi = getattr(obj, name)
-    if not (lo <= hi and (lo > low if strict else lo >= low)):
-        bound = f"> {low}" if strict else f">= {low}"
-        raise ValueError(f"{type(obj).__name__}.{name} must be a (low, high) range with {bound} low <= high, got {(lo, hi)}")
-
-
-@dataclass(frozen=True)
-class WallConfig:
-    """The wall a framed mechanism stands in (room door, sliding door; ``door_gym.model.walls``).
-
-    The wall plane is flush with the door frame's front face, from the floor to ``wall_height``, with
-    the door opening left clear; every size is drawn per episode from ``env.np_random``. The
-    arm and the base collide with walls like with the floor; the base touching a wall is the
-    failure ``base_collision`` (as touching the mechanism). Off for the standard ids, on for
-    ``door_gym/RoomDoorWall-v1``, ``SlidingDoorWall-v1`` and ``RoomDoorHallway-v1``.
-    ``walls=True`` (a bool) is short for ``WallConfig(enabled=True)``.
-    """
-
-    enabled: bool = False
-    """Build the wall (families ``door_gym.model.walls.WALL_FAMILIES`` only)."""
-    wall_extent: tuple[float, float] = (1.5, 2.0)
-    """Length of the wall beside the door frame [m], drawn for each side (without a hallway)."""
-    wall_height: tuple[float, float] = (2.2, 2.6)
-    """Wall height above the floor [m] (at least the frame's height + 0.05 m)."""
-    wall_thickness: tuple[float, float] = (0.1, 0.2)
-    """Wall thickness behind its front face [m]."""
-    placement_margin: float = 0.05
-    """At reset the base's footprint starts at least this far from every wall [m]."""
-
-    def __post_init__(self) -> None:
-        check_reals(self)
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"WallConfig.enabled must be a bool, got {self.enabled!r}")
-        for name in ("wall_extent", "wall_height", "wall_thickness"):
-            _check_range(self, name)
-        if not 0.0 <= self.placement_margin <= 0.5:
-            raise ValueError(f"WallConfig.placement_margin must be in [0, 0.5] m, got {self.placement_margin}")
-
-
-@dataclass(frozen=True)
-class HallwayConfig:
-    """A hallway in front of a room door in a wall: two side walls parallel to the door's normal.
-
-    The robot stands in the hallway facing the door; the hallway's axis is offset from the door's
-    centre line by a draw that keeps the door frame inside it and leaves the base room beside the
-    handle (``door_gym.model.walls.sample_walls``). Default width 1.4-2.0 m (the issue's range):
-    the widest door frame takes 1.09 m (below 1.2 m is rejected), and the base (0.79 m wide)
-    follows the handle toward the hinge as the door opens (0.15-0.3 m in our runs), so the base,
-    its travel and the policy's 0.05 m margin on both sides take 1.05-1.2 m; docs/environment.md
-    has the measured success at 1.4-1.5 m.
-    Field names are unique across all sections (``gym.make(..., hallway_width=(1.4, 1.6))``).
-    ``hallway=True`` is short for ``HallwayConfig(enabled=True)``; the hallway implies the door
-    wall (``WallConfig``).
-    """
-
-    enabled: bool = False
-    """Build the hallway (families ``door_gym.model.walls.HALLWAY_FAMILIES``: the room door)."""
-    hallway_width: tuple[float, float] = (1.4, 2.0)
-    """Clear width between the side walls [m], drawn per episode; at least 1.2 m (the widest door frame)."""
-    hallway_length: tuple[float, float] = (3.0, 4.0)
-    """Length of the side walls from the door wall toward the robot [m], drawn per episode."""
-    side_wall_thickness: tuple[float, float] = (0.1, 0.15)
-    """Side wall thickness [m], drawn per episode."""
-
-    def __post_init__(self) -> None:
-        check_reals(self)
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"HallwayConfig.enabled must be a bool, got {self.enabled!r}")
-        _check_range(self, "hallway_width", 1.2, strict=False)
-        _check_range(self, "hallway_length", 2.0, strict=False)
-        _check_range(self, "side_wall_thickness")
-
-
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines an environment instance."""
@@ -359,8 +290,6 @@ class EnvConfig:
     max_episode_steps=N)`` replaces it with a limit of N steps."""
 
     def __post_init__(self) -> None:
-        from door_gym.model.mechanisms import FAMILIES
-
         for name, cls in _SECTION_TYPES.items():
             value = getattr(self, name)
             if not isinstance(value, cls) and not (name in ("walls", "hallway") and isinstance(value, bool)):
@@ -395,8 +324,6 @@ class EnvConfig:
             raise ValueError(f"randomization must be in [0, 1], got {self.randomization}")
         if self.grasp not in ("friction", "weld"):
             raise ValueError(f"grasp must be 'friction' or 'weld', got {self.grasp!r}")
-        from door_gym.model.mechanisms import HANDLE_TYPES, TURN_HANDLE_FAMILIES
-
         if self.handle_type not in HANDLE_TYPES:
             raise ValueError(f"handle_type must be one of {HANDLE_TYPES}, got {self.handle_type!r}")
         if self.handle_type != "bar":
@@ -404,8 +331,6 @@ class EnvConfig:
             bad = [f for f in fams if f not in TURN_HANDLE_FAMILIES]
             if bad:
                 raise ValueError(f"handle_type {self.handle_type!r} needs families in {TURN_HANDLE_FAMILIES}, got {bad}")
-        from door_gym.model.walls import HALLWAY_FAMILIES, WALL_FAMILIES
-
         for name, cls in (("walls", WallConfig), ("hallway", HallwayConfig)):
             value = getattr(self, name)
             if isinstance(value, bool):  # walls=True is short for WallConfig(enabled=True)

@@ -28,3 +28,11 @@ def check_reals(obj: Any) -> None:
                 raise ValueError(f"{owner}.{f.name} must be a tuple of numbers, got {value!r}")
             for v in value:
                 check_real(owner, f.name, v)
+
+
+def check_range(obj: Any, name: str, low: float = 0.0, strict: bool = True) -> None:
+    """``ValueError`` naming the field unless it is a (lo, hi) range with low < lo <= hi (or low <= lo)."""
+    lo, hi = getattr(obj, name)
+    if not (lo <= hi and (lo > low if strict else lo >= low)):
+        bound = f"> {low}" if strict else f">= {low}"
+        raise ValueError(f"{type(obj).__name__}.{name} must be a (low, high) range with {bound} low <= high, got {(lo, hi)}")

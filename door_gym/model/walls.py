@@ -22,22 +22,22 @@ it). The robot's map (``WallLayout.segments``): the wall faces a 2-D laser scan 
 sees, as segments with the unit normal toward the free side (root frame here; the env turns them
 into the odometry frame for ``info["wall_map"]``). The door frame belongs to the mechanism, not to
 the map.
+
+The walls' configuration (``WallConfig``, ``HallwayConfig``) is defined here, next to the code that
+reads it; ``door_gym.config`` imports it as ``EnvConfig``'s sections (this module imports no config).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from door_gym.model.mechanisms import MechanismParams, _layout
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV
-
-if TYPE_CHECKING:  # the configuration lives in door_gym.config (which imports this package)
-    from door_gym.config import HallwayConfig, WallConfig
+from door_gym.validation import check_range, check_reals
 
 #: Families whose mechanism stands in a wall (a post-and-lintel frame).
 WALL_FAMILIES: tuple[str, ...] = ("room_door", "sliding_door")
@@ -51,6 +51,73 @@ WALL_BODY = "walls"
 WALL_PREFIX = "wall/"
 WALL_RGBA = (0.86, 0.84, 0.80, 1.0)
 RAIL_RGBA = (0.35, 0.35, 0.38, 1.0)
+
+
+@dataclass(frozen=True)
+class WallConfig:
+    """The wall a framed mechanism stands in (room door, sliding door; ``door_gym.model.walls``).
+
+    The wall plane is flush with the door frame's front face, from the floor to ``wall_height``, with
+    the door opening left clear; every size is drawn per episode from ``env.np_random``. The
+    arm and the base collide with walls like with the floor; the base touching a wall is the
+    failure ``base_collision`` (as touching the mechanism). Off for the standard ids, on for
+    ``door_gym/RoomDoorWall-v1``, ``SlidingDoorWall-v1`` and ``RoomDoorHallway-v1``.
+    ``walls=True`` (a bool) is short for ``WallConfig(enabled=True)``.
+    """
+
+    enabled: bool = False
+    """Build the wall (families ``door_gym.model.walls.WALL_FAMILIES`` only)."""
+    wall_extent: tuple[float, float] = (1.5, 2.0)
+    """Length of the wall beside the door frame [m], drawn for each side (without a hallway)."""
+    wall_height: tuple[float, float] = (2.2, 2.6)
+    """Wall height above the floor [m] (at least the frame's height + 0.05 m)."""
+    wall_thickness: tuple[float, float] = (0.1, 0.2)
+    """Wall thickness behind its front face [m]."""
+    placement_margin: float = 0.05
+    """At reset the base's footprint starts at least this far from every wall [m]."""
+
+    def __post_init__(self) -> None:
+        check_reals(self)
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"WallConfig.enabled must be a bool, got {self.enabled!r}")
+        for name in ("wall_extent", "wall_height", "wall_thickness"):
+            check_range(self, name)
+        if not 0.0 <= self.placement_margin <= 0.5:
+            raise ValueError(f"WallConfig.placement_margin must be in [0, 0.5] m, got {self.placement_margin}")
+
+
+@dataclass(frozen=True)
+class HallwayConfig:
+    """A hallway in front of a room door in a wall: two side walls parallel to the door's normal.
+
+    The robot stands in the hallway facing the door; the hallway's axis is offset from the door's
+    centre line by a draw that keeps the door frame inside it and leaves the base room beside the
+    handle (``door_gym.model.walls.sample_walls``). Default width 1.4-2.0 m (the issue's range):
+    the widest door frame takes 1.09 m (below 1.2 m is rejected), and the base (0.79 m wide)
+    follows the handle toward the hinge as the door opens (0.15-0.3 m in our runs), so the base,
+    its travel and the policy's 0.05 m margin on both sides take 1.05-1.2 m; docs/environment.md
+    has the measured success at 1.4-1.5 m.
+    Field names are unique across all sections (``gym.make(..., hallway_width=(1.4, 1.6))``).
+    ``hallway=True`` is short for ``HallwayConfig(enabled=True)``; the hallway implies the door
+    wall (``WallConfig``).
+    """
+
+    enabled: bool = False
+    """Build the hallway (families ``door_gym.model.walls.HALLWAY_FAMILIES``: the room door)."""
+    hallway_width: tuple[float, float] = (1.4, 2.0)
+    """Clear width between the side walls [m], drawn per episode; at least 1.2 m (the widest door frame)."""
+    hallway_length: tuple[float, float] = (3.0, 4.0)
+    """Length of the side walls from the door wall toward the robot [m], drawn per episode."""
+    side_wall_thickness: tuple[float, float] = (0.1, 0.15)
+    """Side wall thickness [m], drawn per episode."""
+
+    def __post_init__(self) -> None:
+        check_reals(self)
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"HallwayConfig.enabled must be a bool, got {self.enabled!r}")
+        check_range(self, "hallway_width", 1.2, strict=False)
+        check_range(self, "hallway_length", 2.0, strict=False)
+        check_range(self, "side_wall_thickness")
 
 
 @dataclass(frozen=True)
@@ -101,7 +168,7 @@ def _uniform(u: float, lohi: tuple[float, float]) -> float:
     return float(lo + u * (hi - lo))
 
 
-def sample_walls(params: MechanismParams, walls: "WallConfig", hallway: "HallwayConfig", rng: np.random.Generator,
+def sample_walls(params: MechanismParams, walls: WallConfig, hallway: HallwayConfig, rng: np.random.Generator,
                  base_half_width: float) -> WallLayout:
     """Draw the walls of one episode from ``rng`` (always 4 draws for the door wall, 4 more with a
     hallway, so that seeds line up). ``base_half_width`` [m]: half the robot base's width, for the
