@@ -193,7 +193,7 @@ class DoorEnv(gym.Env):
     ``"knob"``: the handle turns on its own spring-returned hinge about the face normal and drives a
     latch bolt that holds the panel closed (a real contact with a strike plate, 2 mm of play) until it
     is turned past a randomized ``latch_angle`` (ids ``RoomDoorLever``, ``RoomDoorKnob``,
-    ``CabinetDoorKnob``; ``door_gym.model.mechanisms._add_turn_handle``).
+    ``CabinetDoorKnob``; ``door_gym.model.mechanisms.build._add_turn_handle``).
 
     ## Walls (``WallConfig``, ``HallwayConfig``; the ids ``RoomDoorWall-v1``, ``SlidingDoorWall-v1``,
     ``RoomDoorHallway-v1``)

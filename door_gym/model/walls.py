@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from door_gym.model.mechanisms import MechanismParams, _layout
+from door_gym.model.mechanisms import MechanismParams, mechanism_layout
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV
 from door_gym.validation import check_range, check_reals
 
@@ -157,7 +157,7 @@ class WallLayout:
 
 def _frame_extent(params: MechanismParams) -> tuple[float, float, float, float, float]:
     """(x_front, x_back, y_lo, y_hi, z_top) of the door frame (the mechanism's fixed boxes)."""
-    fixed = _layout(params).fixed
+    fixed = mechanism_layout(params).fixed
     lo = np.min([b.lo for b in fixed], axis=0)
     hi = np.max([b.hi for b in fixed], axis=0)
     return float(hi[0]), float(lo[0]), float(lo[1]), float(hi[1]), float(hi[2])
@@ -193,7 +193,7 @@ def sample_walls(params: MechanismParams, walls: WallConfig, hallway: HallwayCon
         width = _uniform(v[0], hallway.hallway_width)
         length = _uniform(v[1], hallway.hallway_length)
         side_t = _uniform(v[2], hallway.side_wall_thickness)
-        offset = _hallway_offset(v[3], width, y_lo, y_hi, _layout(params).face_point[1],
+        offset = _hallway_offset(v[3], width, y_lo, y_hi, mechanism_layout(params).face_point[1],
                                  base_half_width + walls.placement_margin + HALLWAY_PLACEMENT_SLACK)
         left, right = offset - width / 2, offset + width / 2  # inner faces
         if y_lo - left > 1e-3:
@@ -242,7 +242,7 @@ def _hallway_offset(u: float, width: float, y_lo: float, y_hi: float, handle_y: 
 def _track(params: MechanismParams, x_front: float) -> WallBox:
     """The sliding door's rail: above the panel, in front of the wall, over the closed panel and its travel."""
     t, w, h = params.panel_size
-    z = _layout(params).moving[0].hi[2]  # the panel's top edge
+    z = mechanism_layout(params).moving[0].hi[2]  # the panel's top edge
     sgn = -1.0 if params.hinge_side == "left" else 1.0
     travel = params.joint_range[1]
     y0, y1 = min(-w / 2, -w / 2 + sgn * travel), max(w / 2, w / 2 + sgn * travel)
