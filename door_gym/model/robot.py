@@ -188,6 +188,26 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
     * fingers [``finger_act1``, ``finger_act2``]: force actuators, ctrl in [-grasp_force, grasp_force]
       (negative closes).
     """
+    base = _add_base(spec, config)
+    last_link = _add_arm(base, config)
+    hand = _add_hand(last_link)
+    _add_fingers(hand, config)
+    _add_cameras(base, hand)
+    for body in [base] + _subtree_bodies(base):
+        for geom in body.geoms:
+            geom.group = ROBOT_GEOM_GROUP
+    # the links next to the mount may touch the base (the mount's own geometry)
+    spec.add_exclude(bodyname1="base", bodyname2="link1")
+    spec.add_exclude(bodyname1="base", bodyname2="link2")
+    spec.add_exclude(bodyname1="link0", bodyname2="link2")
+
+    _add_actuators(spec, config)
+    _add_sensors(spec)
+
+
+def _add_base(spec: mujoco.MjSpec, config: RobotConfig):
+    """The base body on its world-aligned joints ``base_x``, ``base_y``, ``base_yaw``: the chassis box
+    and, where the arm mount is above it, a riser. Returns the base body."""
     bx, by, bz = config.base_size
     base = spec.worldbody.add_body(name="base", pos=[0, 0, 0])
     base.add_joint(name="base_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0], damping=0.0)
@@ -207,14 +227,19 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
             pos=[mount[0], mount[1], bz + riser_h / 2], mass=5.0, rgba=[0.3, 0.3, 0.3, 1],
             contype=COLLIDE_BASE, conaffinity=COLLIDE_ENV | COLLIDE_ARM,
         )
+    return base
 
+
+def _add_arm(base, config: RobotConfig):
+    """``link0`` at the arm mount and ``link1`` ... ``link7`` on their DH frames, with the joints
+    (limits, armature, torque limits) and the capsule collision geoms. Returns ``link7``."""
+    mount = np.asarray(config.arm_mount, dtype=float)
     link0 = base.add_body(name="link0", pos=mount.tolist())
     link0.add_geom(
         name="link0_col", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.07, 0.07], pos=[-0.04, 0, 0.07],
         mass=2.92, rgba=[0.95, 0.95, 0.95, 1], contype=COLLIDE_BASE, conaffinity=COLLIDE_ENV | COLLIDE_ARM,
     )
     parent = link0
-    kp, kd = np.asarray(config.kp), np.asarray(config.kd)
     tau_max = np.asarray(config.tau_max)
     for i, ((a, d, alpha), (mass, com, inertia), (fromto, radius)) in enumerate(
         zip(PANDA_DH, PANDA_LINK_INERTIALS, _LINK_CAPSULES), start=1
@@ -238,9 +263,14 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
             mass=0.0, rgba=[0.95, 0.95, 0.95, 1], contype=COLLIDE_ARM, conaffinity=COLLIDE_ENV | COLLIDE_BASE,
         )
         parent = body
+    return parent
 
+
+def _add_hand(flange_link):
+    """The ``hand`` body on the flange with the F/T site ``ft_site``, its collision geoms and the TCP
+    ``grasp_site``. Returns the hand body."""
     # Flange, wrist F/T sensor frame, hand rotated -pi/4 about z (facts.md).
-    hand = parent.add_body(name="hand", pos=[0, 0, PANDA_FLANGE_D], quat=_quat_rotz(-np.pi / 4).tolist())
+    hand = flange_link.add_body(name="hand", pos=[0, 0, PANDA_FLANGE_D], quat=_quat_rotz(-np.pi / 4).tolist())
     hand.gravcomp = 1.0
     hand.add_site(name="ft_site", pos=[0, 0, 0], size=[0.01, 0, 0])
     hand.add_geom(
@@ -252,7 +282,11 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
         mass=0.05, rgba=[0.3, 0.3, 0.3, 1], contype=COLLIDE_ARM, conaffinity=COLLIDE_ENV | COLLIDE_BASE,
     )
     hand.add_site(name="grasp_site", pos=[0, 0, PANDA_TCP_OFFSET], size=[0.005, 0, 0], rgba=[1, 0, 0, 1])
+    return hand
 
+
+def _add_fingers(hand, config: RobotConfig) -> None:
+    """The two fingers on their slide joints, each with a shell and the friction pad that grips."""
     finger_base_z = 0.0584  # [m] finger slide origin above the flange (Franka Hand)
     pad_half = (0.009, 0.004, 0.011)  # pad half sizes: along hand x, thickness along y, along z
     tip_z = PANDA_TCP_OFFSET - finger_base_z
@@ -279,16 +313,11 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
             contype=COLLIDE_ARM, conaffinity=COLLIDE_ENV | COLLIDE_BASE,
         )
 
-    _add_cameras(base, hand)
-    for body in [base] + _subtree_bodies(base):
-        for geom in body.geoms:
-            geom.group = ROBOT_GEOM_GROUP
 
-    spec.add_exclude(bodyname1="base", bodyname2="link1")
-    spec.add_exclude(bodyname1="base", bodyname2="link2")
-    spec.add_exclude(bodyname1="link0", bodyname2="link2")
-
-    # Actuators.
+def _add_actuators(spec: mujoco.MjSpec, config: RobotConfig) -> None:
+    """The actuators in :func:`add_robot`'s order: base velocity servos, the arm's ``act_p``/``act_d``
+    pairs, the finger motors."""
+    kp, kd = np.asarray(config.kp), np.asarray(config.kd)
     for jname, aname in zip(BASE_JOINTS, ("base_vx", "base_vy", "base_wz")):
         act = spec.add_actuator(name=aname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_velocity(kv=config.base_velocity_gain)
@@ -312,6 +341,9 @@ def add_robot(spec: mujoco.MjSpec, config: RobotConfig = RobotConfig()) -> None:
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [-140.0, 140.0]
 
+
+def _add_sensors(spec: mujoco.MjSpec) -> None:
+    """The wrist force/torque sensors ``ft_force``, ``ft_torque`` at ``ft_site``."""
     spec.add_sensor(name="ft_force", type=mujoco.mjtSensor.mjSENS_FORCE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
     spec.add_sensor(name="ft_torque", type=mujoco.mjtSensor.mjSENS_TORQUE, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft_site")
 

@@ -59,6 +59,11 @@ def _box_geom(body, name, box: Box, body_pos, mass, rgba, group=0):
     return g
 
 
+FIXED_RGBA = [0.72, 0.66, 0.58, 1.0]
+MOVING_RGBA = [0.85, 0.85, 0.88, 1.0]
+HANDLE_RGBA = [0.2, 0.2, 0.22, 1.0]
+
+
 def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
                   prefix: str = "mech/") -> MechanismDescription:
     """Add the mechanism under body ``<prefix>root`` at world ``pos`` (origin on the floor), rotated
@@ -69,81 +74,20 @@ def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
     L = mechanism_layout(params)
     root = spec.worldbody.add_body(name=prefix + "root", pos=pos,
                                    quat=[math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-    fixed_rgba = [0.72, 0.66, 0.58, 1.0]
-    moving_rgba = [0.85, 0.85, 0.88, 1.0]
-    handle_rgba = [0.2, 0.2, 0.22, 1.0]
     fixed_names = []
     for b in L.fixed:
         nm = prefix + b.name
-        _box_geom(root, nm, b, (0.0, 0.0, 0.0), None, fixed_rgba)
+        _box_geom(root, nm, b, (0.0, 0.0, 0.0), None, FIXED_RGBA)
         fixed_names.append(nm)
-
     moving_name = prefix + FAMILY_SPECS[params.family].moving_body
-    body = root.add_body(name=moving_name, pos=list(L.body_pos))
+    body, moving_names = _add_moving_body(root, moving_name, params, L, prefix)
+    joint_name = _add_joint(spec, body, params, L, prefix)
     bp = np.array(L.body_pos)
-    total_vol = sum(b.volume for b in L.moving)
-    moving_names = []
-    for b in L.moving:
-        nm = prefix + params.family + "_" + b.name if b.name != "panel" else prefix + "panel_plate"
-        _box_geom(body, nm, b, bp, params.panel_mass * b.volume / total_vol, moving_rgba)
-        moving_names.append(nm)
-
-    # joint
-    jt = mujoco.mjtJoint.mjJNT_SLIDE if L.joint_type == "slide" else mujoco.mjtJoint.mjJNT_HINGE
-    joint_name = prefix + "joint"
-    jrange = list(params.joint_range)
-    if L.joint_type == "hinge" and spec.compiler.degree:   # the spec's angle unit (MJCF default: degrees)
-        jrange = [math.degrees(v) for v in jrange]
-    body.add_joint(name=joint_name, type=jt, axis=list(L.joint_axis), pos=[0.0, 0.0, 0.0],
-                   range=jrange, limited=True, damping=params.damping,
-                   frictionloss=params.frictionloss, stiffness=params.spring_stiffness,
-                   springref=0.0, ref=0.0, solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP))
-
-    # handle: bar + two posts, frame (n, a, z)
-    n = np.array(L.normal)
-    a = np.array(L.bar_axis)
-    zax = np.cross(n, a)
-    f = np.array(L.face_point) - bp
-    r = params.handle_radius
-    so = params.handle_standoff
-    c = f + n * (so + r)
-    q_site = _quat_from_mat([n, a, zax])
     extra: dict = {}
     if params.handle_type == "bar":
-        rp = 0.8 * r                                      # post half thickness
-        post_off = 0.4 * params.handle_length
-        vol_bar = (params.handle_length * (2 * r) ** 2) if params.handle_shape == "box" else \
-            params.handle_length * math.pi * r * r
-        vol_post = (so + r) * (2 * rp) ** 2
-        vol_tot = vol_bar + 2 * vol_post
-        bar_name = prefix + "handle_bar"
-        if params.handle_shape == "box":
-            g = body.add_geom(name=bar_name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=c, quat=q_site,
-                              size=[r, params.handle_length / 2, r])
-        else:
-            gtype = mujoco.mjtGeom.mjGEOM_CYLINDER if params.handle_shape == "cylinder" else mujoco.mjtGeom.mjGEOM_CAPSULE
-            half = params.handle_length / 2 if params.handle_shape == "cylinder" else params.handle_length / 2 - r
-            g = body.add_geom(name=bar_name, type=gtype, pos=c, quat=_quat_from_mat([zax, n, a]),
-                              size=[r, half, 0.0])
-        g.mass = params.handle_mass * vol_bar / vol_tot
-        g.friction = list(HANDLE_FRICTION)
-        g.rgba = handle_rgba
-        g.contype, g.conaffinity = 1, 1
-        moving_names.append(bar_name)
-        for k, sgn in (("a", -1.0), ("b", 1.0)):
-            pc = f + a * (sgn * post_off) + n * ((so + r) / 2)
-            nm = prefix + f"handle_post_{k}"
-            gp = body.add_geom(name=nm, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pc, quat=q_site,
-                               size=[(so + r) / 2, rp, rp])
-            gp.mass = params.handle_mass * vol_post / vol_tot
-            gp.rgba = handle_rgba
-            gp.friction = list(HANDLE_FRICTION)
-            gp.contype, gp.conaffinity = 1, 1
-            moving_names.append(nm)
-        site_name = prefix + "handle"
-        body.add_site(name=site_name, pos=c, quat=q_site, size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
+        bar_name, site_name, c = _add_bar_handle(body, params, L, bp, prefix, moving_names)
     else:
-        bar_name, site_name, c, extra = _add_turn_handle(spec, root, body, params, L, bp, prefix, handle_rgba,
+        bar_name, site_name, c, extra = _add_turn_handle(spec, root, body, params, L, bp, prefix, HANDLE_RGBA,
                                                          moving_names, fixed_names)
 
     # the joint defines the motion: no contacts between the moving part and its own static structure
@@ -158,6 +102,81 @@ def add_mechanism(spec: mujoco.MjSpec, params: MechanismParams, pos, yaw: float,
         handle_pos_root=tuple(float(v) for v in (c + bp)), params=params, **extra)
 
 
+def _add_moving_body(root, name: str, params: MechanismParams, L: MechanismLayout, prefix: str):
+    """The moving body at ``L.body_pos`` (on the hinge axis) with its plates, the panel mass shared by
+    volume. Returns (body, its geom names)."""
+    body = root.add_body(name=name, pos=list(L.body_pos))
+    bp = np.array(L.body_pos)
+    total_vol = sum(b.volume for b in L.moving)
+    moving_names = []
+    for b in L.moving:
+        nm = prefix + params.family + "_" + b.name if b.name != "panel" else prefix + "panel_plate"
+        _box_geom(body, nm, b, bp, params.panel_mass * b.volume / total_vol, MOVING_RGBA)
+        moving_names.append(nm)
+    return body, moving_names
+
+
+def _add_joint(spec: mujoco.MjSpec, body, params: MechanismParams, L: MechanismLayout, prefix: str) -> str:
+    """The mechanism's slide or hinge (range, damping, friction, return spring, end stops); returns its name."""
+    jt = mujoco.mjtJoint.mjJNT_SLIDE if L.joint_type == "slide" else mujoco.mjtJoint.mjJNT_HINGE
+    joint_name = prefix + "joint"
+    jrange = list(params.joint_range)
+    if L.joint_type == "hinge" and spec.compiler.degree:   # the spec's angle unit (MJCF default: degrees)
+        jrange = [math.degrees(v) for v in jrange]
+    body.add_joint(name=joint_name, type=jt, axis=list(L.joint_axis), pos=[0.0, 0.0, 0.0],
+                   range=jrange, limited=True, damping=params.damping,
+                   frictionloss=params.frictionloss, stiffness=params.spring_stiffness,
+                   springref=0.0, ref=0.0, solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP))
+    return joint_name
+
+
+def _add_bar_handle(body, params: MechanismParams, L: MechanismLayout, bp, prefix: str,
+                    moving_names: list) -> tuple[str, str, np.ndarray]:
+    """The fixed grip bar on two standoff posts (frame: n = face normal, a = bar axis) and the handle
+    site at the bar's centre. Returns (bar geom, site, site position in the body frame)."""
+    n = np.array(L.normal)
+    a = np.array(L.bar_axis)
+    zax = np.cross(n, a)
+    f = np.array(L.face_point) - bp
+    r = params.handle_radius
+    so = params.handle_standoff
+    c = f + n * (so + r)
+    q_site = _quat_from_mat([n, a, zax])
+    rp = 0.8 * r                                      # post half thickness
+    post_off = 0.4 * params.handle_length
+    vol_bar = (params.handle_length * (2 * r) ** 2) if params.handle_shape == "box" else \
+        params.handle_length * math.pi * r * r
+    vol_post = (so + r) * (2 * rp) ** 2
+    vol_tot = vol_bar + 2 * vol_post
+    bar_name = prefix + "handle_bar"
+    if params.handle_shape == "box":
+        g = body.add_geom(name=bar_name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=c, quat=q_site,
+                          size=[r, params.handle_length / 2, r])
+    else:
+        gtype = mujoco.mjtGeom.mjGEOM_CYLINDER if params.handle_shape == "cylinder" else mujoco.mjtGeom.mjGEOM_CAPSULE
+        half = params.handle_length / 2 if params.handle_shape == "cylinder" else params.handle_length / 2 - r
+        g = body.add_geom(name=bar_name, type=gtype, pos=c, quat=_quat_from_mat([zax, n, a]),
+                          size=[r, half, 0.0])
+    g.mass = params.handle_mass * vol_bar / vol_tot
+    g.friction = list(HANDLE_FRICTION)
+    g.rgba = HANDLE_RGBA
+    g.contype, g.conaffinity = 1, 1
+    moving_names.append(bar_name)
+    for k, sgn in (("a", -1.0), ("b", 1.0)):
+        pc = f + a * (sgn * post_off) + n * ((so + r) / 2)
+        nm = prefix + f"handle_post_{k}"
+        gp = body.add_geom(name=nm, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pc, quat=q_site,
+                           size=[(so + r) / 2, rp, rp])
+        gp.mass = params.handle_mass * vol_post / vol_tot
+        gp.rgba = HANDLE_RGBA
+        gp.friction = list(HANDLE_FRICTION)
+        gp.contype, gp.conaffinity = 1, 1
+        moving_names.append(nm)
+    site_name = prefix + "handle"
+    body.add_site(name=site_name, pos=c, quat=q_site, size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
+    return bar_name, site_name, c
+
+
 def _geom(body, name, gtype, pos, quat, size, mass, rgba, names: list, friction=HANDLE_FRICTION):
     g = body.add_geom(name=name, type=gtype, pos=list(pos), quat=list(quat), size=list(size))
     g.mass = mass
@@ -169,7 +188,7 @@ def _geom(body, name, gtype, pos, quat, size, mass, rgba, names: list, friction=
 
 
 def _add_turn_handle(spec, root, panel, params: MechanismParams, L: MechanismLayout, bp, prefix: str, rgba,
-                     moving_names: list, fixed_names: list) -> tuple[str, str, dict]:
+                     moving_names: list, fixed_names: list) -> tuple[str, str, np.ndarray, dict]:
     """A lever or knob on its own spring-returned hinge about the face normal, driving a latch bolt.
 
     The bolt (a slide joint in the panel, at the free edge, at the handle's height) reaches
@@ -183,7 +202,7 @@ def _add_turn_handle(spec, root, panel, params: MechanismParams, L: MechanismLay
     n = np.array(L.normal)
     f = np.array(L.face_point) - bp
     r, so, kind = params.handle_radius, params.handle_standoff, params.handle_type
-    cyl, box, capsule = mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_CAPSULE
+    cyl, capsule = mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_CAPSULE
     q_n = _quat_from_mat([np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]), n])  # local z along n
     centre = f + n * clear                      # the grip sits in the hinge plane, as a bar's axis
     hb = panel.add_body(name=prefix + "handle_" + kind, pos=list(centre))
@@ -220,7 +239,18 @@ def _add_turn_handle(spec, root, panel, params: MechanismParams, L: MechanismLay
     hb.add_site(name=site_name, pos=list(site_pos), quat=list(_quat_from_mat([n, bar_axis, np.cross(n, bar_axis)])),
                 size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
 
-    # latch bolt in the panel at the free edge (y sign -sgn), at the handle's height
+    catch = _add_latch(spec, root, panel, params, bp, prefix, handle_joint, poly, moving_names, fixed_names)
+    return grip, site_name, centre + site_pos, dict(handle_joint_name=handle_joint, bolt_joint_name=prefix + "latch_joint",
+                                                    latch_catch_opening=float(catch))
+
+
+def _add_latch(spec, root, panel, params: MechanismParams, bp, prefix: str, handle_joint: str, poly: list,
+               moving_names: list, fixed_names: list) -> float:
+    """The latch bolt (a slide in the panel at its free edge, at the handle's height), its coupling to
+    the handle's hinge (``poly``: the joint equality's polynomial) and the strike plate on the fixed
+    structure. Returns the panel angle [rad] below which an extended bolt still meets the strike."""
+    t, w, h, D, W, H, lat, vert, sgn, clear = dims(params)
+    box = mujoco.mjtGeom.mjGEOM_BOX
     s_l = -sgn
     throw = params.latch_throw
     edge = np.array([-t / 2, s_l * w / 2, vert]) - bp
@@ -238,12 +268,10 @@ def _add_turn_handle(spec, root, panel, params: MechanismParams, L: MechanismLay
     # strike plate on the fixed structure, in front of the bolt's end (2 mm play)
     x0 = -0.25 * t + GAP
     strike = Box("latch_strike", (x0, min(s_l * (w / 2 + GAP), s_l * (w / 2 + throw + 0.01)), vert - 0.02),
-                  (x0 + 0.008, max(s_l * (w / 2 + GAP), s_l * (w / 2 + throw + 0.01)), vert + 0.02))
+                 (x0 + 0.008, max(s_l * (w / 2 + GAP), s_l * (w / 2 + throw + 0.01)), vert + 0.02))
     _box_geom(root, prefix + strike.name, strike, (0.0, 0.0, 0.0), None, [0.75, 0.7, 0.3, 1.0])
     fixed_names.append(prefix + strike.name)
-    catch = (GAP + 0.008 + 0.25 * t) / max(w, 1e-6)
-    return grip, site_name, centre + site_pos, dict(handle_joint_name=handle_joint, bolt_joint_name=prefix + "latch_joint",
-                                 latch_catch_opening=float(catch))
+    return (GAP + 0.008 + 0.25 * t) / max(w, 1e-6)
 
 
 def build_mechanism_only_model(params: MechanismParams, pos=(0.0, 0.0, 0.0), yaw: float = 0.0,

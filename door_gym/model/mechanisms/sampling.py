@@ -82,22 +82,30 @@ def sample_params(family: str, rng: np.random.Generator, randomization: float = 
         handle_position=(lat, 0.0), hinge_side=side, success_fraction=nom.success_fraction,
         mount=mount if walls else "floor", handle_shape=nom.handle_shape,
         handle_vertical=nom.handle_vertical)
+    kw["handle_position"] = _handle_on_face(kw, spec.top_face, lat, hfrac)
+    return MechanismParams(**kw)
+
+
+def _handle_on_face(kw: dict, top_face: bool, lat: float, hfrac: float) -> tuple[float, float]:
+    """The handle position (lateral, vertical) [m] of the sampled fields ``kw``: the lateral offset
+    ``lat`` and the height ``hfrac`` (a fraction of the panel's height; the lid: of its depth),
+    clamped so that the bar lies on the face with a 10 mm margin."""
+    panel, hrad, hlen = kw["panel_size"], kw["handle_radius"], kw["handle_length"]
     # vertical position needs the panel bottom, which depends on the layout of the sampled sizes
     bottom = panel_bottom_of(kw)
-    vert = hfrac * panel[2] + (0.0 if spec.top_face else bottom)
+    vert = hfrac * panel[2] + (0.0 if top_face else bottom)
     # clamp the bar onto the panel face (10 mm margin)
     half_w = hrad + 0.01
     half_l = hlen / 2 + 0.01
-    lat_half, vert_half = (half_w, half_l) if nom.handle_vertical else (half_l, half_w)
-    if spec.top_face:  # bar along x: lateral extent is the bar's thickness
-        lat_half, vert_half = (half_w, half_l) if not nom.handle_vertical else (half_l, half_w)
+    lat_half, vert_half = (half_w, half_l) if kw["handle_vertical"] else (half_l, half_w)
+    if top_face:  # bar along x: lateral extent is the bar's thickness
+        lat_half, vert_half = (half_w, half_l) if not kw["handle_vertical"] else (half_l, half_w)
     lat = float(np.clip(lat, lat_half, panel[1] - lat_half))
     # The lid's bar may sit right over its front edge (a lip handle), so the hand clears the box.
-    lo_v = 0.0 if spec.top_face else bottom + vert_half
-    hi_v = (0.0 if spec.top_face else bottom) + panel[2] - vert_half
+    lo_v = 0.0 if top_face else bottom + vert_half
+    hi_v = (0.0 if top_face else bottom) + panel[2] - vert_half
     vert = float(np.clip(vert, lo_v, hi_v))
-    kw["handle_position"] = (lat, vert)
-    return MechanismParams(**kw)
+    return lat, vert
 
 
 #: Sampling ranges of the turned handles (``sample_turn_handle``): field -> (lo, hi).
