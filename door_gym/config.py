@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from door_gym.actions import ACTION_MODES, EEVelocityConfig, JointVelocityConfig
-from door_gym.model.mechanisms import FAMILIES, HANDLE_TYPES, TURN_HANDLE_FAMILIES
+from door_gym.model.mechanisms import FAMILIES, HALLWAY_FAMILIES, HANDLE_TYPES, TURN_HANDLE_FAMILIES, WALL_FAMILIES
 from door_gym.model.robot import RobotConfig
-from door_gym.model.walls import HALLWAY_FAMILIES, WALL_FAMILIES, HallwayConfig, WallConfig
+from door_gym.model.walls import HallwayConfig, WallConfig
 from door_gym.perception import PERCEPTION, DepthCameraConfig, LidarConfig, RGBCameraConfig
 from door_gym.validation import check_real, check_reals
 

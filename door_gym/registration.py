@@ -1,5 +1,9 @@
 """The registered Gymnasium ids (entry points as strings: registering imports no env code).
 
+The family ids are derived from ``door_gym.model.mechanisms.FAMILY_SPECS`` (each family's
+``id_stem`` and ``episode_time``); the handle and wall variants name their family and take its
+episode length from there too.
+
 Every id exists as ``-v2`` (current) and ``-v1`` (kept for the results measured on it). v2 ends an
 episode after ``max_episode_time`` seconds at any ``control_dt`` (``gym.make(id,
 max_episode_steps=N)`` replaces that with N steps); v1 after the same seconds as a step count at
@@ -31,15 +35,17 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
 
-#: Registered id stem -> (family, episode length [s]).
+from door_gym.model.mechanisms import FAMILY_SPECS
+
+#: The stem and episode length of the id that draws a family per episode (``family="any"``; also
+#: ``GentleAnyMechanism`` and ``AnyVariant``).
+ANY_STEM = "AnyMechanism"
+ANY_EPISODE_TIME = 20.0
+#: Registered id stem -> (family, episode length [s]): every family's (``FamilySpec.id_stem``,
+#: ``episode_time``, in ``FAMILY_SPECS`` order), then ``AnyMechanism``.
 ENV_IDS: dict[str, tuple[str, float]] = {
-    "Drawer": ("drawer", 15.0),
-    "SlidingDoor": ("sliding_door", 15.0),
-    "SlidingLid": ("sliding_lid", 10.0),
-    "RoomDoor": ("room_door", 20.0),
-    "Dishwasher": ("dishwasher", 15.0),
-    "CabinetDoor": ("cabinet_door", 15.0),
-    "AnyMechanism": ("any", 20.0),
+    **{spec.id_stem: (family, spec.episode_time) for family, spec in FAMILY_SPECS.items()},
+    ANY_STEM: ("any", ANY_EPISODE_TIME),
 }
 #: The current version of every id; ``V1`` ids stay registered (see ``VERSIONS``).
 VERSION = "v2"
@@ -59,9 +65,9 @@ HARD_IDS_V1: dict[str, str] = {fam: f"door_gym/Hard{stem}-v1" for stem, (fam, _)
 
 #: Handle variants: id stem -> (family, handle_type, episode length [s]).
 HANDLE_IDS: dict[str, tuple[str, str, float]] = {
-    "RoomDoorLever": ("room_door", "lever", 20.0),
-    "RoomDoorKnob": ("room_door", "knob", 20.0),
-    "CabinetDoorKnob": ("cabinet_door", "knob", 15.0),
+    FAMILY_SPECS[family].id_stem + suffix: (family, handle, FAMILY_SPECS[family].episode_time)
+    for family, handle, suffix in (("room_door", "lever", "Lever"), ("room_door", "knob", "Knob"),
+                                   ("cabinet_door", "knob", "Knob"))
 }
 
 #: The residual-RL benchmark distribution (door_gym.hard.GentleDoorEnv).
@@ -70,9 +76,9 @@ GENTLE_ID_V1 = "door_gym/GentleAnyMechanism-v1"
 
 #: The wall stems: stem -> (family, episode length [s], the env kwargs that turn walls on).
 WALL_STEMS: dict[str, tuple[str, float, dict]] = {
-    "RoomDoorWall": ("room_door", 20.0, {"walls": True}),
-    "SlidingDoorWall": ("sliding_door", 15.0, {"walls": True}),
-    "RoomDoorHallway": ("room_door", 20.0, {"walls": True, "hallway": True}),
+    FAMILY_SPECS[family].id_stem + suffix: (family, FAMILY_SPECS[family].episode_time, kwargs)
+    for family, suffix, kwargs in (("room_door", "Wall", {"walls": True}), ("sliding_door", "Wall", {"walls": True}),
+                                   ("room_door", "Hallway", {"walls": True, "hallway": True}))
 }
 #: The ids with walls (issue 12): id -> (family, episode length [s], kwargs), current version.
 WALL_IDS: dict[str, tuple[str, float, dict]] = {f"door_gym/{stem}-{VERSION}": v for stem, v in WALL_STEMS.items()}
@@ -119,8 +125,9 @@ def register_all() -> None:
         for stem, (family, handle, seconds) in HANDLE_IDS.items():
             _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds,
                       {"family": family, "handle_type": handle})
-        _register(f"door_gym/GentleAnyMechanism-{version}", "door_gym.hard:GentleDoorEnv", 20.0, {"family": "any"})
+        _register(f"door_gym/Gentle{ANY_STEM}-{version}", "door_gym.hard:GentleDoorEnv", ANY_EPISODE_TIME,
+                  {"family": "any"})
         for stem, (family, seconds, kwargs) in WALL_STEMS.items():
             _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds, {"family": family, **kwargs})
-        _register(f"door_gym/AnyVariant-{version}", "door_gym.variants:AnyVariantDoorEnv", 20.0,
+        _register(f"door_gym/AnyVariant-{version}", "door_gym.variants:AnyVariantDoorEnv", ANY_EPISODE_TIME,
                   {"variant_version": version})

@@ -35,14 +35,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from door_gym.model.mechanisms import MechanismParams, mechanism_layout
+# WALL_FAMILIES, HALLWAY_FAMILIES: derived from FAMILY_SPECS (FamilySpec.in_wall, in_hallway)
+from door_gym.model.mechanisms import HALLWAY_FAMILIES, WALL_FAMILIES, MechanismParams, mechanism_layout
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV
 from door_gym.validation import check_range, check_reals
 
-#: Families whose mechanism stands in a wall (a post-and-lintel frame).
-WALL_FAMILIES: tuple[str, ...] = ("room_door", "sliding_door")
-#: Families that can stand at the end of a hallway (a sliding panel would run into a side wall).
-HALLWAY_FAMILIES: tuple[str, ...] = ("room_door",)
 #: The door frame stays at least this far inside the hallway's side walls [m].
 FRAME_CLEARANCE = 0.02
 #: The hallway draw leaves the base this much more room beside the handle than the placement margin [m].

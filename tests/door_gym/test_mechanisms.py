@@ -253,3 +253,18 @@ def test_families_are_data():
             M.nominal_params(fam, mount=mount)  # every declared mount builds
     with pytest.raises(ValueError, match="mount"):
         M.nominal_params("drawer", mount="wall")
+
+
+def test_family_lists_are_derived_from_the_family_specs():
+    from door_gym.model import mechanisms as M
+    from door_gym.model import walls
+
+    specs = M.FAMILY_SPECS
+    assert M.TURN_HANDLE_FAMILIES == ("room_door", "cabinet_door")
+    assert M.TURN_HANDLE_FAMILIES == tuple(f for f in specs if specs[f].turn_handles)
+    assert walls.WALL_FAMILIES == M.WALL_FAMILIES == ("sliding_door", "room_door")
+    assert walls.HALLWAY_FAMILIES == M.HALLWAY_FAMILIES == ("room_door",)
+    # the thesis's order m1 ... m6 (the evaluation's tables)
+    assert M.REPORT_ORDER == ("dishwasher", "drawer", "room_door", "sliding_door", "sliding_lid", "cabinet_door")
+    assert M.THESIS_FAMILIES == M.REPORT_ORDER[:5]
+    assert sorted(spec.symbol for spec in specs.values()) == [f"m{i}" for i in range(1, 7)]

@@ -65,3 +65,51 @@ def test_every_v2_id_resets_with_the_handle_grasped_and_a_time_limit():
         _, info = env.reset(seed=1)
         assert info["grasp_contacts"] == 2, env_id
         assert env.unwrapped.max_episode_time in (10.0, 15.0, 20.0), env_id
+
+
+#: Every registered door_gym id of one version, in registration order, frozen before issue 23's
+#: refactor derived the family ids from FAMILY_SPECS: (stem, entry point, the id's own kwargs, episode [s]).
+_ENV, _HARD = "door_gym.env:DoorEnv", "door_gym.hard:HardDoorEnv"
+FROZEN_IDS = [
+    ("Drawer", _ENV, {"family": "drawer"}, 15.0), ("HardDrawer", _HARD, {"family": "drawer"}, 15.0),
+    ("SlidingDoor", _ENV, {"family": "sliding_door"}, 15.0), ("HardSlidingDoor", _HARD, {"family": "sliding_door"}, 15.0),
+    ("SlidingLid", _ENV, {"family": "sliding_lid"}, 10.0), ("HardSlidingLid", _HARD, {"family": "sliding_lid"}, 10.0),
+    ("RoomDoor", _ENV, {"family": "room_door"}, 20.0), ("HardRoomDoor", _HARD, {"family": "room_door"}, 20.0),
+    ("Dishwasher", _ENV, {"family": "dishwasher"}, 15.0), ("HardDishwasher", _HARD, {"family": "dishwasher"}, 15.0),
+    ("CabinetDoor", _ENV, {"family": "cabinet_door"}, 15.0), ("HardCabinetDoor", _HARD, {"family": "cabinet_door"}, 15.0),
+    ("AnyMechanism", _ENV, {"family": "any"}, 20.0), ("HardAnyMechanism", _HARD, {"family": "any"}, 20.0),
+    ("RoomDoorLever", _ENV, {"family": "room_door", "handle_type": "lever"}, 20.0),
+    ("RoomDoorKnob", _ENV, {"family": "room_door", "handle_type": "knob"}, 20.0),
+    ("CabinetDoorKnob", _ENV, {"family": "cabinet_door", "handle_type": "knob"}, 15.0),
+    ("GentleAnyMechanism", "door_gym.hard:GentleDoorEnv", {"family": "any"}, 20.0),
+    ("RoomDoorWall", _ENV, {"family": "room_door", "walls": True}, 20.0),
+    ("SlidingDoorWall", _ENV, {"family": "sliding_door", "walls": True}, 15.0),
+    ("RoomDoorHallway", _ENV, {"family": "room_door", "walls": True, "hallway": True}, 20.0),
+    ("AnyVariant", "door_gym.variants:AnyVariantDoorEnv", {"variant_version": None}, 20.0),
+]
+
+
+def _frozen_spec(stem, entry, kwargs, seconds, version):
+    kwargs = {k: (version if v is None else v) for k, v in kwargs.items()}
+    if version == "v1":  # v1: a step limit at its 0.05 s control period and v1's reset, bit for bit
+        return (f"door_gym/{stem}-v1", entry, {**kwargs, "placement": "ik_search", "settle_time": 0.3,
+                                               "finger_gap": 0.003}, int(round(seconds / 0.05)), ())
+    return (f"door_gym/{stem}-v2", entry, {**kwargs, "max_episode_time": seconds}, None, ("StepLimitWins",))
+
+
+def test_registered_ids_their_kwargs_and_order_are_the_frozen_ones():
+    from gymnasium.envs.registration import registry
+
+    registered = [(k, s.entry_point, s.kwargs, s.max_episode_steps, tuple(w.name for w in s.additional_wrappers))
+                  for k, s in registry.items() if k.startswith("door_gym/")]
+    expected = [_frozen_spec(*row, version) for version in ("v1", "v2") for row in FROZEN_IDS]
+    assert registered == expected
+
+
+def test_family_ids_come_from_the_family_specs():
+    from door_gym.model.mechanisms import FAMILY_SPECS
+    from door_gym.registration import ENV_IDS
+
+    assert list(ENV_IDS)[:-1] == [spec.id_stem for spec in FAMILY_SPECS.values()]
+    assert ENV_IDS["AnyMechanism"] == ("any", 20.0)
+    assert all(ENV_IDS[spec.id_stem] == (family, spec.episode_time) for family, spec in FAMILY_SPECS.items())

@@ -45,8 +45,8 @@ from door_gym.model.mechanisms.build import (
     HANDLE_FRICTION, TURN_LIMIT_MARGIN, MechanismDescription, add_mechanism, build_mechanism_only_model,
 )
 from door_gym.model.mechanisms.families import (
-    FAMILIES, FAMILY_SPECS, HINGE_FAMILIES, RANDOMIZATION, SLIDE_FAMILIES, TURN_HANDLE_FAMILIES, FamilySpec,
-    RandomizationRanges,
+    FAMILIES, FAMILY_SPECS, HALLWAY_FAMILIES, HINGE_FAMILIES, RANDOMIZATION, REPORT_ORDER, SLIDE_FAMILIES,
+    THESIS_FAMILIES, TURN_HANDLE_FAMILIES, WALL_FAMILIES, FamilySpec, RandomizationRanges,
 )
 from door_gym.model.mechanisms.geometry import (
     CABINET_WALL, FLOOR_CLEARANCE, GAP, KNOB_DEPTH, LID_TRAVEL_MARGIN, Box, MechanismLayout,
@@ -64,9 +64,9 @@ from door_gym.model.mechanisms.sampling import (
 _layout = mechanism_layout
 
 __all__ = [
-    "CABINET_WALL", "FAMILIES", "FAMILY_SPECS", "FLOOR_CLEARANCE", "GAP", "HANDLE_FRICTION", "HANDLE_SHAPES",
-    "HANDLE_TYPES", "HINGE_FAMILIES", "KNOB_DEPTH", "LID_TRAVEL_MARGIN", "RANDOMIZATION", "SLIDE_FAMILIES",
-    "TURN_HANDLE_FAMILIES", "TURN_HANDLE_RANGES", "TURN_LIMIT_MARGIN", "Box", "FamilySpec", "MechanismDescription",
+    "CABINET_WALL", "FAMILIES", "FAMILY_SPECS", "FLOOR_CLEARANCE", "GAP", "HALLWAY_FAMILIES", "HANDLE_FRICTION",
+    "HANDLE_SHAPES", "HANDLE_TYPES", "HINGE_FAMILIES", "KNOB_DEPTH", "LID_TRAVEL_MARGIN", "RANDOMIZATION",
+    "REPORT_ORDER", "SLIDE_FAMILIES", "THESIS_FAMILIES", "TURN_HANDLE_FAMILIES", "WALL_FAMILIES", "TURN_HANDLE_RANGES", "TURN_LIMIT_MARGIN", "Box", "FamilySpec", "MechanismDescription",
     "MechanismLayout", "MechanismParams", "RandomizationRanges", "add_mechanism", "build_mechanism_only_model",
     "handle_axis", "handle_state", "is_success", "mechanism_layout", "nominal_params", "opening_fraction",
     "randomization_ranges", "sample_params", "sample_turn_handle", "true_direction_world", "turn_handle_indices",

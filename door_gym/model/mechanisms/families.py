@@ -133,6 +133,20 @@ class FamilySpec:
     """(panel, body) -> the largest joint travel the geometry allows, or None (no limit)."""
     panel_bottom: Callable
     """(params as a dict) -> height of the moving panel's bottom edge."""
+    id_stem: str
+    """Stem of the family's registered ids (``door_gym/<stem>-v2``, ``Hard<stem>``; ``door_gym.registration``)."""
+    episode_time: float
+    """Episode length of those ids [s]."""
+    symbol: str
+    """The family's symbol in the thesis's tables and in the evaluation's reports (m1, m2, ...; their order)."""
+    in_thesis: bool
+    """The thesis evaluated this family (its nominal values are the thesis's)."""
+    turn_handles: bool
+    """Can carry a lever or a knob (``handle_type``): a hinged panel with a vertical face."""
+    in_wall: bool
+    """Can stand in a wall (a post-and-lintel frame; ``door_gym.model.walls``)."""
+    in_hallway: bool
+    """Can stand at the end of a hallway (a sliding panel would run into a side wall)."""
     top_face: bool = False
     """The handle sits on the part's top face (the lid), not on a vertical face."""
     mounts: tuple = ("floor",)
@@ -143,6 +157,7 @@ class FamilySpec:
 FAMILY_SPECS: dict[str, FamilySpec] = {
     # Thesis values (facts.md); handles get standoff posts (the originals float in front of the face).
     "drawer": FamilySpec(
+        id_stem="Drawer", episode_time=15.0, symbol="m2", in_thesis=True, turn_handles=False, in_wall=False, in_hallway=False,
         joint="slide", moving_body="drawer", layout=_layout_drawer, sizes=_sizes_drawer, max_travel=_travel_drawer,
         panel_bottom=_bottom_drawer, top_face=False, mounts=("floor",), wall_nominal={},
         nominal=dict(
@@ -156,6 +171,7 @@ FAMILY_SPECS: dict[str, FamilySpec] = {
             frictionloss=(0.0, 5.0), spring_stiffness=(5.0, 20.0), handle_length=(0.12, 0.36),
             handle_lateral_frac=(0.4, 0.6), handle_height_frac=(0.45, 0.75), flip_probability=0.0)),
     "sliding_door": FamilySpec(
+        id_stem="SlidingDoor", episode_time=15.0, symbol="m4", in_thesis=True, turn_handles=False, in_wall=True, in_hallway=False,
         joint="slide", moving_body="panel", layout=_layout_frame, sizes=_sizes_frame, max_travel=None,
         panel_bottom=_bottom_floor_clearance, top_face=False, mounts=("floor",), wall_nominal={},
         nominal=dict(
@@ -169,6 +185,7 @@ FAMILY_SPECS: dict[str, FamilySpec] = {
             frictionloss=(0.0, 5.0), spring_stiffness=(1.0, 5.0), handle_length=(0.15, 0.3),
             handle_lateral_frac=(0.72, 0.85), handle_height_frac=(0.38, 0.52))),
     "sliding_lid": FamilySpec(
+        id_stem="SlidingLid", episode_time=10.0, symbol="m5", in_thesis=True, turn_handles=False, in_wall=False, in_hallway=False,
         joint="slide", moving_body="lid", layout=_layout_lid, sizes=_sizes_lid, max_travel=_travel_lid,
         panel_bottom=_bottom_zero, top_face=True, mounts=("floor",), wall_nominal={},
         nominal=dict(
@@ -186,6 +203,7 @@ FAMILY_SPECS: dict[str, FamilySpec] = {
             handle_radius=(0.0075, 0.0125), handle_lateral_frac=(0.35, 0.65),
             handle_height_frac=(0.0, 0.05), handle_mass_scale=(0.5, 2.0), support_height=(0.55, 0.8))),
     "room_door": FamilySpec(
+        id_stem="RoomDoor", episode_time=20.0, symbol="m3", in_thesis=True, turn_handles=True, in_wall=True, in_hallway=True,
         joint="hinge", moving_body="panel", layout=functools.partial(_layout_frame, hinged=True), sizes=_sizes_frame, max_travel=None,
         panel_bottom=_bottom_floor_clearance, top_face=False, mounts=("floor",), wall_nominal={},
         nominal=dict(
@@ -199,6 +217,7 @@ FAMILY_SPECS: dict[str, FamilySpec] = {
             damping=(1.0, 8.0), frictionloss=(0.0, 2.0), spring_stiffness=(1.0, 5.0),
             handle_length=(0.12, 0.25), handle_lateral_frac=(0.72, 0.85), handle_height_frac=(0.38, 0.52))),
     "dishwasher": FamilySpec(
+        id_stem="Dishwasher", episode_time=15.0, symbol="m1", in_thesis=True, turn_handles=False, in_wall=False, in_hallway=False,
         joint="hinge", moving_body="panel", layout=_layout_dishwasher, sizes=_sizes_dishwasher, max_travel=None,
         panel_bottom=_bottom_dishwasher, top_face=False, mounts=("floor",), wall_nominal={},
         nominal=dict(
@@ -214,6 +233,7 @@ FAMILY_SPECS: dict[str, FamilySpec] = {
             flip_probability=0.0)),
     # Not in the thesis: a 0.4 x 0.6 x 0.018 kitchen cabinet door (values chosen, see module doc).
     "cabinet_door": FamilySpec(
+        id_stem="CabinetDoor", episode_time=15.0, symbol="m6", in_thesis=False, turn_handles=True, in_wall=False, in_hallway=False,
         joint="hinge", moving_body="panel", layout=_layout_cabinet, sizes=_sizes_cabinet, max_travel=None,
         panel_bottom=_bottom_cabinet, top_face=False, mounts=("floor", "wall"), wall_nominal=dict(_WALL_CABINET),
         nominal=dict(
@@ -233,4 +253,13 @@ SLIDE_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if
 HINGE_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if spec.joint == "hinge")
 #: The families' randomization ranges (derived; ``randomization_ranges(family)``).
 RANDOMIZATION: dict[str, RandomizationRanges] = {f: spec.ranges for f, spec in FAMILY_SPECS.items()}
-TURN_HANDLE_FAMILIES = ("room_door", "cabinet_door")   # hinged panels with a vertical face
+#: Families that can carry a lever or a knob (``FamilySpec.turn_handles``).
+TURN_HANDLE_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if spec.turn_handles)
+#: Families whose mechanism can stand in a wall (``FamilySpec.in_wall``: a post-and-lintel frame).
+WALL_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if spec.in_wall)
+#: Families that can stand at the end of a hallway (``FamilySpec.in_hallway``).
+HALLWAY_FAMILIES: tuple[str, ...] = tuple(f for f, spec in FAMILY_SPECS.items() if spec.in_hallway)
+#: The families in the order of the thesis's tables and the evaluation's reports (``FamilySpec.symbol``).
+REPORT_ORDER: tuple[str, ...] = tuple(sorted(FAMILY_SPECS, key=lambda f: int(FAMILY_SPECS[f].symbol[1:])))
+#: The families the thesis evaluated, in ``REPORT_ORDER``.
+THESIS_FAMILIES: tuple[str, ...] = tuple(f for f in REPORT_ORDER if FAMILY_SPECS[f].in_thesis)
