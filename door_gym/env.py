@@ -219,12 +219,13 @@ class DoorEnv(gym.Env):
       the redraw rate differ (docs/environment.md has the distributions before and after);
       ``action_mode="ee_velocity"`` and the joint mode's ``action_scale``; a section given a value of
       the wrong kind (``sensors=("lidar",)``) is a ``ValueError``.
-    * v1.1, issue 9 (every id): the finger pads' contact is overdamped (``RobotConfig.pad_solref``
-      (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered on a square bar (one pad
-      off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of 40 room-door tuning
-      episodes as ``excessive_force``); the pads now yield 0.1 mm under the grip, the friction
-      (set by the contact damping) is unchanged. Same ids: trajectories differ from v1.0 after the
-      first contact change.
+    * v1.1, issue 9 (every id, changed in place): the finger pads' contact is overdamped
+      (``RobotConfig.pad_solref`` (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered
+      on a square bar (one pad off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of
+      40 room-door tuning episodes as ``excessive_force``); the pads now yield 0.1 mm under the grip,
+      the friction (set by the contact damping) is unchanged. This broke the versioning rule: it
+      changed trajectories (from the first contact change on) under the same ``-v1`` ids instead of
+      registering new ones, so ``-v1`` has meant v1.1 since then and no id reproduces v1.0.
     * v1, issue 12 (the bar ids unchanged): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
       info (bars: unchanged behaviour, same random streams).
     * v1, issue 12 (the existing ids unchanged, bit for bit): walls and frames (``WallConfig``) and a
