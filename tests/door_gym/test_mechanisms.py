@@ -1,4 +1,4 @@
-"""Tests of the procedural mechanisms (door_gym/model/mechanisms.py)."""
+"""Tests of the procedural mechanisms (the package door_gym/model/mechanisms/)."""
 import dataclasses
 import math
 import os
