@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -12,18 +13,18 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from door_gym.actions import action_config
 from door_gym.config import EnvConfig
-from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams,
-                                       handle_axis, handle_state, is_success, turn_handle_indices, nominal_params, opening_fraction, sample_params,
-                                       sample_turn_handle, true_direction_world)
+from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE  # the observation contract
+from door_gym.model.mechanisms import (
+    FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams, handle_axis, handle_state, is_success,
+    nominal_params, opening_fraction, sample_params, sample_turn_handle, true_direction_world, turn_handle_indices,
+)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import RGBCameras, perception_sensors, perception_space
 from door_gym.reset import PlacementError, arm_manipulability, cross3 as _cross, place_robot
-
-from door_gym.actions import action_config  # noqa: E402
-from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE  # noqa: E402  (the observation contract)
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
 #: Keys ``reset(options=...)`` accepts.
@@ -350,7 +351,6 @@ class DoorEnv(gym.Env):
         family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
         params = options.get("mechanism") or self.mechanism_sampler(family, rng, cfg.randomization)
         if cfg.mechanism_overrides:
-            import dataclasses
             params = dataclasses.replace(params, **dict(cfg.mechanism_overrides))
         if cfg.handle_type != "bar" and params.handle_type == "bar":
             params = sample_turn_handle(params, cfg.handle_type, rng, cfg.randomization)

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from door_gym.model.panda import PANDA_QDOT_MAX  # numpy only, like this module
+
 #: Order and sizes of the observation's keys; ``flat_obs=True`` concatenates them in this order.
 OBS_KEYS: tuple[tuple[str, int], ...] = (
     ("arm_qpos", 7), ("arm_qvel", 7), ("arm_torque", 7), ("base_pose", 3), ("base_velocity", 3),
@@ -48,7 +50,5 @@ def join_flat(obs: dict[str, Any]) -> np.ndarray:
 def action_scale(robot_config: Any) -> np.ndarray:
     """Physical command per unit of normalized action (10,): the Panda's qdot_max [rad/s] for the
     arm joints, then the base's speed limits (vx, vy [m/s], wz [rad/s]) from ``RobotConfig``."""
-    from door_gym.model.panda import PANDA_QDOT_MAX
-
     rc = robot_config
     return np.concatenate([PANDA_QDOT_MAX, [rc.base_max_speed, rc.base_max_speed, rc.base_max_yaw_rate]])

@@ -34,6 +34,7 @@ Any id takes ``action_mode="ee_velocity"`` (``door_gym.actions``) for learning a
 from __future__ import annotations
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
+from gymnasium.wrappers import TimeLimit
 
 from door_gym.model.mechanisms import FAMILY_SPECS
 
@@ -94,8 +95,6 @@ _STEP_LIMIT_WINS = WrapperSpec("StepLimitWins", "door_gym.registration:step_limi
 def step_limit_wins(env):
     """If ``gym.make`` put a ``TimeLimit`` around the env (``max_episode_steps=N``), turn the env's
     own time limit off so that the N steps decide; returns ``env`` itself (no wrapper is added)."""
-    from gymnasium.wrappers import TimeLimit
-
     inner = env
     while hasattr(inner, "env"):
         if isinstance(inner, TimeLimit):
