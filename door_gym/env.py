@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -12,18 +13,18 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from door_gym.actions import action_config
 from door_gym.config import EnvConfig
-from door_gym.model.mechanisms import (FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams,
-                                       handle_axis, handle_state, is_success, turn_handle_indices, nominal_params, opening_fraction, sample_params,
-                                       sample_turn_handle, true_direction_world)
+from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE  # the observation contract
+from door_gym.model.mechanisms import (
+    FAMILIES, TURN_HANDLE_FAMILIES, MechanismDescription, MechanismParams, handle_axis, handle_state, is_success,
+    nominal_params, opening_fraction, sample_params, sample_turn_handle, true_direction_world, turn_handle_indices,
+)
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import RGBCameras, perception_sensors, perception_space
 from door_gym.reset import PlacementError, arm_manipulability, cross3 as _cross, place_robot
-
-from door_gym.actions import action_config  # noqa: E402
-from door_gym.layout import OBS_KEYS, OBS_SIZE, OBS_SLICE  # noqa: E402  (the observation contract)
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
 #: Keys ``reset(options=...)`` accepts.
@@ -193,7 +194,7 @@ class DoorEnv(gym.Env):
     ``"knob"``: the handle turns on its own spring-returned hinge about the face normal and drives a
     latch bolt that holds the panel closed (a real contact with a strike plate, 2 mm of play) until it
     is turned past a randomized ``latch_angle`` (ids ``RoomDoorLever``, ``RoomDoorKnob``,
-    ``CabinetDoorKnob``; ``door_gym.model.mechanisms._add_turn_handle``).
+    ``CabinetDoorKnob``; ``door_gym.model.mechanisms.build._add_turn_handle``).
 
     ## Walls (``WallConfig``, ``HallwayConfig``; the ids ``RoomDoorWall-v1``, ``SlidingDoorWall-v1``,
     ``RoomDoorHallway-v1``)
@@ -219,12 +220,13 @@ class DoorEnv(gym.Env):
       the redraw rate differ (docs/environment.md has the distributions before and after);
       ``action_mode="ee_velocity"`` and the joint mode's ``action_scale``; a section given a value of
       the wrong kind (``sensors=("lidar",)``) is a ``ValueError``.
-    * v1.1, issue 9 (every id): the finger pads' contact is overdamped (``RobotConfig.pad_solref``
-      (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered on a square bar (one pad
-      off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of 40 room-door tuning
-      episodes as ``excessive_force``); the pads now yield 0.1 mm under the grip, the friction
-      (set by the contact damping) is unchanged. Same ids: trajectories differ from v1.0 after the
-      first contact change.
+    * v1.1, issue 9 (every id, changed in place): the finger pads' contact is overdamped
+      (``RobotConfig.pad_solref`` (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered
+      on a square bar (one pad off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of
+      40 room-door tuning episodes as ``excessive_force``); the pads now yield 0.1 mm under the grip,
+      the friction (set by the contact damping) is unchanged. This broke the versioning rule: it
+      changed trajectories (from the first contact change on) under the same ``-v1`` ids instead of
+      registering new ones, so ``-v1`` has meant v1.1 since then and no id reproduces v1.0.
     * v1, issue 12 (the bar ids unchanged): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
       info (bars: unchanged behaviour, same random streams).
     * v1, issue 12 (the existing ids unchanged, bit for bit): walls and frames (``WallConfig``) and a
@@ -349,7 +351,6 @@ class DoorEnv(gym.Env):
         family = options.get("family") or self._families[int(rng.integers(len(self._families)))]
         params = options.get("mechanism") or self.mechanism_sampler(family, rng, cfg.randomization)
         if cfg.mechanism_overrides:
-            import dataclasses
             params = dataclasses.replace(params, **dict(cfg.mechanism_overrides))
         if cfg.handle_type != "bar" and params.handle_type == "bar":
             params = sample_turn_handle(params, cfg.handle_type, rng, cfg.randomization)
