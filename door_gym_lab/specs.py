@@ -87,7 +87,7 @@ class PolicySpec:
     c1c2_ratio: float | None = None
     """c1 / c2 of eq. 5.16/5.30: sets ``splitter.c1 = ratio * splitter.c2``."""
     n_total: int | None = None
-    """N_total [iterations] (clears the preset's ``duration``); None keeps the preset's."""
+    """N_total [iterations] (``ClassicalPolicyConfig.with_total_iterations``: the thesis presets also take N_start-up = floor(N_total / 10)); None keeps the preset's."""
     factory: str | None = None
     factory_args: tuple[str, ...] = ()
     """Positional arguments for ``factory`` (``--policy-arg``, e.g. a model path)."""
@@ -141,7 +141,7 @@ class PolicySpec:
         initial = cfg.initial if self.initial_estimation is None else rep(cfg.initial, enabled=bool(self.initial_estimation))
         cfg = rep(cfg, splitter=splitter, online=online, initial=initial)
         if self.n_total is not None:
-            cfg = rep(cfg, n_total=int(self.n_total), duration=None)
+            cfg = cfg.with_total_iterations(int(self.n_total))
         return cfg
 
 

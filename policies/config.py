@@ -33,9 +33,10 @@ f_c). The per-iteration value is computed where it is used, from the control per
 is the printed float). The thesis tuned them for its 240 Hz loop; at 20 Hz the same per-iteration
 numbers mean a ~12x slower estimator in physical time.
 
-The online loop's length and start-up keep the thesis's rule as an option: ``duration``,
-``startup_time``, ``buffer_time`` [s], or (None) ``n_total`` iterations with N_start-up =
-floor(N_total / 10) = L_buff (eq. 2.1, sec. 7.1) as ``thesis()`` uses it.
+The online loop's length, start-up and buffer are times too (``duration``, ``startup_time``,
+``buffer_time`` [s]); ``thesis()`` sets them from the printed N_total with N_start-up = floor(N_total
+/ 10) = L_buff (eq. 2.1, sec. 7.1, :func:`thesis_loop`), and ``with_total_iterations(n)`` changes
+N_total by the same rule.
 """
 
 from __future__ import annotations
@@ -673,6 +674,16 @@ class WallAvoidanceConfig:
             raise ValueError(f"WallAvoidanceConfig.min_lambda must be < 1 (|lambda| < 1), got {self.min_lambda!r}")
 
 
+def thesis_loop(n_total: int, control_dt: float) -> dict[str, float]:
+    """The thesis's online loop in this configuration's seconds: N_total iterations, N_start-up =
+    floor(N_total / 10) (eq. 2.1) and L_buff = N_start-up (sec. 7.1), at ``control_dt``
+    (``duration``, ``startup_time``, ``buffer_time``; each recovers its iteration count exactly)."""
+    if isinstance(n_total, bool) or not isinstance(n_total, int) or n_total < 10:
+        raise ValueError(f"n_total must be an int >= 10 (iterations), got {n_total!r}")
+    n_startup = n_total // 10
+    return {"duration": n_total * control_dt, "startup_time": n_startup * control_dt, "buffer_time": n_startup * control_dt}
+
+
 @dataclass(frozen=True)
 class ClassicalPolicyConfig:
     """Top-level configuration of the classical pipeline; the defaults are the default policy (v2.4)."""
@@ -681,14 +692,13 @@ class ClassicalPolicyConfig:
     """Delta T [s], control period (ch. 8 real robot; the PyBullet study used 1/240). Must match
     the env's ``dt``: ``ClassicalPolicy(env=...)`` checks it (and reads it when built with
     ``ClassicalPolicy.for_env``)."""
-    n_total: int = 400
-    """N_total [iterations] of the online loop (after probing); used when ``duration`` is None."""
-    duration: float | None = 30.0
-    """[s] length of the online loop (N_total = duration / dt); None: ``n_total`` iterations."""
-    startup_time: float | None = 1.0
-    """[s] start-up period (eq. 2.1's N_start-up = startup_time / dt); None: floor(N_total / 10)."""
-    buffer_time: float | None = 1.0
-    """[s] EE position buffer of the PCA estimate (L_buff); None: N_start-up iterations (sec. 7.1)."""
+    duration: float = 30.0
+    """[s] length of the online loop (N_total = duration / dt; the thesis: N_total iterations, see
+    :func:`thesis_loop`)."""
+    startup_time: float = 1.0
+    """[s] start-up period (eq. 2.1's N_start-up = startup_time / dt; the thesis: floor(N_total / 10))."""
+    buffer_time: float = 1.0
+    """[s] EE position buffer of the PCA estimate (L_buff = buffer_time / dt; the thesis: N_start-up)."""
     initial: InitialEstimationConfig = field(default_factory=InitialEstimationConfig)
     online: OnlineEstimationConfig = field(default_factory=OnlineEstimationConfig)
     profile: VelocityProfileConfig = field(default_factory=VelocityProfileConfig)
@@ -712,11 +722,10 @@ class ClassicalPolicyConfig:
         _positive(self, "control_dt")
         if self.time_base not in ("physical", "iteration"):
             raise ValueError(f"ClassicalPolicyConfig.time_base must be 'physical' or 'iteration', got {self.time_base!r}")
-        if not isinstance(self.n_total, int) or self.n_total < 10:
-            raise ValueError(f"ClassicalPolicyConfig.n_total must be an int >= 10, got {self.n_total!r}")
-        for name in ("duration", "startup_time", "buffer_time"):
-            if getattr(self, name) is not None:
-                _positive(self, name)
+        _positive(self, "duration", "startup_time", "buffer_time")
+        if self.total_iterations < 10:
+            raise ValueError(f"ClassicalPolicyConfig.duration must be at least 10 control periods, got {self.duration!r} s "
+                             f"at control_dt {self.control_dt} s")
         cutoff = self.online.cutoff
         if cutoff >= 0.5 / self.control_dt:
             raise ValueError(
@@ -730,11 +739,12 @@ class ClassicalPolicyConfig:
         if self.time_base == "physical" or dt == old:
             return replace(self, control_dt=dt)
         ini, onl, pro, spl = self.initial, self.online, self.profile, self.splitter
+        loop = dict(duration=self.total_iterations * dt, startup_time=self.n_startup * dt, buffer_time=self.buffer_length * dt)
         samples_per_cycle = 1.0 / (onl.cutoff_hz * old)  # f_c = 1 / (N dt): thesis N = 50, tuned N = 20
         n = round(samples_per_cycle)
         cutoff = 1.0 / (n * dt) if abs(samples_per_cycle - n) < 1e-6 * n else onl.cutoff_hz * old / dt
         return replace(
-            self, control_dt=dt,
+            self, control_dt=dt, **loop,
             initial=replace(ini, probe_time=ini.probe_steps(old) * dt),
             online=replace(onl, haptic_rate=per_second(onl.haptic_step(old), dt), cutoff_hz=cutoff),
             profile=replace(pro, rate_init=per_second(pro.rate_init * old, dt),
@@ -747,20 +757,28 @@ class ClassicalPolicyConfig:
 
     @property
     def total_iterations(self) -> int:
-        """N_total [iterations]: duration / dt, or ``n_total``."""
-        return self._iterations(self.duration) if self.duration is not None else self.n_total
+        """N_total [iterations]: duration / dt."""
+        return self._iterations(self.duration)
 
     @property
     def n_startup(self) -> int:
-        """N_start-up [iterations]: startup_time / dt, or floor(N_total / 10) (eq. 2.1)."""
-        if self.startup_time is not None:
-            return self._iterations(self.startup_time)
-        return self.total_iterations // 10
+        """N_start-up [iterations]: startup_time / dt (eq. 2.1)."""
+        return self._iterations(self.startup_time)
 
     @property
     def buffer_length(self) -> int:
-        """L_buff [points]: buffer_time / dt, or N_start-up (sec. 7.1)."""
-        return self._iterations(self.buffer_time) if self.buffer_time is not None else self.n_startup
+        """L_buff [points]: buffer_time / dt (sec. 7.1)."""
+        return self._iterations(self.buffer_time)
+
+    def with_total_iterations(self, n_total: int) -> "ClassicalPolicyConfig":
+        """The online loop set to ``n_total`` iterations at this control period; a thesis-based
+        configuration (``time_base="iteration"``) also takes the thesis's N_start-up = L_buff =
+        floor(N_total / 10) (:func:`thesis_loop`), the default keeps its start-up and buffer times."""
+        if isinstance(n_total, bool) or not isinstance(n_total, int) or n_total < 10:
+            raise ValueError(f"n_total must be an int >= 10 (iterations), got {n_total!r}")
+        if self.time_base == "iteration":
+            return replace(self, **thesis_loop(n_total, self.control_dt))
+        return replace(self, duration=n_total * self.control_dt)
 
     @classmethod
     def thesis(cls, control_dt: float = 1.0 / 240.0, n_total: int = 1100) -> "ClassicalPolicyConfig":
@@ -782,7 +800,7 @@ class ClassicalPolicyConfig:
         initial estimation's ``force_reference="max_end"`` (the printed "start" weights are all 0
         with a compensated wrench) and the buffer's ``buffer_epsilon``."""
         return cls(
-            control_dt=control_dt, n_total=n_total, duration=None, startup_time=None, buffer_time=None,
+            control_dt=control_dt, **thesis_loop(n_total, control_dt),
             time_base="iteration",
             initial=InitialEstimationConfig(probe_time=3 * control_dt, settle_time=0.0),
             online=OnlineEstimationConfig(haptic_rate=per_second(0.1, control_dt), haptic_force_ref=0.0,
@@ -818,7 +836,7 @@ class ClassicalPolicyConfig:
         return replace(
             base,
             control_dt=0.05,
-            n_total=500,
+            **thesis_loop(500, base.control_dt),
             initial=replace(base.initial, enabled=True, probe_speed=0.005),
             profile=replace(base.profile, v1=0.005, v2=0.01),
             splitter=replace(base.splitter, mid_range_rate=per_second(0.5, base.control_dt)),

@@ -64,7 +64,7 @@ def test_default_preset_is_in_physical_units():
 def test_thesis_preset_is_the_printed_sec_7_1_values_at_1_240_s():
     cfg = ClassicalPolicyConfig.thesis()
     dt = cfg.control_dt
-    assert dt == THESIS_DT and cfg.n_total == 1100 and cfg.total_iterations == 1100
+    assert dt == THESIS_DT and cfg.total_iterations == 1100 and cfg.duration == 1100 * dt
     assert cfg.n_startup == 110 and cfg.buffer_length == 110  # eq. 2.1: floor(N_total / 10); L_buff = N_start-up
     # the per-iteration numbers as printed, exactly (the pipeline uses these floats)
     assert cfg.online.haptic_step(dt) == 0.1  # alpha, eq. 4.3
@@ -116,6 +116,24 @@ def test_n_startup_floors():
     assert ClassicalPolicyConfig.thesis(n_total=99).n_startup == 9
 
 
+@pytest.mark.parametrize("dt", [THESIS_DT, 0.05, 0.01, 0.02])
+def test_thesis_loop_recovers_its_iteration_counts_exactly(dt):
+    for n in (10, 99, 400, 600, 1100, 5000):
+        cfg = ClassicalPolicyConfig.thesis(control_dt=dt, n_total=n)
+        assert (cfg.total_iterations, cfg.n_startup, cfg.buffer_length) == (n, n // 10, n // 10)
+        moved = cfg.at_control_dt(0.05)  # the thesis keeps its iterations across a change of period
+        assert (moved.total_iterations, moved.n_startup, moved.buffer_length) == (n, n // 10, n // 10)
+
+
+def test_with_total_iterations_follows_each_presets_rule():
+    thesis = ClassicalPolicyConfig.thesis(control_dt=0.05).with_total_iterations(600)
+    assert (thesis.total_iterations, thesis.n_startup, thesis.buffer_length) == (600, 60, 60)
+    default = ClassicalPolicyConfig().with_total_iterations(600)  # the default keeps its 1 s start-up and buffer
+    assert (default.total_iterations, default.n_startup, default.buffer_length) == (600, 20, 20)
+    with pytest.raises(ValueError, match="n_total"):
+        ClassicalPolicyConfig().with_total_iterations(5)
+
+
 def test_tuned_preset():
     cfg = ClassicalPolicyConfig.tuned()
     assert cfg.control_dt == 0.05 and cfg.online.cutoff == 1.0  # 1 / (20 dt)
@@ -124,7 +142,7 @@ def test_tuned_preset():
 
 def test_real_robot_preset():
     cfg = ClassicalPolicyConfig.real_robot()
-    assert cfg.control_dt == 0.05 and cfg.n_total == 500
+    assert cfg.control_dt == 0.05 and cfg.total_iterations == 500 and cfg.n_startup == 50
     assert (cfg.profile.v1, cfg.profile.v2) == (0.005, 0.01)
     assert cfg.initial.enabled and cfg.initial.probe_steps(0.05) == 3 and cfg.initial.probe_speed == 0.005
     assert cfg.initial.settle_time == 0.0
@@ -177,7 +195,9 @@ def test_q_mid():
         (lambda: ClassicalPolicyConfig(control_dt=0), "control_dt"),
         (lambda: ClassicalPolicyConfig(online=OnlineEstimationConfig(cutoff_hz=100.0)), "cutoff_hz"),
         (lambda: ClassicalPolicyConfig(duration=-1.0), "duration"),
-        (lambda: ClassicalPolicyConfig(n_total=5), "n_total"),
+        (lambda: ClassicalPolicyConfig(duration=0.2), "duration"),
+        (lambda: ClassicalPolicyConfig(startup_time=None), "startup_time"),
+        (lambda: ClassicalPolicyConfig.thesis(n_total=5), "n_total"),
         (lambda: ClassicalPolicyConfig(time_base="seconds"), "time_base"),
     ],
 )
@@ -188,4 +208,4 @@ def test_bad_values_name_the_field(factory, field):
 
 def test_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
-        ClassicalPolicyConfig().n_total = 3
+        ClassicalPolicyConfig().duration = 3.0
