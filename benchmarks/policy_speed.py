@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from door_gym.model.mechanisms import FAMILY_SPECS
+
 #: The thesis's per-iteration solve times (Maljkovic 2021, i7-10750H), for comparison.
 THESIS_MS = {"c2": 2.43, "c3": 7.90}
 MODULES = ("estimation", "profile", "angular", "splitter", "joint_qp", "total")
@@ -34,8 +36,8 @@ MODULES = ("estimation", "profile", "angular", "splitter", "joint_qp", "total")
 #: holds on a noisy host where absolute times do not)
 CONFIGS = (("c1", ""), ("c2", ""), ("c3", ""), ("c4", ""), ("c2", "v2.2"), ("c4", "v2.2"), ("c2", "ref"), ("c3", "ref"),
            ("c4", "ref"))
-FAMILY_IDS = {"room_door": "RoomDoor", "drawer": "Drawer", "sliding_door": "SlidingDoor", "sliding_lid": "SlidingLid",
-              "dishwasher": "Dishwasher", "cabinet_door": "CabinetDoor"}
+#: family -> its id stem (``FamilySpec.id_stem``), in the order this benchmark has always used
+FAMILY_IDS = {f: FAMILY_SPECS[f].id_stem for f in ("room_door", "drawer", "sliding_door", "sliding_lid", "dishwasher", "cabinet_door")}
 
 
 def record(families: list[str], seeds: list[int], max_steps: int | None = None) -> list[list[dict]]:

@@ -3,15 +3,12 @@ timing fields. Shared by the runner, the aggregation, the study and the plots.""
 
 from __future__ import annotations
 
-from door_gym.model.mechanisms import FAMILY_SPECS
+from door_gym.model.mechanisms import FAMILY_SPECS, REPORT_ORDER, THESIS_FAMILIES  # noqa: F401  (re-exported)
 
-#: m1..m5 of the thesis's tables (Maljkovic, ETH 2021, sec. 7.1), in its order.
-THESIS_FAMILIES: tuple[str, ...] = ("dishwasher", "drawer", "room_door", "sliding_door", "sliding_lid")
-#: Family order of the tables: the thesis's five, then every other family of
-#: ``door_gym.model.mechanisms.FAMILY_SPECS`` in its order (today the cabinet door, m6).
-FAMILY_ORDER: tuple[str, ...] = THESIS_FAMILIES + tuple(f for f in FAMILY_SPECS if f not in THESIS_FAMILIES)
-assert set(THESIS_FAMILIES) <= set(FAMILY_SPECS), "a thesis family is missing from FAMILY_SPECS"
-FAMILY_SYMBOL = {fam: f"m{i + 1}" for i, fam in enumerate(FAMILY_ORDER)}
+#: Family order of the tables: ``FamilySpec.symbol`` (m1..m5 the thesis's, sec. 7.1, in its order
+#: (``THESIS_FAMILIES``), then m6 the cabinet door), i.e. ``door_gym.model.mechanisms.REPORT_ORDER``.
+FAMILY_ORDER: tuple[str, ...] = REPORT_ORDER
+FAMILY_SYMBOL = {fam: FAMILY_SPECS[fam].symbol for fam in FAMILY_ORDER}
 CONTROLLERS: tuple[str, ...] = ("c1", "c2", "c3", "c4")
 CONTROLLER_NAMES = {"c1": "fixed base", "c2": "LCQP", "c3": "QCCO", "c4": "SOCP", "oracle": "privileged oracle"}
 PHASE_CODES = {"probing": 0, "startup": 1, "regular": 2, "done": 3, "recovery": 4, "safe_stop": 5, "unlatch": 6}

@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 import door_gym
-from door_gym.registration import ENV_IDS, VERSION
+from door_gym.registration import ANY_STEM, ENV_IDS, VERSION
 
 POLICIES = ("classical", "idle", "slam")
 #: The ee mode's limits raised to where a saturated command can slam (0.6 m/s > the handle's 0.5 m/s
@@ -87,7 +87,7 @@ def _joint_obs(obs):
 
 def measure(seeds: int = 3, seed0: int = 0, modes=tuple(MODES), families=None) -> dict:
     """{mode label: {family: {policy: mean return}}} over ``seeds`` seeded episodes."""
-    fams = [f for f in ENV_IDS if f != "AnyMechanism"] if families is None else families
+    fams = [f for f in ENV_IDS if f != ANY_STEM] if families is None else families
     out: dict = {}
     for label in modes:
         mode, kwargs = MODES[label]

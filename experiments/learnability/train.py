@@ -133,7 +133,7 @@ def rescore(args) -> None:
     print(json.dumps(result, indent=2))
 
 
-def main(argv=None) -> None:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="door_gym/Drawer-v2")
     p.add_argument("--algo", choices=("sac", "ppo"), default="sac")
@@ -149,7 +149,11 @@ def main(argv=None) -> None:
                    help="score --out's model.zip (or its last checkpoint with --checkpoint) on the test seeds with the "
                         "current code (writes test_rescored.json)")
     p.add_argument("--checkpoint", action="store_true", help="with --evaluate-only: score checkpoint.zip (a stopped run)")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> None:
+    args = build_parser().parse_args(argv)
     if args.evaluate_only:
         return rescore(args)
 

@@ -9,10 +9,10 @@ classical policy on four of six families: docs/environment.md.)"""
 import numpy as np
 import pytest
 
-from door_gym.registration import ENV_IDS, VERSION
+from door_gym.registration import ANY_STEM, ENV_IDS, VERSION
 from door_gym_lab.reward_order import FAST_EE, episode_return
 
-FAMILIES = [stem for stem in ENV_IDS if stem != "AnyMechanism"]
+FAMILIES = [stem for stem in ENV_IDS if stem != ANY_STEM]
 SEEDS = (0, 1, 2)
 
 
