@@ -218,7 +218,7 @@ def _env_factory(task: EpisodeTask, policy):
         kwargs.update(render_mode="rgb_array", width=int(task.video_size[0]), height=int(task.video_size[1]))
 
     def make_env():
-        e = gym.make(variant_env_id(task.family, task.variant), **kwargs)
+        e = gym.make(task.resolved_env_id(), **kwargs)
         if task.video:
             e = record_video(e, task.video)
         if spec.wrapper:
@@ -276,6 +276,8 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
         "run_id": task.run_id, "label": spec.label, "kind": spec.kind, "controller": spec.controller if spec.kind == "classical" else None,
         "family": task.family, "episode": task.episode, "seed": task.seed,
     }
+    if task.env_id is not None:
+        record["env_id"] = task.env_id
     policy, _, n_startup = _make_policy(spec)
     make_env = _env_factory(task, policy)
     env = make_env()

@@ -172,13 +172,22 @@ class EpisodeTask:
     variant: str = ""
     """Which registered id (:func:`variant_env_id`): "" (the standard ``door_gym/<Stem>-v1``), "Hard",
     "Wall" or "Hallway"."""
+    env_id: str | None = None
+    """Any registered id, instead of ``family`` + ``variant`` (then ``family`` is a label)."""
 
     @property
     def run_id(self) -> str:
+        if self.env_id is not None:
+            return f"{self.policy.label}/{self.env_id.split('/')[-1]}/{self.episode:03d}"
         return f"{self.policy.label}/{self.family}/{self.episode:03d}"
+
+    def resolved_env_id(self) -> str:
+        """The id this task makes: ``env_id``, or the family's id in ``variant``."""
+        return self.env_id if self.env_id is not None else variant_env_id(self.family, self.variant)
 
     def key(self) -> tuple:
         key = (self.policy.key(), self.family, self.seed, self.env_kwargs, self.max_steps, self.misalignment, self.variant)
+        key = key if self.env_id is None else (*key, self.env_id)
         return key if self.video is None else (*key, self.video, tuple(self.video_size))
 
     def misalignment_value(self, seed: int | None = None) -> float | None:

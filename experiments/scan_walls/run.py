@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from door_gym_lab.bench.scorecard import wilson_interval as wilson
 from door_gym_lab.evaluate import EvalConfig, run_evaluation
 
 #: id -> (family, evaluation-runner variant)
@@ -38,16 +39,6 @@ SOURCES = {
     "noisy scan": {"perception": ["lidar"], "lidar_noise_std": 0.02, "lidar_dropout": 0.05},
 }
 HERE = Path(__file__).resolve().parent
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score 95 % interval of k successes in n."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (float(centre - half), float(centre + half))
 
 
 def main(argv=None) -> int:

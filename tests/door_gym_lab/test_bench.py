@@ -1,0 +1,148 @@
+"""door_gym_lab.bench: suites, policy specs, score cards, the bench command."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import door_gym  # noqa: F401  (registers the ids)
+from door_gym_lab.bench.policy_specs import resolve_policy
+from door_gym_lab.bench.run import main, run_bench
+from door_gym_lab.bench.scorecard import (SCHEMA_VERSION, load_scorecard, save_scorecard, scorecard_markdown,
+                                          wilson_interval)
+from door_gym_lab.bench.suites import SUITES, get_suite, suite_seed, tuning_and_training_seeds
+
+#: The first seeds of the first two ids of every suite, as published: a change is a new suite version.
+PINNED = {"standard": [4031046449, 4095072027], "variants": [152069186, 2557953745],
+          "hard": [613375364, 3485141351], "strict": [693266463, 1950752832]}
+
+
+def test_suites_are_registered_ids_with_pinned_seeds():
+    for name, suite in SUITES.items():
+        for env_id in suite.ids:
+            gym.spec(env_id)  # registered
+        tasks = suite.tasks()
+        assert len(tasks) == len(suite.ids) * suite.episodes == len(suite.ids) * 50
+        assert [suite_seed(name, i, 0) for i in suite.ids[:2]] == PINNED[name]
+        assert len({(t.env_id, t.seed) for t in tasks}) == len(tasks)  # no repeated pair
+    assert json.loads(get_suite("strict").env_kwargs) == {"max_force": 60.0}
+    with pytest.raises(ValueError, match="unknown suite 'nope'"):
+        get_suite("nope")
+    with pytest.raises(ValueError, match="episodes must be an int in"):
+        get_suite("standard").tasks(0)
+
+
+def test_suite_seeds_are_disjoint_from_every_tuning_and_training_seed():
+    used = tuning_and_training_seeds()
+    assert 0 in used and 100_049 in used and len(used) > 200_000  # the registry holds what it says
+    for suite in SUITES.values():
+        assert not used & {t.seed for t in suite.tasks()}, suite.name
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(50, 50)
+    assert hi == 1.0 and lo == pytest.approx(0.9287, abs=1e-4)
+    lo, hi = wilson_interval(25, 50)
+    assert lo == pytest.approx(0.3664, abs=1e-4) and hi == pytest.approx(0.6336, abs=1e-4)
+    assert all(np.isnan(wilson_interval(0, 0)))
+
+
+@pytest.mark.parametrize("spec, kind, label", [
+    ("classical", "classical", "classical-c2"), ("classical:c4", "classical", "classical-c4"),
+    ("classical:thesis", "classical", "classical-thesis-c2"), ("classical:thesis:c1", "classical", "classical-thesis-c1"),
+    ("oracle", "oracle", "oracle"), ("random", "factory", "random"), ("idle", "factory", "idle"),
+    ("tests.door_gym_lab.test_bench:make_idle", "factory", "make_idle"),
+])
+def test_policy_specs(spec, kind, label):
+    ps, kwargs = resolve_policy(spec)
+    assert (ps.kind, ps.label, kwargs) == (kind, label, {})
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("classical:nopreset", "unknown ClassicalPolicyConfig preset 'nopreset'"),
+    ("missing/model.zip", "no such file"), ("sac", "is none of"), ("", "non-empty"),
+])
+def test_bad_policy_specs_name_the_problem(spec, message):
+    with pytest.raises(ValueError, match=message):
+        resolve_policy(spec)
+
+
+def make_idle():
+    from door_gym_lab.bench.policy_specs import IdlePolicy
+
+    return IdlePolicy()
+
+
+def test_classical_scorecard_of_a_short_suite_round_trips(tmp_path):
+    card = run_bench("classical", "standard", episodes=1, workers=2, progress=False)
+    assert card["schema_version"] == SCHEMA_VERSION and card["suite"]["name"] == "standard"
+    assert list(card["per_id"]) == list(SUITES["standard"].ids) and card["overall"]["episodes"] == 6
+    first = card["episodes"][0]
+    assert first["seed"] == PINNED["standard"][0] and first["env_id"] == "door_gym/Drawer-v2"
+    assert card["overall"]["successes"] == sum(e["success"] for e in card["episodes"])
+    for c in card["per_id"].values():
+        if c["successes"]:
+            assert c["median_time_to_open_s"] > 0
+    json_path, md_path = save_scorecard(card, tmp_path)
+    assert load_scorecard(json_path) == json.loads(json.dumps(card))
+    assert "| **all** |" in md_path.read_text() and scorecard_markdown(card) == md_path.read_text()
+    bad = dict(card, schema_version=SCHEMA_VERSION + 1)
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match="schema_version"):
+        load_scorecard(tmp_path / "bad.json")
+
+
+def test_records_are_the_same_in_one_process_and_in_a_pool():
+    one = run_bench("random", "strict", episodes=1, workers=1, progress=False)
+    two = run_bench("random", "strict", episodes=1, workers=2, progress=False)
+    assert one["episodes"] == two["episodes"]
+    assert any(e["steps"] > 1 for e in one["episodes"])  # the random policy ran
+
+
+@pytest.fixture(scope="module")
+def tiny_sb3_model(tmp_path_factory):
+    from stable_baselines3 import PPO
+
+    env = gym.make("door_gym/Drawer-v2", action_mode="ee_velocity", flat_obs=True)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, verbose=0)
+    model.learn(64)
+    path = tmp_path_factory.mktemp("sb3") / "tiny_ppo.zip"
+    model.save(str(path))
+    return path
+
+
+def test_sb3_zip_gets_its_observation_format_and_action_mode(tiny_sb3_model, tmp_path, capsys):
+    spec, kwargs = resolve_policy(str(tiny_sb3_model))
+    assert kwargs == {"flat_obs": True, "action_mode": "ee_velocity"} and spec.kind == "factory"
+    assert main(["--policy", str(tiny_sb3_model), "--suite", "standard", "--episodes", "1", "--workers", "1",
+                 "--out", str(tmp_path), "--no-progress"]) == 0
+    card = load_scorecard(tmp_path / "scorecard.json")
+    assert card["policy"]["env_kwargs"] == {"action_mode": "ee_velocity", "flat_obs": True}
+    assert card["overall"]["episodes"] == 6
+    assert "| **all** |" in capsys.readouterr().out
+
+
+def test_a_model_of_another_task_is_refused(tmp_path):
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", gym.make("CartPole-v1"), n_steps=32, batch_size=32, n_epochs=1, verbose=0)
+    path = tmp_path / "cartpole.zip"
+    model.save(str(path))
+    with pytest.raises(ValueError, match="observation space"):
+        resolve_policy(str(path))
+
+
+def test_list_prints_every_suite(capsys):
+    assert main(["--list"]) == 0
+    out = capsys.readouterr().out
+    for name in SUITES:
+        assert out.count(f"{name} (v1") == 1
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_same_records():
+    pytest.importorskip("ray")
+    local = run_bench("idle", "standard", episodes=1, workers=2, progress=False)
+    ray = run_bench("idle", "standard", episodes=1, workers=2, backend="ray", progress=False)
+    assert local["episodes"] == ray["episodes"]
