@@ -84,6 +84,9 @@ WALL_STEMS: dict[str, tuple[str, float, dict]] = {
 #: The ids with walls (issue 12): id -> (family, episode length [s], kwargs), current version.
 WALL_IDS: dict[str, tuple[str, float, dict]] = {f"door_gym/{stem}-{VERSION}": v for stem, v in WALL_STEMS.items()}
 
+#: Mechanisms outside the training ranges (door_gym.ood; the ``ood`` benchmark suite), current version only.
+OOD_IDS: dict[str, str] = {fam: f"door_gym/OOD{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
+
 #: One of the handle and wall variants drawn per episode (door_gym.variants.AnyVariantDoorEnv).
 ANY_VARIANT_ID = f"door_gym/AnyVariant-{VERSION}"
 
@@ -130,3 +133,5 @@ def register_all() -> None:
             _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds, {"family": family, **kwargs})
         _register(f"door_gym/AnyVariant-{version}", "door_gym.variants:AnyVariantDoorEnv", ANY_EPISODE_TIME,
                   {"variant_version": version})
+    for stem, (family, seconds) in ENV_IDS.items():  # new in v2: no v1 twin
+        _register(f"door_gym/OOD{stem}-{VERSION}", "door_gym.ood:OODDoorEnv", seconds, {"family": family})

@@ -299,5 +299,7 @@ def run_episode(task: EpisodeTask) -> tuple[dict[str, Any], dict[str, np.ndarray
     record["misalignment_deg"] = float(np.degrees(outcome.reset_info.get("misalignment", np.nan)))
     series = series_obs.series(outcome)
     record.update(_episode_fields(outcome, series_obs, series, n_startup))
+    if task.env_id is not None and outcome.final_info.get("family"):
+        record["family"] = outcome.final_info["family"]  # an id that draws its family: the drawn one
     record.update(walls_obs.record())
     return record, (series if task.save_series else {})

@@ -144,8 +144,12 @@ class EvalConfig:
     video_size: tuple[int, int] = (480, 360)
     """(width, height) of the video frames."""
     variant: str = ""
-    """"" (standard ids), "Hard" (``door_gym/Hard<Stem>-v1``, see ``door_gym.hard``), "Wall" or "Hallway"
-    (``door_gym/<Stem>Wall-v1``, ``<Stem>Hallway-v1``; see :func:`variant_env_id`)."""
+    """"" (standard ids), "Hard" (``door_gym/Hard<Stem>-v2``, see ``door_gym.hard``), "Wall" or "Hallway"
+    (``door_gym/<Stem>Wall-v2``, ``<Stem>Hallway-v2``; see :func:`variant_env_id`)."""
+    env_id: str | None = None
+    """Any registered id instead of ``families`` x ``variant`` (e.g. ``door_gym/GentleAnyMechanism-v1``,
+    ``door_gym/OODDrawer-v2``): ``episodes`` (an int) episodes of it, seeds ``episode_seed(seed, <its
+    family or "any">, i)``; an id that draws its family per episode records the drawn one."""
     backend: str = "process"
     """"process" (``workers`` processes; 1 = in this process) or "ray" (Ray tasks, ``workers`` at a
     time; needs the "distributed" extra)."""
@@ -184,6 +188,8 @@ class EvalConfig:
             mis_rad = None if mis is None else math.radians(mis)
         video_dir = Path(self.video).resolve() if self.video else None  # absolute: workers may start elsewhere
         out = []
+        if self.env_id is not None:
+            return self._env_id_tasks(env_kwargs, mis_rad)
         for spec in self.policy_specs():
             for fam in self.families:
                 n = self.episodes[fam] if isinstance(self.episodes, Mapping) else int(self.episodes)
@@ -193,6 +199,22 @@ class EvalConfig:
                                            self.max_steps, mis_rad, self.save_series, video,
                                            tuple(int(v) for v in self.video_size), self.variant))
         return out
+
+
+    def _env_id_tasks(self, env_kwargs: str, mis_rad: Any) -> list[EpisodeTask]:
+        import gymnasium as gym
+
+        import door_gym  # noqa: F401  (registers the ids)
+
+        try:
+            label = gym.spec(self.env_id).kwargs.get("family", "any")
+        except gym.error.Error as err:
+            raise ValueError(f"EvalConfig.env_id: {self.env_id!r} is not a registered id ({err})") from None
+        if isinstance(self.episodes, Mapping):
+            raise ValueError("EvalConfig.episodes must be an int with env_id")
+        return [EpisodeTask(spec, label, ep, episode_seed(self.seed, label, ep), env_kwargs, self.max_steps, mis_rad,
+                            self.save_series, None, tuple(int(v) for v in self.video_size), env_id=self.env_id)
+                for spec in self.policy_specs() for ep in range(int(self.episodes))]
 
 
 @dataclass
@@ -324,7 +346,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
     p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default (v2), thesis, tuned, real_robot")
     p.add_argument("--variant", default="", choices=VARIANTS,
-                   help="task variant: standard ids, door_gym/Hard<Stem>-v1, <Stem>Wall-v1 or <Stem>Hallway-v1")
+                   help="task variant: standard ids, door_gym/Hard<Stem>-v2, <Stem>Wall-v2 or <Stem>Hallway-v2")
+    p.add_argument("--env-id", default=None,
+                   help="any registered id instead of --families/--variant (e.g. door_gym/GentleAnyMechanism-v1)")
     p.add_argument("--mixing", type=float, default=None, help="m of eq. 4.19 (policy default 0.5)")
     p.add_argument("--cutoff-scale", type=float, default=None, help="f_c / f0 (policy default 1)")
     p.add_argument("--beta", type=float, default=None, help="beta of eq. 5.15 (policy default 0.5)")
@@ -357,7 +381,7 @@ def config_from_args(args: argparse.Namespace) -> EvalConfig:
         families=parse_families(args.families), controllers=controllers, episodes=args.episodes, seed=args.seed,
         workers=args.workers, randomization=args.randomization, initial_estimation={"on": True, "off": False, "preset": None}[args.initial_estimation],
         preset=args.preset,
-        variant=args.variant,
+        variant=args.variant, env_id=args.env_id,
         misalignment_deg=_misalignment(args.misalignment_deg), mixing=args.mixing, cutoff_scale=args.cutoff_scale,
         beta=args.beta, c1c2_ratio=args.c1c2_ratio, policy=args.policy, policy_args=tuple(args.policy_arg),
         policy_kwargs=json.loads(args.policy_kwargs),

@@ -40,11 +40,12 @@ def code_version() -> str:
         return "unknown"
 
 
-def suite_tasks(suite, policy_spec, env_kwargs: str, episodes: int | None) -> list[EpisodeTask]:
+def suite_tasks(suite, policy_spec, policy_kwargs: dict[str, Any], episodes: int | None) -> list[EpisodeTask]:
     """The evaluation tasks of a suite for one policy (``family`` labels the id by its stem; no
     per-iteration series: a score card needs none)."""
-    return [EpisodeTask(policy_spec, t.env_id.split("/")[-1].rsplit("-", 1)[0], t.index, t.seed, env_kwargs,
-                        save_series=False, env_id=t.env_id) for t in suite.tasks(episodes)]
+    return [EpisodeTask(policy_spec, t.env_id.split("/")[-1].rsplit("-", 1)[0], t.index, t.seed,
+                        env_kwargs_json(t.env_kwargs, policy_kwargs), save_series=False, env_id=t.env_id)
+            for t in suite.tasks(episodes)]
 
 
 def run_bench(policy: str, suite: str, episodes: int | None = None, workers: int = 2, backend: str = "process",
@@ -52,11 +53,10 @@ def run_bench(policy: str, suite: str, episodes: int | None = None, workers: int
     """The score card of ``policy`` (a ``--policy`` SPEC) on ``suite`` (its first ``episodes`` per id)."""
     s = get_suite(suite)
     spec, policy_kwargs = resolve_policy(policy)
-    env_kwargs = env_kwargs_json(s.env_kwargs, policy_kwargs)
-    tasks = suite_tasks(s, spec, env_kwargs, episodes)
+    tasks = suite_tasks(s, spec, policy_kwargs, episodes)
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"{suite}: {spec.label}", backend=backend,
                         address=address)
-    return build_scorecard([r for r, _ in results], s, policy, spec.label, env_kwargs, code_version(),
+    return build_scorecard([r for r, _ in results], s, policy, spec.label, policy_kwargs, code_version(),
                            time.strftime("%Y-%m-%d %H:%M"), backend, workers)
 
 

@@ -4,8 +4,8 @@ Schema ``door_gym.scorecard`` version 1 (``SCHEMA``, ``SCHEMA_VERSION``)::
 
     {
       "schema": "door_gym.scorecard", "schema_version": 1,
-      "suite": {"name", "version", "description", "episodes_per_id", "env_kwargs"},
-      "policy": {"spec", "label", "env_kwargs"},        # env_kwargs: the suite's plus the policy's format
+      "suite": {"name", "version", "description", "episodes_per_id", "env_kwargs", "id_kwargs"},
+      "policy": {"spec", "label", "env_kwargs"},        # env_kwargs: what the policy's format needs
       "code_version": "<git commit>[+dirty]", "door_gym_version": "v2", "created": "YYYY-MM-DD HH:MM",
       "backend": "process" | "ray", "workers": int,
       "per_id": {"<id>": CELL, ...},
@@ -69,8 +69,9 @@ def cell(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "failures": dict(sorted(Counter(r["outcome"] for r in rows if not r["success"]).items()))}
 
 
-def build_scorecard(records: Iterable[Mapping[str, Any]], suite, policy_spec: str, label: str, env_kwargs: str,
-                    code_version: str, created: str, backend: str, workers: int) -> dict[str, Any]:
+def build_scorecard(records: Iterable[Mapping[str, Any]], suite, policy_spec: str, label: str,
+                    policy_kwargs: Mapping[str, Any], code_version: str, created: str, backend: str,
+                    workers: int) -> dict[str, Any]:
     """The score card of ``records`` (the evaluation runner's, one per suite task)."""
     from door_gym.registration import VERSION
 
@@ -81,8 +82,9 @@ def build_scorecard(records: Iterable[Mapping[str, Any]], suite, policy_spec: st
         "schema": SCHEMA, "schema_version": SCHEMA_VERSION,
         "suite": {"name": suite.name, "version": suite.version, "description": suite.description,
                   "episodes_per_id": max((c["episodes"] for c in per_id.values()), default=0),
-                  "env_kwargs": json.loads(suite.env_kwargs)},
-        "policy": {"spec": policy_spec, "label": label, "env_kwargs": json.loads(env_kwargs)},
+                  "env_kwargs": json.loads(suite.env_kwargs),
+                  "id_kwargs": {env_id: json.loads(kw) for env_id, kw in suite.id_kwargs}},
+        "policy": {"spec": policy_spec, "label": label, "env_kwargs": dict(policy_kwargs)},
         "code_version": code_version, "door_gym_version": VERSION, "created": created,
         "backend": backend, "workers": int(workers),
         "per_id": per_id, "overall": cell(rows), "episodes": rows,

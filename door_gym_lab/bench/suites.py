@@ -13,9 +13,8 @@ values of 32 bits, redrawn where it would hit a reserved seed), published here a
 | ``variants`` | lever and knob room doors, knob cabinet door, room/sliding door in a wall, room door in a hallway | - | handles that must be turned, walls |
 | ``hard`` | ``Hard<Stem>`` of the six families | - | wrench noise, bias and delay, heavier and stiffer mechanisms, +-60 deg grasps |
 | ``strict`` | the six families | ``max_force=60`` | a 60 N interaction force limit (standard: 100 N) |
-
-(``timed``, a per-family time budget, and ``ood``, mechanisms outside the training ranges, are
-the next suites of issue 24; not defined yet.)
+| ``timed`` | the six families | ``max_episode_time`` per family (:data:`TIMED_BUDGETS`) | speed: the budget at which the classical default opens about half (chosen on tuning seeds) |
+| ``ood`` | ``OOD<Stem>`` of the six families (``door_gym.ood``) | - | mechanisms outside the training ranges: standard - ood is the generalization gap |
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from door_gym.registration import FAMILY_TO_ID, HANDLE_IDS, HARD_IDS, VERSION, WALL_STEMS
+from door_gym.registration import FAMILY_TO_ID, HANDLE_IDS, HARD_IDS, OOD_IDS, VERSION, WALL_STEMS
 
 #: Episodes per id of every suite unless a run asks for fewer.
 EPISODES_PER_ID = 50
@@ -54,15 +53,22 @@ class Suite:
     ids: tuple[str, ...]
     env_kwargs: str = "{}"
     """JSON object of ``gym.make`` overrides applied to every id (e.g. ``{"max_force": 60}``)."""
+    id_kwargs: tuple[tuple[str, str], ...] = ()
+    """Per-id overrides on top of ``env_kwargs``: (id, JSON object) pairs (``timed``: each id's time budget)."""
     episodes: int = EPISODES_PER_ID
     version: int = 1
+
+    def kwargs_of(self, env_id: str) -> str:
+        """The overrides of ``env_id`` in this suite (JSON, keys sorted)."""
+        return json.dumps({**json.loads(self.env_kwargs), **json.loads(dict(self.id_kwargs).get(env_id, "{}"))},
+                          sort_keys=True)
 
     def tasks(self, episodes: int | None = None) -> list[SuiteTask]:
         """The first ``episodes`` (default: all) tasks of every id, id-major."""
         n = self.episodes if episodes is None else episodes
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= self.episodes:
             raise ValueError(f"episodes must be an int in [1, {self.episodes}] for suite {self.name!r}, got {episodes!r}")
-        return [SuiteTask(env_id, suite_seed(self.name, env_id, i), i, self.env_kwargs)
+        return [SuiteTask(env_id, suite_seed(self.name, env_id, i), i, self.kwargs_of(env_id))
                 for env_id in self.ids for i in range(n)]
 
 
@@ -86,6 +92,11 @@ def _ids_of(stems) -> tuple[str, ...]:
 
 
 _FAMILY_IDS = tuple(v for k, v in FAMILY_TO_ID.items() if k != "any")
+#: The ``timed`` suite's budgets [s] per family: the classical default's median time to open on the
+#: tuning seeds ``episode_seed(7, family, i)``, i < 40, rounded up to a control period, produced by
+#: ``python -m experiments.timed_budgets.run --episodes 40`` (experiments/timed_budgets/results/budgets.json).
+TIMED_BUDGETS: dict[str, float] = {"drawer": 4.5, "sliding_door": 8.45, "sliding_lid": 4.6, "room_door": 8.15,
+                                   "dishwasher": 7.85, "cabinet_door": 5.1}
 SUITES: dict[str, Suite] = {
     "standard": Suite("standard", "the six mechanism families, the training distribution", _FAMILY_IDS),
     "variants": Suite("variants", "handles that must be turned (lever, knob) and doors in walls and a hallway",
@@ -94,6 +105,11 @@ SUITES: dict[str, Suite] = {
                   tuple(v for k, v in HARD_IDS.items() if k != "any")),
     "strict": Suite("strict", "the six families with a 60 N interaction force limit", _FAMILY_IDS,
                     env_kwargs=json.dumps({"max_force": 60.0})),
+    "timed": Suite("timed", "the six families with a time budget at which the classical default opens about half",
+                   _FAMILY_IDS, id_kwargs=tuple((FAMILY_TO_ID[f], json.dumps({"max_episode_time": t}))
+                                                for f, t in TIMED_BUDGETS.items())),
+    "ood": Suite("ood", "the six families with mechanisms outside the training ranges (door_gym.ood)",
+                 tuple(v for k, v in OOD_IDS.items() if k != "any")),
 }
 
 

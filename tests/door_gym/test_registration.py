@@ -103,7 +103,15 @@ def test_registered_ids_their_kwargs_and_order_are_the_frozen_ones():
     registered = [(k, s.entry_point, s.kwargs, s.max_episode_steps, tuple(w.name for w in s.additional_wrappers))
                   for k, s in registry.items() if k.startswith("door_gym/")]
     expected = [_frozen_spec(*row, version) for version in ("v1", "v2") for row in FROZEN_IDS]
+    # the ood ids (issue 24, door_gym.ood) exist in v2 only, after the others
+    expected += [_frozen_spec(f"OOD{stem}", "door_gym.ood:OODDoorEnv", {"family": family}, seconds, "v2")
+                 for stem, family, seconds in OOD_ROWS]
     assert registered == expected
+
+
+OOD_ROWS = [("Drawer", "drawer", 15.0), ("SlidingDoor", "sliding_door", 15.0), ("SlidingLid", "sliding_lid", 10.0),
+            ("RoomDoor", "room_door", 20.0), ("Dishwasher", "dishwasher", 15.0), ("CabinetDoor", "cabinet_door", 15.0),
+            ("AnyMechanism", "any", 20.0)]
 
 
 def test_family_ids_come_from_the_family_specs():

@@ -15,7 +15,8 @@ from door_gym_lab.bench.suites import SUITES, get_suite, suite_seed, tuning_and_
 
 #: The first seeds of the first two ids of every suite, as published: a change is a new suite version.
 PINNED = {"standard": [4031046449, 4095072027], "variants": [152069186, 2557953745],
-          "hard": [613375364, 3485141351], "strict": [693266463, 1950752832]}
+          "hard": [613375364, 3485141351], "strict": [693266463, 1950752832], "timed": [1168318790, 2400890511],
+          "ood": [518947230, 886856366]}
 
 
 def test_suites_are_registered_ids_with_pinned_seeds():
@@ -27,6 +28,10 @@ def test_suites_are_registered_ids_with_pinned_seeds():
         assert [suite_seed(name, i, 0) for i in suite.ids[:2]] == PINNED[name]
         assert len({(t.env_id, t.seed) for t in tasks}) == len(tasks)  # no repeated pair
     assert json.loads(get_suite("strict").env_kwargs) == {"max_force": 60.0}
+    timed = get_suite("timed")
+    assert json.loads(timed.kwargs_of("door_gym/Drawer-v2")) == {"max_episode_time": 4.5}
+    assert {json.loads(t.env_kwargs)["max_episode_time"] for t in timed.tasks(1)} == {4.5, 8.45, 4.6, 8.15, 7.85, 5.1}
+    assert all(i.startswith("door_gym/OOD") for i in get_suite("ood").ids)
     with pytest.raises(ValueError, match="unknown suite 'nope'"):
         get_suite("nope")
     with pytest.raises(ValueError, match="episodes must be an int in"):
@@ -146,3 +151,17 @@ def test_ray_backend_gives_the_same_records():
     local = run_bench("idle", "standard", episodes=1, workers=2, progress=False)
     ray = run_bench("idle", "standard", episodes=1, workers=2, backend="ray", progress=False)
     assert local["episodes"] == ray["episodes"]
+
+
+def test_leaderboard_table_from_cards():
+    from door_gym_lab.bench.leaderboard import leaderboard_markdown
+
+    def card(k, n):
+        return {"overall": {"successes": k, "episodes": n, "success_rate": k / n, "wilson95": list(wilson_interval(k, n))}}
+
+    cards = {"classical-c2": {"standard": card(10, 10), "ood": card(7, 10)}, "idle": {"standard": card(0, 10), "ood": card(0, 10)}}
+    text = leaderboard_markdown(cards, ["standard", "ood"], 10, "python -m door_gym_lab.bench.leaderboard --episodes 10", 1.0)
+    assert "| policy | `standard` | `ood` | gap standard - ood |" in text
+    row = next(line for line in text.splitlines() if line.startswith("| `classical-c2`"))
+    assert "**100 %** (72-100)" in row and "**70 %** (40-89)" in row and "+30 pp" in row
+    assert text.index("`idle`") < text.index("`classical-c2`")  # the LEADERBOARD order

@@ -359,3 +359,15 @@ def test_a_presets_initial_estimation_is_kept_unless_the_spec_sets_it():
     assert PolicySpec(preset="default").classical_config().initial.enabled is False
     assert PolicySpec(preset="real_robot", initial_estimation=False).classical_config().initial.enabled is False
     assert PolicySpec(preset="default", initial_estimation=True).classical_config().initial.enabled is True
+
+
+def test_env_id_reaches_any_registered_id_and_records_the_drawn_family():
+    from door_gym.model.mechanisms import FAMILIES
+    from door_gym_lab.evaluate import EvalConfig, run_evaluation
+
+    res = run_evaluation(EvalConfig(env_id="door_gym/GentleAnyMechanism-v1", controllers=("c2",), episodes=2, workers=1,
+                                    out=None, progress=False, save_series=False))
+    assert len(res.records) == 2 and all(r["env_id"] == "door_gym/GentleAnyMechanism-v1" for r in res.records)
+    assert all(r["family"] in FAMILIES for r in res.records)  # the drawn family, not "any"
+    with pytest.raises(ValueError, match="not a registered id"):
+        EvalConfig(env_id="door_gym/Nope-v2", controllers=("c2",), episodes=1).tasks()
