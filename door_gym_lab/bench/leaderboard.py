@@ -39,7 +39,18 @@ LEADERBOARD: tuple[tuple[str, str, str], ...] = (
      "PPO from scratch on AnyMechanism-v2, ee mode, 200k steps"),
     ("ppo-scratch-drawer", "experiments/learnability/results/drawer_ppo/model.zip",
      "PPO from scratch on Drawer-v2, ee mode, 200k steps"),
+    ("residual-ppo", "results/residual/v9_episode_speed_ppo_v24/residual_ppo_seed0",
+     "the residual PPO speed agent of docs/residual_rl.md (run 9, seed 0), base policy bound to each id"),
 )
+#: How to produce the agents that are not kept in git (too large, or not yet trained here).
+REGENERATE: dict[str, str] = {
+    "residual-ppo": "python -m experiments.residual_rl.run --config experiments/residual_rl/configs/run9_episode_speed.json",
+}
+
+
+def _missing(spec: str) -> bool:
+    """A file or run directory policy whose path does not exist here."""
+    return ("/" in spec or spec.endswith(".zip")) and ":" not in spec and not Path(spec).exists()
 
 
 def _card(label: str, spec: str, suite: str, episodes: int, workers: int, out: Path) -> dict:
@@ -78,6 +89,10 @@ def leaderboard_markdown(cards: dict[str, dict[str, dict]], suites: Sequence[str
             std, ood = cards[label]["standard"]["overall"]["success_rate"], cards[label]["ood"]["overall"]["success_rate"]
             gap = f" {100 * (std - ood):+.0f} pp |" if math.isfinite(std - ood) else " - |"
         lines.append(f"| `{label}` ({what}) | " + " | ".join(_cell(c) for c in row) + (" |" + gap if has_gap else " |"))
+    missing = [(label, spec) for label, spec, _ in LEADERBOARD if label not in cards and _missing(spec)]
+    if missing:
+        lines += ["", "Not scored (the agent's files are not on this machine):", ""]
+        lines += [f"- `{label}`: `{spec}` missing; produced by `{REGENERATE.get(label, '?')}`" for label, spec in missing]
     lines += ["", "Per-id numbers, time to open, peak-force p95 and failures by reason: each card's `scorecard.md`.", ""]
     return "\n".join(lines)
 
@@ -100,6 +115,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise ValueError(f"unknown suite(s) or policy label(s) {bad}; suites {sorted(SUITES)}, policies {list(known)}")
     t0 = time.time()
     cards: dict[str, dict[str, dict]] = {}
+    for label in [x for x in labels if _missing(known[x][0])]:
+        print(f"{label}: {known[label][0]} not found, not scored (produce it with: {REGENERATE.get(label, '?')})", flush=True)
+    labels = [x for x in labels if not _missing(known[x][0])]
     for label in labels:
         for suite in suites:
             cards.setdefault(label, {})[suite] = card = _card(label, known[label][0], suite, a.episodes, a.workers, Path(a.out))
@@ -107,7 +125,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f"({time.time() - t0:.0f} s)", flush=True)
     command = f"python -m door_gym_lab.bench.leaderboard --episodes {a.episodes}" + (
         "" if a.suites == ",".join(SUITES) else f" --suites {a.suites}") + (
-        "" if labels == [label for label, _, _ in LEADERBOARD] else f" --policies {a.policies}")
+        "" if a.policies == ",".join(label for label, _, _ in LEADERBOARD) else f" --policies {a.policies}")
     Path(a.doc).parent.mkdir(parents=True, exist_ok=True)
     Path(a.doc).write_text(leaderboard_markdown(cards, suites, a.episodes, command, (time.time() - t0) / 60, a.out))
     print(f"wrote {a.doc}")

@@ -6,6 +6,7 @@
 | ``oracle`` | ``door_gym.oracle.OraclePolicy`` (privileged: reads ``info``) |
 | ``random`` | uniform random actions in [-1, 1], seeded by each episode's env seed |
 | ``idle`` | zero actions |
+| ``RUN_DIR`` or ``RUN_DIR/model.zip`` | an agent trained by ``door_gym_lab.train_residual`` (residual or from scratch; it has a ``config.json``), its base policy bound to the scored env |
 | ``PATH.zip`` | a Stable-Baselines3 model of any algorithm (PPO, SAC, TD3, A2C, DDPG); its observation format and action mode are read from the model's spaces (41-value ``Box``: ``flat_obs=True``; ``Dict``: the ``Dict`` observation; 9 actions: ``action_mode="ee_velocity"``, 10: the joint mode); a ``vecnormalize.pkl`` beside it is applied |
 | ``module:callable`` | a factory returning an object with ``predict(obs, state, episode_start, deterministic)`` or ``act(obs, info)`` |
 
@@ -135,13 +136,55 @@ def sb3_env_kwargs(path: str) -> dict[str, Any]:
         kwargs["flat_obs"] = True
     elif not isinstance(obs, spaces.Dict):
         raise ValueError(f"--policy {path!r}: its observation space {obs} is neither door_gym's flat Box ({OBS_SIZE},) "
-                         f"nor a Dict (a residual agent's run directory is not supported yet)")
+                         f"nor a Dict")
     if not isinstance(act, spaces.Box) or act.shape not in ((9,), (10,)):
         raise ValueError(f"--policy {path!r}: its action space {act} is neither door_gym's joint mode Box(10,) "
                          "nor its ee mode Box(9,)")
     if act.shape == (9,):
         kwargs["action_mode"] = "ee_velocity"
     return kwargs
+
+
+class ResidualRunPolicy:
+    """An agent trained by ``door_gym_lab.train_residual`` (a run directory, or its ``model.zip``) on
+    raw observations, its base policy bound to the **scored** env (its control period and force
+    limit, ``make_base_policy(config, env)``), not to the training env's."""
+
+    def __init__(self, path: str) -> None:
+        from door_gym_lab.train_residual import load_agent
+
+        self.agent = load_agent(path)
+
+    def wrap_env(self, env):
+        from door_gym_lab.train_residual.envs import make_base_policy
+
+        if self.agent.residual:
+            self.agent.base_policy = make_base_policy(self.agent.config, env)
+        return env
+
+    def reset(self) -> None:
+        self.agent.reset()
+
+    def set_wall_map(self, wall_map, env_index: int = 0) -> None:
+        self.agent.set_wall_map(wall_map, env_index)
+
+    @property
+    def diagnostics(self):
+        return self.agent.diagnostics
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.agent.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def residual_policy(path: str) -> ResidualRunPolicy:
+    return ResidualRunPolicy(path)
+
+
+def _training_run(path: Path) -> bool:
+    """A ``door_gym_lab.train_residual`` run: a directory with ``config.json``, or a zip with one beside it or one level up."""
+    if path.is_dir():
+        return (path / "config.json").is_file()
+    return (path.parent / "config.json").is_file() or (path.parent.parent / "config.json").is_file()
 
 
 def resolve_policy(spec: str) -> tuple[PolicySpec, dict[str, Any]]:
@@ -167,8 +210,12 @@ def resolve_policy(spec: str) -> tuple[PolicySpec, dict[str, Any]]:
     if spec in ("random", "idle"):
         return PolicySpec(kind="factory", label=spec, controller=None,
                           factory=f"door_gym_lab.bench.policy_specs:{spec}_policy"), {}
+    path = Path(spec)
+    if (path.is_dir() or spec.endswith(".zip")) and path.exists() and _training_run(path):
+        label = (path if path.is_dir() else path.parent).name
+        return (PolicySpec(kind="factory", label=label, controller=None,
+                           factory="door_gym_lab.bench.policy_specs:residual_policy", factory_args=(str(path.resolve()),)), {})
     if spec.endswith(".zip"):
-        path = Path(spec)
         if not path.is_file():
             raise ValueError(f"--policy {spec!r}: no such file")
         return (PolicySpec(kind="factory", label=path.parent.name or path.stem, controller=None,
@@ -177,7 +224,7 @@ def resolve_policy(spec: str) -> tuple[PolicySpec, dict[str, Any]]:
     if ":" in spec and head and rest:
         return PolicySpec(kind="factory", label=rest.split(".")[-1], controller=None, factory=spec), {}
     raise ValueError(f"--policy {spec!r} is none of: classical[:PRESET][:CONTROLLER], oracle, random, idle, "
-                     "PATH.zip (an SB3 model), module:callable")
+                     "a train_residual run directory, PATH.zip (an SB3 model), module:callable")
 
 
 def env_kwargs_json(suite_kwargs: str, policy_kwargs: dict[str, Any]) -> str:

@@ -165,3 +165,21 @@ def test_leaderboard_table_from_cards():
     row = next(line for line in text.splitlines() if line.startswith("| `classical-c2`"))
     assert "**100 %** (72-100)" in row and "**70 %** (40-89)" in row and "+30 pp" in row
     assert text.index("`idle`") < text.index("`classical-c2`")  # the LEADERBOARD order
+
+
+@pytest.mark.slow
+def test_a_residual_run_is_scored_with_its_base_policy_bound_to_the_scored_env(tmp_path):
+    from door_gym_lab.train_residual import train
+    from tests.door_gym_lab.test_residual import TINY
+
+    train({**TINY, "steps": 120, "seed": 1, "env_kwargs": {"max_force": 60.0}}, tmp_path / "run")
+    spec, kwargs = resolve_policy(str(tmp_path / "run"))
+    assert spec.factory.endswith(":residual_policy") and kwargs == {} and spec.label == "run"
+    from door_gym_lab.bench.policy_specs import residual_policy
+
+    pol = residual_policy(str(tmp_path / "run"))
+    assert pol.agent.base_policy.config.force.force_limit == 60.0  # bound to the training env
+    pol.wrap_env(gym.make("door_gym/Drawer-v2"))
+    assert pol.agent.base_policy.config.force.force_limit == 100.0  # rebound to the scored env
+    card = run_bench(str(tmp_path / "run"), "standard", episodes=1, workers=1, progress=False)
+    assert card["overall"]["episodes"] == 6
