@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.learnability.train import TEST_SEEDS, VALIDATION_SEEDS, code_version, plot
+from experiments.learnability.train import TEST_SEEDS, VALIDATION_SEEDS, code_version, plot, score_policy
 
 
 def make_env(env_id: str, monitor_file: str | None = None):
@@ -53,23 +53,8 @@ class _Deterministic:
 
 
 def score(model, env_id: str, seeds) -> dict:
-    """Deterministic episodes on ``seeds`` (the project's runner, ``door_gym_lab.episode``): success
-    rate, mean return and length, outcomes of the failed episodes ("not_opened": the time limit)."""
-    from door_gym_lab.episode import play_episode
-
-    env = make_env(env_id)
-    policy = _Deterministic(model)
-    wins, returns, lengths, reasons = 0, [], [], {}
-    for seed in seeds:
-        out = play_episode(env, policy, int(seed), reset_attempts=1, action_dtype=None)
-        wins += bool(out.success)
-        if not out.success:
-            reasons[out.outcome] = reasons.get(out.outcome, 0) + 1
-        returns.append(out.episode_return)
-        lengths.append(out.steps)
-    env.close()
-    return {"success": wins / len(seeds), "episodes": len(seeds), "mean_return": float(np.mean(returns)),
-            "mean_length": float(np.mean(lengths)), "failures": reasons}
+    """Deterministic episodes on ``seeds`` (``experiments.learnability.train.score_policy``)."""
+    return score_policy(_Deterministic(model), make_env(env_id), seeds)
 
 
 def main(argv=None) -> None:

@@ -52,14 +52,13 @@ class _NormalizedPolicy:
         return action[0], state
 
 
-def score(model, vecnorm, env_id: str, seeds, **kwargs) -> dict:
-    """Deterministic episodes on ``seeds`` (the project's runner, ``door_gym_lab.episode``): success
-    rate, mean return, mean length, outcomes of the failed episodes (the runner's vocabulary:
-    "not_opened" is the time limit; result files written before the runner say "timeout")."""
+def score_policy(policy, env, seeds) -> dict:
+    """Deterministic episodes of ``policy`` on ``env`` and ``seeds`` (the project's runner,
+    ``door_gym_lab.episode``): success rate, mean return, mean length, outcomes of the failed
+    episodes (the runner's vocabulary: "not_opened" is the time limit; result files written
+    before the runner say "timeout"). Closes ``env``."""
     from door_gym_lab.episode import play_episode
 
-    env = make_env(env_id, **kwargs)
-    policy = _NormalizedPolicy(model, vecnorm)
     wins, returns, lengths, reasons = 0, [], [], {}
     for seed in seeds:
         out = play_episode(env, policy, int(seed), reset_attempts=1, action_dtype=None)
@@ -71,6 +70,11 @@ def score(model, vecnorm, env_id: str, seeds, **kwargs) -> dict:
     env.close()
     return {"success": wins / len(seeds), "episodes": len(seeds), "mean_return": float(np.mean(returns)),
             "mean_length": float(np.mean(lengths)), "failures": reasons}
+
+
+def score(model, vecnorm, env_id: str, seeds, **kwargs) -> dict:
+    """:func:`score_policy` of a trained model behind its ``VecNormalize`` statistics."""
+    return score_policy(_NormalizedPolicy(model, vecnorm), make_env(env_id, **kwargs), seeds)
 
 
 def plot(out: Path, title: str) -> None:
