@@ -23,7 +23,7 @@ from door_gym.model.mechanisms import (
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
-from door_gym.perception import RGBCameras, perception_sensors, perception_space
+from door_gym.perception import perception_sensors, perception_space
 from door_gym.reset import PlacementError, arm_manipulability, cross3 as _cross, place_robot
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
@@ -678,11 +678,7 @@ class DoorEnv(gym.Env):
         """The proprioceptive observation plus the keys of ``config.perception``."""
         extra: dict[str, np.ndarray] = {}
         for sensor in self._perception:
-            value = sensor.observe(self)
-            if isinstance(sensor, RGBCameras):
-                extra.update(value)
-            else:
-                extra[sensor.key] = value
+            extra.update(sensor.read(self))
         if self.config.flat_obs:
             return np.concatenate([proprio] + list(extra.values()))
         out = {k: proprio[sl] for k, sl in OBS_SLICE.items()}
@@ -800,8 +796,7 @@ class DoorEnv(gym.Env):
     def close(self) -> None:
         self._close_renderer()
         for sensor in self._perception:
-            if isinstance(sensor, RGBCameras):
-                sensor.close()
+            sensor.close()
 
     # -------------------------------------------------------------- pickling
     def __getstate__(self):

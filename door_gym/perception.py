@@ -150,7 +150,20 @@ def lidar_points(ranges: Any, config: LidarConfig, base_size: tuple[float, float
     return points, (ranges >= near) & (ranges < far * (1 - 1e-6))
 
 
-class Lidar:
+class _RaySensor:
+    """A ray-cast sensor with one observation key: ``spaces`` ({key: Box}), ``read(env)`` ({key:
+    ``observe(env)``}) and ``close()`` (nothing to release), the interface every sensor has."""
+
+    key: str
+
+    def read(self, env: Any) -> dict[str, np.ndarray]:
+        return {self.key: self.observe(env)}
+
+    def close(self) -> None:
+        pass
+
+
+class Lidar(_RaySensor):
     """The scanners of a :class:`LidarConfig` (``observe`` casts every ray once per call)."""
 
     key = "lidar"
@@ -169,6 +182,7 @@ class Lidar:
         self._mounts_list = self._mounts.tolist()
         self._geomid = np.empty(n, dtype=np.int32)
         self.space = spaces.Box(0.0, float(config.lidar_range[1]), (self.size,), np.float32)
+        self.spaces = {self.key: self.space}
 
     def observe(self, env: Any) -> np.ndarray:
         m, d = env.model, env.data
@@ -243,7 +257,7 @@ class DepthCameraConfig:
         return WristDepth(self)
 
 
-class WristDepth:
+class WristDepth(_RaySensor):
     """The wrist camera's depth image (``observe`` casts one ray per pixel)."""
 
     key = "wrist_depth"
@@ -256,6 +270,7 @@ class WristDepth:
         self._dist = np.empty(n)
         self._geomid = np.empty(n, dtype=np.int32)
         self.space = spaces.Box(0.0, float(config.depth_range[1]), (config.depth_height, config.depth_width), np.float32)
+        self.spaces = {self.key: self.space}
 
     def observe(self, env: Any) -> np.ndarray:
         m, d = env.model, env.data
@@ -309,14 +324,19 @@ class RGBCameraConfig:
 
 
 class RGBCameras:
-    """The RGB cameras (``observe`` renders each one; the renderer is rebuilt for every new model)."""
+    """The RGB cameras (``read``/``observe`` render each one; the renderer is rebuilt for every new model)."""
 
     def __init__(self, config: RGBCameraConfig) -> None:
         self.config = config
         self.keys = tuple(f"{c}_rgb" for c in config.rgb_cameras)
         self.space = spaces.Box(0, 255, (config.rgb_height, config.rgb_width, 3), np.uint8)
+        self.spaces = {key: self.space for key in self.keys}
         self._renderer = None
         self._model = None
+
+    def read(self, env: Any) -> dict[str, np.ndarray]:
+        """Every camera's image, by observation key."""
+        return self.observe(env)
 
     def observe(self, env: Any) -> dict[str, np.ndarray]:
         m, d = env.model, env.data
@@ -355,10 +375,4 @@ def perception_sensors(env: Any) -> list[Any]:
 
 def perception_space(sensors: list[Any]) -> dict[str, spaces.Box]:
     """The observation keys and spaces the sensors add (in order)."""
-    out: dict[str, spaces.Box] = {}
-    for s in sensors:
-        if isinstance(s, RGBCameras):
-            out.update({k: s.space for k in s.keys})
-        else:
-            out[s.key] = s.space
-    return out
+    return {key: space for s in sensors for key, space in s.spaces.items()}

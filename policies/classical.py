@@ -22,6 +22,7 @@ import numpy as np
 from door_gym.layout import OBS_KEYS, OBS_SIZE, action_scale, split_flat
 from door_gym.model.kinematics import RobotKinematics
 from door_gym.model.robot import RobotConfig
+from door_gym.perception import LidarConfig
 
 from ._records import make
 from .config import ClassicalPolicyConfig, SplitterConfig
@@ -95,11 +96,9 @@ class ClassicalPolicy:
         # the env's joint-mode action_scale (1 by default): +-1 maps to that fraction of the limits
         self._action_scale = action_scale(robot) * float(getattr(env_config, "action_scale", 1.0))
         self._action_scale_list = self._action_scale.astype(float).tolist()
-        if lidar is None:
-            from door_gym.perception import LidarConfig
-
-            lidar = getattr(env_config, "lidar", None) or LidarConfig()
-        self.lidar = lidar
+        self.lidar = lidar if lidar is not None else (getattr(env_config, "lidar", None) or LidarConfig())
+        #: values of this policy's lidar observation (all scanners)
+        self._lidar_size = self.lidar.rays_per_scanner * len(self.lidar.mounts(robot.base_size))
         self._wall_maps: list[Any] = []
         self._scan_pending: list[bool] = []
         self._kinematics: list[RobotKinematics] = []
@@ -158,9 +157,9 @@ class ClassicalPolicy:
         if "lidar" not in obs or self.config.walls.source == "map" or not self.config.walls.enabled:
             return
         ranges = np.asarray(obs["lidar"], dtype=float)
-        n = self.lidar.rays_per_scanner * len(self.lidar.mounts(self.robot.base_size))
-        if ranges.shape != (n,):
-            raise ValueError(f"observation['lidar'] must have shape ({n},) for this policy's LidarConfig, got {ranges.shape}")
+        if ranges.shape != (self._lidar_size,):
+            raise ValueError(f"observation['lidar'] must have shape ({self._lidar_size},) for this policy's LidarConfig, "
+                             f"got {ranges.shape}")
         ranges = np.where(np.isfinite(ranges), ranges, self.lidar.lidar_range[1])  # a bad value: no return
         try:
             walls = walls_from_scan(ranges, self.lidar, self.robot.base_size, self.config.walls.scan)
@@ -215,7 +214,7 @@ class ClassicalPolicy:
         flat = np.asarray(observation)
         if flat.shape[-1:] == (OBS_SIZE,):
             return unflatten_observation(flat)
-        n = self.lidar.rays_per_scanner * len(self.lidar.mounts(self.robot.base_size))
+        n = self._lidar_size
         if flat.shape[-1:] != (OBS_SIZE + n,):
             raise ValueError(f"flat observation must have {OBS_SIZE} values (or {OBS_SIZE + n} with this policy's lidar) "
                              f"in its last axis, got shape {flat.shape}")

@@ -37,13 +37,8 @@ def lateral_velocity(config: ForceRegulationConfig, force_ee, e_ee) -> np.ndarra
     fx, fy, fz = (float(v) for v in force_ee)
     ex, ey, ez = (float(v) for v in e_ee)
     along = fx * ex + fy * ey + fz * ez
-    lx, ly, lz = fx - along * ex, fy - along * ey, fz - along * ez
-    n = math.sqrt(lx * lx + ly * ly + lz * lz)
-    excess = n - config.lateral_deadband
-    if excess <= 0.0:
-        return None
-    speed = min(config.max_lateral_speed, config.lateral_gain * excess)
-    return np.array([lx, ly, lz]) * (speed / n)
+    return _beyond_deadband((fx - along * ex, fy - along * ey, fz - along * ez), config.lateral_gain,
+                            config.lateral_deadband, config.max_lateral_speed)
 
 
 def turn_rate(config: ForceRegulationConfig, torque_ee) -> np.ndarray | None:
@@ -53,9 +48,15 @@ def turn_rate(config: ForceRegulationConfig, torque_ee) -> np.ndarray | None:
     if config.torque_gain <= 0.0:
         return None
     tx, ty, tz = (float(v) for v in torque_ee)
-    n = math.sqrt(tx * tx + ty * ty + tz * tz)
-    excess = n - config.torque_deadband
+    return _beyond_deadband((tx, ty, tz), config.torque_gain, config.torque_deadband, config.max_turn_rate)
+
+
+def _beyond_deadband(vec: tuple[float, float, float], gain: float, deadband: float, limit: float) -> np.ndarray | None:
+    """gain (|vec| - deadband) vec/|vec| bounded by ``limit``, None at or below the deadband: the
+    compliance law of :func:`lateral_velocity` and :func:`turn_rate`."""
+    x, y, z = vec
+    n = math.sqrt(x * x + y * y + z * z)
+    excess = n - deadband
     if excess <= 0.0:
         return None
-    rate = min(config.max_turn_rate, config.torque_gain * excess)
-    return np.array([tx, ty, tz]) * (rate / n)
+    return np.array([x, y, z]) * (min(limit, gain * excess) / n)

@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from door_gym.perception import lidar_points
+
 from .config import ScanWallConfig
 
 
@@ -129,8 +131,6 @@ def walls_from_scan(ranges: Any, lidar: Any, base_size: tuple[float, float, floa
                     config: ScanWallConfig | None = None) -> dict[str, np.ndarray]:
     """The wall map of a ``lidar`` observation taken at the odometry origin (the first of an
     episode): ``lidar`` is the env's ``door_gym.perception.LidarConfig``, ``base_size`` the robot's."""
-    from door_gym.perception import lidar_points
-
     points, valid = lidar_points(ranges, lidar, base_size)
     mounts = lidar.mounts(base_size)
     n = lidar.rays_per_scanner
