@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.learnability.train import TEST_SEEDS, VALIDATION_SEEDS, code_version, plot, score_policy
+from experiments.learnability.train import TEST_SEEDS, VALIDATION_SEEDS, code_version, log_validation, plot, score_policy
 
 
 def make_env(env_id: str, monitor_file: str | None = None):
@@ -85,14 +85,7 @@ def main(argv=None) -> None:
         def _on_step(self) -> bool:
             n = self.model.num_timesteps
             if n % args.eval_freq == 0:
-                res = score(self.model, args.env, VALIDATION_SEEDS)
-                first = not (out / "progress.csv").exists()
-                with open(out / "progress.csv", "a") as f:
-                    if first:
-                        f.write("steps,success,mean_return,mean_length,wall_s\n")
-                    f.write(f"{n},{res['success']},{res['mean_return']:.3f},{res['mean_length']:.1f},{time.time() - t0:.0f}\n")
-                print(f"{n:7d} steps  validation success {res['success']:.2f}  return {res['mean_return']:6.2f}  "
-                      f"length {res['mean_length']:5.1f}  fps {n / max(1e-9, time.time() - t0):.0f}", flush=True)
+                log_validation(out, n, score(self.model, args.env, VALIDATION_SEEDS), t0)
             return True
 
     model.learn(total_timesteps=args.steps, callback=Progress())

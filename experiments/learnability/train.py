@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from door_gym_lab.bench.run import code_version  # noqa: F401  (re-exported for depth_rl)
+
 VALIDATION_SEEDS = tuple(range(90000, 90010))
 TEST_SEEDS = tuple(range(100000, 100050))
 
@@ -107,16 +109,15 @@ def plot(out: Path, title: str) -> None:
     plt.close(fig)
 
 
-def code_version() -> str:
-    """The git commit of the tree (with ``+dirty`` for uncommitted changes to tracked files)."""
-    import subprocess
-
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-        return head + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
+def log_validation(out: Path, steps: int, res: dict, t0: float) -> None:
+    """One validation row: appended to ``out/progress.csv`` and printed."""
+    first = not (out / "progress.csv").exists()
+    with open(out / "progress.csv", "a") as f:
+        if first:
+            f.write("steps,success,mean_return,mean_length,wall_s\n")
+        f.write(f"{steps},{res['success']},{res['mean_return']:.3f},{res['mean_length']:.1f},{time.time() - t0:.0f}\n")
+    print(f"{steps:7d} steps  validation success {res['success']:.2f}  return {res['mean_return']:6.2f}  "
+          f"length {res['mean_length']:5.1f}  fps {steps / max(1e-9, time.time() - t0):.0f}", flush=True)
 
 
 def rescore(args) -> None:
@@ -192,14 +193,7 @@ def main(argv=None) -> None:
         def _on_step(self) -> bool:
             n = self.model.num_timesteps
             if n % args.eval_freq == 0:
-                res = score(self.model, venv, args.env, VALIDATION_SEEDS)
-                first = not (out / "progress.csv").exists()
-                with open(out / "progress.csv", "a") as f:
-                    if first:
-                        f.write("steps,success,mean_return,mean_length,wall_s\n")
-                    f.write(f"{n},{res['success']},{res['mean_return']:.3f},{res['mean_length']:.1f},{time.time() - t0:.0f}\n")
-                print(f"{n:7d} steps  validation success {res['success']:.2f}  return {res['mean_return']:6.2f}  "
-                      f"length {res['mean_length']:5.1f}  fps {n / max(1e-9, time.time() - t0):.0f}", flush=True)
+                log_validation(out, n, score(self.model, venv, args.env, VALIDATION_SEEDS), t0)
             if n % args.checkpoint_freq == 0:
                 self.model.save(str(ckpt))
                 venv.save(str(norm_file))
