@@ -179,6 +179,9 @@ class Lidar(_RaySensor):
         self._vec = np.zeros((n, 3))
         self._vec_flat = self._vec.reshape(-1)  # a view: mj_multiRay reads the (n, 3) rows
         self._out = np.empty(self.size)
+        self._views = [self._out[k * n:(k + 1) * n] for k in range(len(self._mounts))]
+        self._pnt = np.empty(3)
+        self._tmp = np.empty(n)
         self._mounts_list = self._mounts.tolist()
         self._geomid = np.empty(n, dtype=np.int32)
         self.space = spaces.Box(0.0, float(config.lidar_range[1]), (self.size,), np.float32)
@@ -192,13 +195,18 @@ class Lidar(_RaySensor):
         c, s = float(xm[0]), float(xm[3])  # cos and sin of the base's yaw (a yaw-only rotation)
         cfg, n = self.config, len(self._angles)
         near, far = cfg.lidar_range
-        out, vec = self._out, self._vec
+        out, vec, pnt, tmp = self._out, self._vec, self._pnt, self._tmp
+        pnt[2] = cfg.lidar_height
         for k, (mx, my, _) in enumerate(self._mounts_list):
-            pnt = np.array([bx + c * mx - s * my, by + s * mx + c * my, cfg.lidar_height])
+            pnt[0], pnt[1] = bx + c * mx - s * my, by + s * mx + c * my
             ca, sa = self._cos[k], self._sin[k]
-            np.subtract(c * ca, s * sa, out=vec[:, 0])  # cos(yaw + angle)
-            np.add(s * ca, c * sa, out=vec[:, 1])
-            mujoco.mj_multiRay(m, d, pnt, self._vec_flat, _RAY_GROUPS, 1, -1, self._geomid, out[k * n:(k + 1) * n], None, n, far)
+            np.multiply(ca, c, out=vec[:, 0])  # cos(yaw + angle) = c cos(angle) - s sin(angle)
+            np.multiply(sa, s, out=tmp)
+            vec[:, 0] -= tmp
+            np.multiply(ca, s, out=vec[:, 1])  # sin(yaw + angle) = s cos(angle) + c sin(angle)
+            np.multiply(sa, c, out=tmp)
+            vec[:, 1] += tmp
+            mujoco.mj_multiRay(m, d, pnt, self._vec_flat, _RAY_GROUPS, 1, -1, self._geomid, self._views[k], None, n, far)
         if cfg.lidar_noise_std == 0 and cfg.lidar_dropout == 0:
             # a miss reads -1; the cutoff skips far geoms only by their bounding spheres
             return np.where((out >= near) & (out <= far), out, far).astype(np.float32)
