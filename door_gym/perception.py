@@ -50,8 +50,11 @@ from door_gym.validation import check_reals
 PERCEPTION: tuple[str, ...] = ("lidar", "wrist_depth", "rgb")
 #: The RGB cameras of the robot (``door_gym.model.robot``: ``head_camera`` on a mast, ``wrist_camera`` on the hand).
 RGB_CAMERAS: tuple[str, ...] = ("head", "wrist")
-#: Geom groups the ray casts see: every group but the robot's (``ROBOT_GEOM_GROUP`` = 2).
+#: Geom groups the depth camera sees: every group but the robot's (``ROBOT_GEOM_GROUP`` = 2).
 _RAY_GROUPS = np.array([1, 1, 0, 1, 1, 1], dtype=np.uint8)
+#: ... and the planar lidar: also without group 1, the geoms that are never in a horizontal scan
+#: plane above the floor (the floor itself, the sliding door's rail above the panel): fewer tests per ray.
+_SCAN_GROUPS = np.array([1, 0, 0, 1, 1, 1], dtype=np.uint8)
 
 
 def _check_range(obj: Any, name: str, low: float = 0.0) -> None:
@@ -206,7 +209,7 @@ class Lidar(_RaySensor):
             np.multiply(ca, s, out=vec[:, 1])  # sin(yaw + angle) = s cos(angle) + c sin(angle)
             np.multiply(sa, c, out=tmp)
             vec[:, 1] += tmp
-            mujoco.mj_multiRay(m, d, pnt, self._vec_flat, _RAY_GROUPS, 1, -1, self._geomid, self._views[k], None, n, far)
+            mujoco.mj_multiRay(m, d, pnt, self._vec_flat, _SCAN_GROUPS, 1, -1, self._geomid, self._views[k], None, n, far)
         if cfg.lidar_noise_std == 0 and cfg.lidar_dropout == 0:
             # a miss reads -1; the cutoff skips far geoms only by their bounding spheres
             return np.where((out >= near) & (out <= far), out, far).astype(np.float32)

@@ -89,6 +89,7 @@ def _robot_scene_spec(robot_config: RobotConfig, timestep: float, impratio: floa
     spec.worldbody.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], rgba=[0.55, 0.6, 0.65, 1],
         contype=COLLIDE_ENV, conaffinity=COLLIDE_ENV | COLLIDE_ARM | COLLIDE_BASE,
+        group=1,  # drawn by default; the planar lidar leaves group 1 out (its rays never meet the floor)
     )
     spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.7, 0.7, 0.7])
     add_robot(spec, robot_config)
