@@ -25,7 +25,7 @@ from door_gym_lab.bench.policy_specs import env_kwargs_json, resolve_policy
 from door_gym_lab.bench.scorecard import build_scorecard, save_scorecard, scorecard_markdown
 from door_gym_lab.bench.suites import SUITES, get_suite
 from door_gym_lab.pool import run_tasks
-from door_gym_lab.specs import EpisodeTask
+from door_gym_lab.specs import EpisodeTask, PolicySpec
 
 
 def code_version() -> str:
@@ -48,11 +48,17 @@ def suite_tasks(suite, policy_spec, policy_kwargs: dict[str, Any], episodes: int
             for t in suite.tasks(episodes)]
 
 
-def run_bench(policy: str, suite: str, episodes: int | None = None, workers: int = 2, backend: str = "process",
-              address: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """The score card of ``policy`` (a ``--policy`` SPEC) on ``suite`` (its first ``episodes`` per id)."""
+def run_bench(policy: "str | PolicySpec", suite: str, episodes: int | None = None, workers: int = 2,
+              backend: str = "process", address: str | None = None, progress: bool = True) -> dict[str, Any]:
+    """The score card of ``policy`` on ``suite`` (its first ``episodes`` per id). ``policy`` is a
+    ``--policy`` SPEC, or a :class:`door_gym_lab.specs.PolicySpec` (e.g. a factory with keyword
+    arguments, which no SPEC string carries; the card names it ``factory(kwargs)``)."""
     s = get_suite(suite)
-    spec, policy_kwargs = resolve_policy(policy)
+    if isinstance(policy, PolicySpec):
+        spec, policy_kwargs = policy, {}
+        policy = spec.factory + spec.factory_kwargs if spec.kind == "factory" else spec.label
+    else:
+        spec, policy_kwargs = resolve_policy(policy)
     tasks = suite_tasks(s, spec, policy_kwargs, episodes)
     results = run_tasks(tasks, workers=workers, progress=progress, desc=f"{suite}: {spec.label}", backend=backend,
                         address=address)

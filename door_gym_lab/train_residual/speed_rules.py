@@ -90,12 +90,13 @@ class ForceBrake(_SpeedRule):
 
 
 class ConstantSpeed(_SpeedRule):
-    """Base policy x a constant speed factor ``factor`` in [0, 1.25]: the speed residual's action
-    space with the simplest fixed rule, a uniformly slower (or faster) pipeline; raw observations."""
+    """Base policy x a constant speed factor ``factor`` >= 0: the speed residual's action space with
+    the simplest fixed rule, a uniformly slower (k < 1) or faster (k > 1) pipeline; raw observations.
+    (The speed residual's default range reaches 1.25; the ``timed`` experiment searches up to 2.)"""
 
     def __init__(self, base_policy, factor: float) -> None:
-        if not (math.isfinite(factor) and 0.0 <= factor <= 1.25):
-            raise ValueError(f"factor must be a speed factor in [0, 1.25], got {factor!r}")
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (math.isfinite(factor) and factor >= 0.0):
+            raise ValueError(f"factor must be a finite speed factor >= 0, got {factor!r}")
         super().__init__(base_policy)
         self.factor = float(factor)
 

@@ -61,7 +61,7 @@ HERE = Path(__file__).resolve().parent
 #: The experiment's settings: its training fields (both agents) and its own.
 BASE_CONFIG = HERE / "configs" / "base.json"
 #: The residual-only training fields a from-scratch agent leaves at their defaults (or off).
-RESIDUAL_ONLY = ("residual_mode", "speed_range", "include_prev_wrench", "base_brake", "decision_steps")
+RESIDUAL_ONLY = ("residual_mode", "speed_range", "include_prev_wrench", "base_brake", "base_speed", "decision_steps")
 
 
 @dataclass(frozen=True)

@@ -183,3 +183,73 @@ def test_a_residual_run_is_scored_with_its_base_policy_bound_to_the_scored_env(t
     assert pol.agent.base_policy.config.force.force_limit == 100.0  # rebound to the scored env
     card = run_bench(str(tmp_path / "run"), "standard", episodes=1, workers=1, progress=False)
     assert card["overall"]["episodes"] == 6
+
+
+def _card_of(successes: dict[tuple[str, int], bool], suite: str = "timed", spec: str = "p") -> dict:
+    s = SUITES[suite]
+    rows = [{"env_id": i, "seed": sd, "index": n, "success": ok, "outcome": "success" if ok else "not_opened",
+             "steps": 1, "time_s": 0.05, "peak_force": 1.0} for n, ((i, sd), ok) in enumerate(successes.items())]
+    return {"suite": {"name": s.name, "version": s.version, "env_kwargs": json.loads(s.env_kwargs),
+                      "id_kwargs": {i: json.loads(k) for i, k in s.id_kwargs}},
+            "policy": {"spec": spec}, "episodes": rows}
+
+
+def test_sign_test_is_the_exact_two_sided_binomial():
+    from scipy.stats import binomtest
+
+    from door_gym_lab.bench.compare import sign_test_p
+
+    assert sign_test_p(10, 0) == pytest.approx(2 / 2 ** 10)  # 10 of 10 discordant pairs one way
+    assert sign_test_p(0, 10) == sign_test_p(10, 0)
+    assert sign_test_p(5, 5) == 1.0 and sign_test_p(0, 0) == 1.0
+    assert sign_test_p(20, 8) == pytest.approx(binomtest(20, 28, 0.5).pvalue)
+    assert sign_test_p(20, 8) < 0.05 < sign_test_p(18, 10)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="wins"):
+            sign_test_p(bad, 3)
+
+
+def test_paired_comparison_counts_discordant_episodes_per_id():
+    from door_gym_lab.bench.compare import compare_scorecards, comparison_markdown
+
+    a_ids = ["door_gym/Drawer-v2"] * 4 + ["door_gym/RoomDoor-v2"] * 2
+    keys = [(i, n) for n, i in enumerate(a_ids)]
+    a = _card_of(dict(zip(keys, [True, True, False, True, True, False])), spec="a")
+    b = _card_of(dict(zip(keys, [True, False, False, False, False, True])), spec="b")
+    c = compare_scorecards(a, b)
+    assert (c.overall.wins, c.overall.losses, c.overall.both, c.overall.neither) == (3, 1, 1, 1)
+    assert c.overall.a_success_rate == pytest.approx(4 / 6) and c.overall.b_success_rate == pytest.approx(2 / 6)
+    d = c.per_id["door_gym/Drawer-v2"]
+    assert (d.episodes, d.wins, d.losses) == (4, 2, 0)
+    r = c.per_id["door_gym/RoomDoor-v2"]
+    assert (r.wins, r.losses) == (1, 1) and r.p_value == 1.0
+    text = comparison_markdown(c)
+    assert "| **all** | 6 | 66.7 % | 33.3 % | +3 / -1 |" in text
+    assert json.loads(json.dumps(c.to_dict()))["overall"]["wins"] == 3
+    back = compare_scorecards(b, a)
+    assert (back.overall.wins, back.overall.losses) == (1, 3) and back.overall.p_value == c.overall.p_value
+
+
+def test_paired_comparison_refuses_other_suites_and_other_episodes():
+    from door_gym_lab.bench.compare import compare_scorecards
+
+    keys = [("door_gym/Drawer-v2", 1), ("door_gym/Drawer-v2", 2)]
+    a = _card_of(dict.fromkeys(keys, True))
+    with pytest.raises(ValueError, match="different suites"):
+        compare_scorecards(a, _card_of(dict.fromkeys(keys, True), suite="strict"))
+    with pytest.raises(ValueError, match="different episodes"):
+        compare_scorecards(a, _card_of(dict.fromkeys(keys[:1], True)))
+
+
+def test_compare_command_writes_json_and_markdown(tmp_path, capsys):
+    from door_gym_lab.bench.compare import main as compare_main
+
+    keys = [("door_gym/Drawer-v2", n) for n in range(3)]
+    for name, oks in (("a", [True, True, True]), ("b", [False, True, False])):
+        card = dict(_card_of(dict(zip(keys, oks)), spec=name), schema="door_gym.scorecard", schema_version=SCHEMA_VERSION,
+                    per_id={}, overall={})
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "scorecard.json").write_text(json.dumps(card))
+    assert compare_main([str(tmp_path / "a"), str(tmp_path / "b" / "scorecard.json"), "--out", str(tmp_path / "cmp")]) == 0
+    assert "+2 / -0" in capsys.readouterr().out
+    assert json.loads((tmp_path / "cmp" / "comparison.json").read_text())["overall"]["wins"] == 2

@@ -440,6 +440,57 @@ def test_braked_base_policy_is_the_zero_residual_of_the_speed_mode():
         ForceBrake.parse_rule("60,0,2")
 
 
+def test_base_speed_is_the_zero_residual_of_the_speed_mode_and_binds_to_the_scored_env():
+    """TrainConfig.env.base_speed puts the constant rule ConstantSpeed(base, k) under the residual:
+    the zero residual sends clip(k x the classical action) step for step, in the wrapper and in a
+    loaded agent rebound to another env; bad values name the field."""
+    from door_gym_lab.train_residual import TrainConfig, make_base_policy, wrap_env
+    from door_gym_lab.train_residual.agent import ResidualAgent
+    from door_gym_lab.train_residual.speed_rules import ConstantSpeed
+
+    cfg = TrainConfig().updated({"env_id": ENV_ID, "algo": "ppo", "residual_mode": "speed", "scale": 1.0,
+                                 "speed_range": (0.0, 1.5), "base_speed": 1.4})
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg and TrainConfig().env.base_speed == 1.0
+    env = wrap_env(gym.make(ENV_ID), cfg)
+    assert isinstance(env.base_policy, ConstantSpeed) and env.base_policy.factor == 1.4
+    ref_env = gym.make(ENV_ID)
+    ref = ClassicalPolicy.for_env(ref_env, controller="c2")
+    agent_env = gym.make(ENV_ID)
+
+    class _Zero:
+        def predict(self, obs, deterministic=True):
+            return np.zeros((1,) if np.ndim(obs) == 1 else (len(obs), 1), np.float32), None
+
+    agent = ResidualAgent(_Zero(), base_policy=make_base_policy(cfg, agent_env), scale=1.0, mode="speed",
+                          speed_range=(0.0, 1.5), include_prev_wrench=False, obs_scale="default")
+    obs, _ = env.reset(seed=4)
+    ref_obs, _ = ref_env.reset(seed=4)
+    agent_obs, _ = agent_env.reset(seed=4)
+    ref.reset()
+    agent.reset()
+    faster = 0
+    for t in range(30):
+        b, _ = ref.predict(ref_obs)
+        want = np.clip(1.4 * np.asarray(b, np.float64), -1, 1).astype(np.float32)
+        faster += bool(np.any(np.abs(want) > np.abs(b)))
+        obs, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        np.testing.assert_array_equal(info["env_action"], want)
+        got, _ = agent.predict(agent_obs, episode_start=np.array([t == 0]))
+        np.testing.assert_array_equal(got, want)
+        ref_obs, *_ = ref_env.step(want)
+        agent_obs, *_ = agent_env.step(got)
+        if term or trunc:
+            break
+    assert faster > 0
+    for bad in (-0.5, float("nan"), "fast"):
+        with pytest.raises(ValueError, match="base_speed"):
+            TrainConfig().updated({"base_speed": bad})
+    with pytest.raises(ValueError, match="base_speed needs residual"):
+        TrainConfig().updated({"residual": False, "base_speed": 1.2})
+    with pytest.raises(ValueError, match="base_speed and base_brake"):
+        TrainConfig().updated({"residual_mode": "speed", "base_speed": 1.2, "base_brake": (60.0, 20.0, 2.0)})
+
+
 class _Recorder(gym.Wrapper):
     """Records every action the inner env receives."""
 

@@ -87,7 +87,7 @@ def test_constant_speed_rule_and_discounted_returns():
         b, _ = ref.predict(obs)
         np.testing.assert_allclose(a, np.clip(0.7 * np.asarray(b, np.float64), -1, 1).astype(np.float32))
         obs, *_ = env.step(a)
-    for bad in (-0.1, 1.3, float("nan")):
+    for bad in (-0.1, float("inf"), float("nan"), "1"):
         with pytest.raises(ValueError, match="factor"):
             ConstantSpeed(base, bad)
     assert _discounted([1.0, 2.0, 4.0], 0.5) == pytest.approx(1.0 + 1.0 + 1.0)
@@ -190,6 +190,16 @@ def test_every_run_config_of_the_readme_loads():
     assert len(files) >= 2
     for path in files:
         R.configure([path])
+
+
+def test_the_leaderboards_residual_agent_config_is_run_9_seed_0():
+    """configs/agents/run9_residual_seed0.json (the training command of the leaderboard's residual
+    agent) is exactly the configuration run 9 trains for its residual agent of seed 0."""
+    from door_gym_lab.train_residual import TrainConfig
+    from experiments.residual_rl import run as R
+
+    cfg, exp = R.configure([R.HERE / "configs" / "run9_episode_speed.json"])
+    assert TrainConfig.load(R.HERE / "configs" / "agents" / "run9_residual_seed0.json") == R.agent_configs(cfg, exp, 0)["residual"]
 
 
 def test_hard_baseline_measures_the_base_policy_per_env_id():

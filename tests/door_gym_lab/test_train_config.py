@@ -34,7 +34,8 @@ def test_the_sections_hold_todays_defaults_once():
     assert (cfg.algorithm.algo, cfg.algorithm.batch_size, cfg.algorithm.train_freq) == ("sac", 256, 1)
     assert (cfg.run.steps, cfg.run.eval_freq, cfg.run.seed) == (100_000, 10_000, 0)
     n_fields = sum(len(dataclasses.fields(c)) for c in (EnvSection, AlgorithmSection, RunSection))
-    assert n_fields == len(OLD_FLAT) == 51  # every field of the flat config, in exactly one section
+    # every field of the flat config in exactly one section, plus env.base_speed (added after the sections)
+    assert n_fields == len(OLD_FLAT) + 1 == 52
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.run.steps = 5
     res, scratch = resolve_config({"env": {"residual": True}}), resolve_config({"env": {"residual": False}})
