@@ -79,7 +79,8 @@ class EnvSection:
                                "action is then the braked pipeline; () off")
     base_speed: float = _f(1.0, "a constant speed factor k >= 0 on the base policy (door_gym_lab.train_residual."
                                 "speed_rules.ConstantSpeed): the residual's zero action is then the base policy x k "
-                                "(e.g. the best constant rule of a grid search); 1: the base policy itself")
+                                "(e.g. the best constant rule of a grid search); with base_brake, k times the braked "
+                                "base policy; 1: the base policy itself")
     residual_penalty: float = _f(0.0, "reward - residual_penalty * mean(agent_action^2) (residual runs only)")
     peak_force_penalty: float = _f(0.0, "reward shaping (both agents): - w per new peak force above half the env's "
                                         "limit, w in total at the limit (door_gym.wrappers.PeakForcePenalty; 0: off)")
@@ -118,8 +119,6 @@ class EnvSection:
         _check_number(p, self, "base_speed", positive=False)
         if self.base_speed != 1.0 and not self.residual:
             raise ValueError(f"{p}.base_speed needs residual=True (it scales the residual's base policy)")
-        if self.base_speed != 1.0 and self.base_brake:
-            raise ValueError(f"{p}.base_speed and base_brake are two base rules: set one of them")
 
     def _checked_brake(self) -> tuple:
         if not self.base_brake:

@@ -33,8 +33,8 @@ def wrap_env(env: gym.Env, cfg: TrainConfig) -> gym.Env:
 def make_base_policy(cfg: TrainConfig, env: gym.Env | None = None):
     """The base policy bound to the task (its control period and force limit): to ``env``, or to a
     throw-away instance of ``cfg.env.env_id`` when none is given (e.g. for a loaded agent); inside
-    the hand-written force brake of ``cfg.env.base_brake`` or times the constant speed factor
-    ``cfg.env.base_speed`` when one is set."""
+    the hand-written force brake of ``cfg.env.base_brake`` and times the constant speed factor
+    ``cfg.env.base_speed`` where they are set (``ConstantSpeed(ForceBrake(base))`` with both)."""
     from policies.classical import ClassicalPolicy
 
     e = cfg.env
@@ -49,11 +49,11 @@ def make_base_policy(cfg: TrainConfig, env: gym.Env | None = None):
     if e.base_brake:
         from door_gym_lab.train_residual.speed_rules import ForceBrake
 
-        return ForceBrake(base, *e.base_brake)
+        base = ForceBrake(base, *e.base_brake)
     if e.base_speed != 1.0:
         from door_gym_lab.train_residual.speed_rules import ConstantSpeed
 
-        return ConstantSpeed(base, e.base_speed)
+        base = ConstantSpeed(base, e.base_speed)
     return base
 
 

@@ -39,3 +39,31 @@ class ConstantSpeedClassical:
 
 def constant_speed(factor: float = 1.0, controller: str = "c2") -> ConstantSpeedClassical:
     return ConstantSpeedClassical(factor, controller)
+
+
+#: Factory of the braked rules (``factory_kwargs={"factor": k, "f_stop": N, "width": N, "lead": x}``).
+BRAKED_SPEED_FACTORY = "experiments.residual_timed.rules:braked_speed"
+
+
+class BrakedSpeedClassical(ConstantSpeedClassical):
+    """The classical default (c2) inside the hand-written force brake
+    (``door_gym_lab.train_residual.speed_rules.ForceBrake``: k_b = clip((f_stop - F_pred) / width, 0, 1)
+    from the measured wrist force), times a constant factor: the env gets clip(factor x k_b x action)."""
+
+    def __init__(self, factor: float, f_stop: float, width: float, lead: float = 0.0, controller: str = "c2") -> None:
+        from door_gym_lab.train_residual.speed_rules import ForceBrake
+
+        super().__init__(factor, controller)
+        ForceBrake.parse_rule((f_stop, width, lead))  # the value checks
+        self.brake = (float(f_stop), float(width), float(lead))
+
+    def wrap_env(self, env):
+        from door_gym_lab.train_residual.speed_rules import ForceBrake
+        from policies.classical import ClassicalPolicy
+
+        self.rule = ConstantSpeed(ForceBrake(ClassicalPolicy.for_env(env, controller=self.controller), *self.brake), self.factor)
+        return env
+
+
+def braked_speed(factor: float, f_stop: float, width: float, lead: float = 0.0) -> BrakedSpeedClassical:
+    return BrakedSpeedClassical(factor, f_stop, width, lead)

@@ -105,7 +105,7 @@ def train_all(jobs: list[dict[str, Any]], workers: int) -> list[dict[str, Any]]:
             r = f.result()
             best = max(r["eval"], key=lambda e: (e["success_rate"], e["mean_reward"]))
             print(f"seed {r['seed']}: trained ({'reused, ' if r['reused'] else ''}{r['train_wall_s'] / 60:.1f} min); "
-                  f"validation {r['eval'][0]['success_rate']:.2f} at the start (k*) -> best {best['success_rate']:.2f} "
+                  f"validation {r['eval'][0]['success_rate']:.2f} at the start (the zero residual) -> best {best['success_rate']:.2f} "
                   f"at {best['timesteps']:.0f} decisions", flush=True)
             done.append(r)
     return sorted(done, key=lambda r: r["seed"])
@@ -133,13 +133,16 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results/residual_timed")
     p.add_argument("--reuse", action="store_true", help="reuse finished training runs and score cards under --out")
     p.add_argument("--results", default=str(HERE / "results"), help="where the JSON and the plot go")
-    p.add_argument("--doc", default=str(HERE / "README.md"), help="the markdown file whose block <SUITE> is written")
+    p.add_argument("--doc", default=str(HERE / "README.md"), help="the markdown file whose block <NAME> is written")
+    p.add_argument("--name", default=None, help="name of this variant: its --out subfolder, results files and README "
+                                                 "block (default: the suite's name)")
     a = p.parse_args(argv)
     t0 = time.time()
     suite = get_suite(a.suite)
     k_best = best_constant(a.suite)
     seeds = [int(s) for s in a.seeds.split(",") if s]
-    out = Path(a.out) / a.suite
+    name = a.name or a.suite
+    out = Path(a.out) / name
     from door_gym_lab.train_residual.config import configure
 
     cfgs = {sd: configure((), a.set, base=training_config(a.suite, sd, k_best, Path(a.config))) for sd in seeds}
@@ -149,22 +152,48 @@ def main(argv=None) -> int:
     print(f"training done ({(time.time() - t0) / 60:.1f} min); scoring on suite {a.suite}", flush=True)
     cards = {"k=1": _card(constant_spec(1.0), a.suite, a.episodes, a.workers, out / "cards" / "constant_1", a.reuse),
              f"k*={k_best:g}": _card(constant_spec(k_best), a.suite, a.episodes, a.workers, out / "cards" / "constant_best", a.reuse)}
+    prior = prior_spec(cfgs[seeds[0]])
+    if prior is not None:  # the agents' zero action is another rule than k*: score it too
+        cards["zero residual (the base rule)"] = _card(prior, a.suite, a.episodes, a.workers, out / "cards" / "base_rule", a.reuse)
     for r in runs:
         cards[f"residual seed {r['seed']}"] = _card(str(Path(r["out"]) / "best_model.zip"), a.suite, a.episodes, a.workers,
                                                     out / "cards" / f"residual_seed{r['seed']}", a.reuse and r["reused"])
-    for name, c in cards.items():
-        print(f"  {name:18s} {c['overall']['successes']}/{c['overall']['episodes']}", flush=True)
+    for label, c in cards.items():
+        print(f"  {label:18s} {c['overall']['successes']}/{c['overall']['episodes']}", flush=True)
     profile = speed_profile(runs[0]["out"], k_best, cfgs[seeds[0]])
-    result = summarize(a, suite, k_best, runs, cards, cfgs[seeds[0]], (time.time() - t0) / 60)
+    result = summarize(a, suite, k_best, runs, cards, cfgs[seeds[0]], (time.time() - t0) / 60, name)
     result["speed_profile"] = {"seed": runs[0]["seed"], "episodes": profile}
     res = Path(a.results)
     res.mkdir(parents=True, exist_ok=True)
-    (res / f"{a.suite}.json").write_text(json.dumps(result, indent=1))
-    plot_curves(runs, k_best, res / f"{a.suite}_learning_curves.png", a.suite)
-    plot_speed_profile(profile, k_best, res / f"{a.suite}_speed_profile.png", a.suite, runs[0]["seed"])
-    write_doc(Path(a.doc), report(result), a.suite.upper())
+    (res / f"{name}.json").write_text(json.dumps(result, indent=1))
+    plot_curves(runs, k_best, res / f"{name}_learning_curves.png", name)
+    plot_speed_profile(profile, k_best, res / f"{name}_speed_profile.png", name, runs[0]["seed"])
+    write_doc(Path(a.doc), report(result), name.upper())
     print(report(result))
     return 0
+
+
+def prior_spec(cfg: TrainConfig):
+    """The runner spec of the agents' zero action when it is not the constant k* rule (a braked
+    base), else None."""
+    from experiments.residual_timed.rules import BRAKED_SPEED_FACTORY
+    from door_gym_lab.specs import PolicySpec
+
+    e = cfg.env
+    if not e.base_brake:
+        return None
+    f, w, lead = (list(e.base_brake) + [0.0])[:3]
+    return PolicySpec(kind="factory", label="base_rule", controller=None, factory=BRAKED_SPEED_FACTORY,
+                      factory_kwargs=json.dumps({"factor": e.base_speed, "f_stop": f, "width": w, "lead": lead}))
+
+
+def base_rule_text(cfg_dict: dict) -> str:
+    e = cfg_dict["env"]
+    if e["base_brake"]:
+        f, w, lead = (list(e["base_brake"]) + [0.0])[:3]
+        return (f"the classical default inside the force brake (f_stop {f:g} N, width {w:g} N, lead {lead:g}; "
+                f"`env.base_brake`) x {e['base_speed']:g} (`env.base_speed`)")
+    return f"the classical default x {e['base_speed']:g} (`env.base_speed`)"
 
 
 def _pooled(comparisons: list) -> tuple[int, int, float]:
@@ -174,7 +203,7 @@ def _pooled(comparisons: list) -> tuple[int, int, float]:
     return w, l, sign_test_p(w, l)
 
 
-def summarize(a, suite, k_best, runs, cards, cfg, minutes) -> dict[str, Any]:
+def summarize(a, suite, k_best, runs, cards, cfg, minutes, name) -> dict[str, Any]:
     from door_gym_lab.bench.run import code_version
 
     const, base = cards[f"k*={k_best:g}"], cards["k=1"]
@@ -182,15 +211,20 @@ def summarize(a, suite, k_best, runs, cards, cfg, minutes) -> dict[str, Any]:
     vs_const = [compare_scorecards(c, const) for _, c in agents]
     vs_base = [compare_scorecards(c, base) for _, c in agents]
     const_vs_base = compare_scorecards(const, base)
-    cmd = f"python -m experiments.residual_timed.run --suite {a.suite} --seeds {a.seeds}" + "".join(f" --set {s}" for s in a.set)
+    prior = cards.get("zero residual (the base rule)")
+    vs_prior = [compare_scorecards(c, prior) for _, c in agents] if prior is not None else []
+    prior_vs_const = compare_scorecards(prior, const).to_dict() if prior is not None else None
+    cmd = (f"python -m experiments.residual_timed.run --suite {a.suite} --seeds {a.seeds}" + ("" if a.name is None else f" --name {a.name}")
+           + "".join(f" --set {s}" for s in a.set))
     return {
-        "command": cmd, "code": code_version(), "minutes": round(minutes, 1), "suite": suite.name,
+        "command": cmd, "code": code_version(), "minutes": round(minutes, 1), "suite": suite.name, "name": name,
         "test_episodes": const["overall"]["episodes"], "k_best": k_best,
         "training": {"config": cfg.to_dict(), "runs": [{k: r[k] for k in ("seed", "reused", "train_wall_s", "eval")} for r in runs]},
         "cards": {name: {"overall": c["overall"], "per_id": {i: {k: v for k, v in x.items()} for i, x in c["per_id"].items()}}
                   for name, c in cards.items()},
         "vs_constant": [c.to_dict() for c in vs_const], "vs_base": [c.to_dict() for c in vs_base],
-        "constant_vs_base": const_vs_base.to_dict(),
+        "constant_vs_base": const_vs_base.to_dict(), "vs_base_rule": [c.to_dict() for c in vs_prior],
+        "base_rule_vs_constant": prior_vs_const,
         "pooled_vs_constant": dict(zip(("wins", "losses", "p_value"), _pooled(vs_const))),
         "pooled_vs_base": dict(zip(("wins", "losses", "p_value"), _pooled(vs_base))),
     }
@@ -211,9 +245,9 @@ def report(r: dict[str, Any]) -> str:
              f"episodes (`door_gym_lab.bench.suites`, disjoint from every tuning, training and validation seed), "
              f"the same for every policy.", "",
              f"Best constant speed factor on the tuning seeds: **k\\* = {k:g}** (`results/constant_grid.md`). "
-             f"Residual agents: PPO, the speed residual (`env.residual_mode=speed`) on the classical default x k\\* "
-             f"(`env.base_speed`), one decision per {e['decision_steps']} control steps, speed factor "
-             f"k\\* x [{lo:g}, {hi:g}] (zero action = k\\*), {ru['steps']} decisions of training "
+             f"Residual agents: PPO, the speed residual (`env.residual_mode=speed`) on {base_rule_text(t)}, one decision "
+             f"per {e['decision_steps']} control steps, the base rule's action x [{lo:g}, {hi:g}] (zero action = the base "
+             f"rule), {ru['steps']} decisions of training "
              f"(up to {ru['steps'] * e['decision_steps']} env steps), lr {al['learning_rate']:g}, gamma {al['gamma']:g}, "
              f"{al['n_steps']} decisions per rollout, MLP {','.join(map(str, al['net_arch']))}; timeout penalty "
              f"{e['timeout_penalty']:g}; validation on {ru['eval_episodes']} seeds from {ru['eval_seed']} every "
@@ -233,6 +267,12 @@ def report(r: dict[str, Any]) -> str:
     for c, seed_run in zip(r["vs_constant"], r["training"]["runs"]):
         o = c["overall"]
         lines.append(f"| residual seed {seed_run['seed']} vs k\\* | +{o['wins']} / -{o['losses']} | {o['p_value']:.2g} |")
+    if r.get("base_rule_vs_constant"):
+        o = r["base_rule_vs_constant"]["overall"]
+        lines.append(f"| zero residual (the base rule) vs k\\* | +{o['wins']} / -{o['losses']} | {o['p_value']:.2g} |")
+        for c, seed_run in zip(r["vs_base_rule"], r["training"]["runs"]):
+            o = c["overall"]
+            lines.append(f"| residual seed {seed_run['seed']} vs its zero residual | +{o['wins']} / -{o['losses']} | {o['p_value']:.2g} |")
     pc, pb = r["pooled_vs_constant"], r["pooled_vs_base"]
     lines.append(f"| residual, pooled over seeds, vs k\\* | +{pc['wins']} / -{pc['losses']} | {pc['p_value']:.2g} |")
     lines.append(f"| residual, pooled over seeds, vs k = 1 | +{pb['wins']} / -{pb['losses']} | {pb['p_value']:.2g} |")
@@ -243,12 +283,12 @@ def report(r: dict[str, Any]) -> str:
               + " test episodes):", "", "| id | " + " | ".join(r["cards"]) + " |", "|---|" + "---|" * len(r["cards"])]
     for i in r["cards"]["k=1"]["per_id"]:
         lines.append(f"| {i.split('/')[-1]} | " + " | ".join(str(c["per_id"][i]["successes"]) for c in r["cards"].values()) + " |")
-    lines += ["", f"Validation success during training ({ru['eval_episodes']} seeds from {ru['eval_seed']}; the first point is k\\* itself): "
+    lines += ["", f"Validation success during training ({ru['eval_episodes']} seeds from {ru['eval_seed']}; the first point is the zero residual, the base rule): "
               + "; ".join(f"seed {x['seed']}: " + ", ".join(f"{e['success_rate']:.2f}" for e in x["eval"]) for x in r["training"]["runs"]),
-              "", f"Learning curves: `results/{r['suite']}_learning_curves.png`.", "",
+              "", f"Learning curves: `results/{r['name']}_learning_curves.png`.", "",
               f"What the agent of seed {r['speed_profile']['seed']} does on {len(r['speed_profile']['episodes'])} validation "
               "episodes (its training task; the speed factor applied at every control step, k\\* x its own; "
-              f"`results/{r['suite']}_speed_profile.png`):", "",
+              f"`results/{r['name']}_speed_profile.png`):", "",
               "| family | episodes | opened | mean factor | 5-95 % | mean in the first / second half of the episode |",
               "|---|---|---|---|---|---|", *_profile_rows(r["speed_profile"]["episodes"])]
     return "\n".join(lines)

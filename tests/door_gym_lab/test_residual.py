@@ -487,8 +487,11 @@ def test_base_speed_is_the_zero_residual_of_the_speed_mode_and_binds_to_the_scor
             TrainConfig().updated({"base_speed": bad})
     with pytest.raises(ValueError, match="base_speed needs residual"):
         TrainConfig().updated({"residual": False, "base_speed": 1.2})
-    with pytest.raises(ValueError, match="base_speed and base_brake"):
-        TrainConfig().updated({"residual_mode": "speed", "base_speed": 1.2, "base_brake": (60.0, 20.0, 2.0)})
+    from door_gym_lab.train_residual.speed_rules import ForceBrake
+
+    both = make_base_policy(TrainConfig().updated({"env_id": ENV_ID, "residual_mode": "speed", "base_speed": 1.8,
+                                                   "base_brake": (60.0, 30.0, 2.0)}), ref_env)
+    assert isinstance(both, ConstantSpeed) and both.factor == 1.8 and isinstance(both.base_policy, ForceBrake)
 
 
 class _Recorder(gym.Wrapper):
