@@ -281,8 +281,14 @@ def report(r: dict[str, Any]) -> str:
     lines.append(f"| residual, pooled over seeds, vs k\\* | +{pc['wins']} / -{pc['losses']} | {pc['p_value']:.2g} |")
     lines.append(f"| residual, pooled over seeds, vs k = 1 | +{pb['wins']} / -{pb['losses']} | {pb['p_value']:.2g} |")
     met = all(c["overall"]["wins"] > c["overall"]["losses"] and c["overall"]["p_value"] < 0.05 for c in r["vs_constant"])
-    lines += ["", ("**Target met**" if met else "**Target missed**") + ": the target is every agent better than the best "
-              "constant rule with p < 0.05 (the pooled test shares the test episodes across seeds and overstates the evidence).",
+    verdict = ("**Target met**" if met else "**Target missed**") + (": the target is every agent better than the best "
+               "constant rule with p < 0.05 (the pooled test shares the test episodes across seeds and overstates the evidence).")
+    if r.get("vs_base_rule"):
+        learned = all(c["overall"]["wins"] > c["overall"]["losses"] and c["overall"]["p_value"] < 0.05 for c in r["vs_base_rule"])
+        verdict += (" Against their own zero residual (the hand-written base rule) "
+                    + ("every agent is better with p < 0.05 as well." if learned else
+                       "no agent is better with p < 0.05: the gain over k\\* is the base rule's, not learned."))
+    lines += ["", verdict,
               "", "Per id (successes of " + str(r["cards"]["k=1"]["per_id"][next(iter(r["cards"]["k=1"]["per_id"]))]["episodes"])
               + " test episodes):", "", "| id | " + " | ".join(r["cards"]) + " |", "|---|" + "---|" * len(r["cards"])]
     for i in r["cards"]["k=1"]["per_id"]:
