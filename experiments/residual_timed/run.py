@@ -166,7 +166,7 @@ def main(argv=None) -> int:
     res = Path(a.results)
     res.mkdir(parents=True, exist_ok=True)
     (res / f"{name}.json").write_text(json.dumps(result, indent=1))
-    plot_curves(runs, k_best, res / f"{name}_learning_curves.png", name)
+    plot_curves(runs, k_best, res / f"{name}_learning_curves.png", name, braked=bool(cfgs[seeds[0]].env.base_brake))
     plot_speed_profile(profile, k_best, res / f"{name}_speed_profile.png", name, runs[0]["seed"])
     write_doc(Path(a.doc), report(result), name.upper())
     print(report(result))
@@ -356,7 +356,7 @@ def plot_speed_profile(profile, k_best: float, path: Path, suite: str, seed: int
     plt.close(fig)
 
 
-def plot_curves(runs, k_best: float, path: Path, suite: str) -> None:
+def plot_curves(runs, k_best: float, path: Path, suite: str, braked: bool = False) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -366,9 +366,10 @@ def plot_curves(runs, k_best: float, path: Path, suite: str) -> None:
     for r in runs:
         ax.plot([e["timesteps"] for e in r["eval"]], [e["success_rate"] for e in r["eval"]], "-o", ms=3,
                 label=f"residual PPO seed {r['seed']}")
-    ax.axhline(runs[0]["eval"][0]["success_rate"], color="k", ls=":", label=f"k* = {k_best:g} (zero residual)")
-    ax.set(xlabel="agent decisions", ylabel="validation success (30 seeds)", ylim=(0, 1.02),
-           title=f"{suite}: speed residual around the best constant factor")
+    zero = "the braked base rule (zero residual)" if braked else f"k* = {k_best:g} (zero residual)"
+    ax.axhline(runs[0]["eval"][0]["success_rate"], color="k", ls=":", label=zero)
+    ax.set(xlabel="agent decisions", ylabel="validation success rate", ylim=(0, 1.02),
+           title=f"{suite}: speed residual around " + ("the braked rule" if braked else "the best constant factor"))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
