@@ -52,7 +52,8 @@ def run_bench(policy: "str | PolicySpec", suite: str, episodes: int | None = Non
               backend: str = "process", address: str | None = None, progress: bool = True) -> dict[str, Any]:
     """The score card of ``policy`` on ``suite`` (its first ``episodes`` per id). ``policy`` is a
     ``--policy`` SPEC, or a :class:`door_gym_lab.specs.PolicySpec` (e.g. a factory with keyword
-    arguments, which no SPEC string carries; the card names it ``factory(kwargs)``)."""
+    arguments, which no SPEC string carries; the card's ``policy.spec`` is the factory followed by the
+    JSON of its keyword arguments)."""
     s = get_suite(suite)
     if isinstance(policy, PolicySpec):
         spec, policy_kwargs = policy, {}

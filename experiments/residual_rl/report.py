@@ -114,14 +114,14 @@ def paired_counts(runs: list[dict[str, Any]], reference: dict[str, Any]) -> tupl
     """Per run (episodes the run wins and ``reference`` loses, the reverse) on the same test
     episodes, and the two-sided sign-test p-value of the pooled counts (the runs share the test
     episodes, so pooling overstates the evidence somewhat; 1.0 without discordant episodes)."""
-    from scipy.stats import binomtest
+    from door_gym_lab.bench.compare import sign_test_p
 
     counts = []
     for sm in runs:
         pairs = list(zip(sm["successes"], reference["successes"]))
-        counts.append((sum(x and not y for x, y in pairs), sum(y and not x for x, y in pairs)))
+        counts.append((sum(bool(x and not y) for x, y in pairs), sum(bool(y and not x) for x, y in pairs)))
     g, l = sum(c[0] for c in counts), sum(c[1] for c in counts)
-    return counts, (1.0 if g + l == 0 else float(binomtest(g, g + l, 0.5).pvalue))
+    return counts, sign_test_p(g, l)
 
 
 def fmt_rate(s: dict[str, Any]) -> str:

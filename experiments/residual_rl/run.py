@@ -192,7 +192,7 @@ class _BasePolicyAgent:
         return self.policy.predict(obs, state, episode_start, deterministic)
 
 
-def _finished_run(out: Path, cfg: TrainConfig | dict[str, Any]) -> bool:
+def finished_run(out: Path, cfg: TrainConfig | dict[str, Any]) -> bool:
     """Whether ``out`` holds a finished training run (``train_time.json``, both models) of exactly
     ``cfg`` (the saved, resolved configuration equals this one's)."""
     try:
@@ -217,7 +217,7 @@ def _train_and_test(job: dict[str, Any]) -> dict[str, Any]:
     th.set_num_threads(1)
     out = Path(job["out"])
     cfg = TrainConfig.from_dict(job["cfg"])
-    reused = job.get("reuse", False) and _finished_run(out, cfg)
+    reused = job.get("reuse", False) and finished_run(out, cfg)
     if reused:  # trained before by the same configuration (deterministic): test it again
         with open(out / "train_time.json") as fh:
             train_s = float(json.load(fh)["wall_s"])

@@ -1,26 +1,40 @@
-"""Fixed speed rules as runner policies (``PolicySpec(kind="factory")``), bound to the scored env."""
+"""Fixed speed rules as runner policies (``PolicySpec(kind="factory")``), bound to the scored env.
+
+A rule is the residual's base policy of a training configuration with ``env.base_speed`` (and
+``env.base_brake``) set, built by the same ``door_gym_lab.train_residual.make_base_policy``: so
+the rule scored here is exactly the zero action of an agent trained on it.
+"""
 
 from __future__ import annotations
 
-from door_gym_lab.train_residual.speed_rules import ConstantSpeed
-
 #: Factory of the constant rules for ``door_gym_lab.specs.PolicySpec`` (``factory_kwargs={"factor": k}``).
 CONSTANT_SPEED_FACTORY = "experiments.residual_timed.rules:constant_speed"
+#: Factory of the braked rules (``factory_kwargs={"factor": k, "f_stop": N, "width": N, "lead": x}``).
+BRAKED_SPEED_FACTORY = "experiments.residual_timed.rules:braked_speed"
 
 
-class ConstantSpeedClassical:
-    """The classical default (controller c2) x a constant speed factor, its base policy bound to
-    each episode's env (``wrap_env``): ``door_gym_lab.train_residual.speed_rules.ConstantSpeed``."""
+class SpeedRuleClassical:
+    """The classical default (controller c2) times a constant speed factor
+    (``speed_rules.ConstantSpeed``), inside the hand-written force brake (``speed_rules.ForceBrake``:
+    k_b = clip((f_stop - F_pred) / width, 0, 1) of the measured wrist force) when ``brake`` is given:
+    the env gets clip(factor x k_b x action). Its base policy is bound to each episode's env (``wrap_env``)."""
 
-    def __init__(self, factor: float, controller: str = "c2") -> None:
-        ConstantSpeed(None, factor)  # the value check
-        self.factor, self.controller = float(factor), controller
+    def __init__(self, factor: float, brake: tuple = (), controller: str = "c2") -> None:
+        from door_gym_lab.train_residual.config import TrainConfig
+
+        # the values checked by the training configuration's own rules (ValueError naming the field)
+        self.config = TrainConfig().updated({"env.base_speed": factor, "env.base_brake": tuple(brake),
+                                             "env.base_controller": controller})
+        self.factor, self.brake = self.config.env.base_speed, self.config.env.base_brake
         self.rule = None
 
     def wrap_env(self, env):
-        from policies.classical import ClassicalPolicy
+        from door_gym_lab.train_residual.envs import make_base_policy
+        from door_gym_lab.train_residual.speed_rules import ConstantSpeed
 
-        self.rule = ConstantSpeed(ClassicalPolicy.for_env(env, controller=self.controller), self.factor)
+        rule = make_base_policy(self.config, env)
+        # k = 1 without a brake is the classical policy itself: keep the ConstantSpeed layer (clip(1 x a)) for one code path
+        self.rule = rule if isinstance(rule, ConstantSpeed) else ConstantSpeed(rule, self.factor)
         return env
 
     def reset(self) -> None:
@@ -37,33 +51,9 @@ class ConstantSpeedClassical:
         return self.rule.predict(obs, state, episode_start, deterministic)
 
 
-def constant_speed(factor: float = 1.0, controller: str = "c2") -> ConstantSpeedClassical:
-    return ConstantSpeedClassical(factor, controller)
+def constant_speed(factor: float = 1.0, controller: str = "c2") -> SpeedRuleClassical:
+    return SpeedRuleClassical(factor, (), controller)
 
 
-#: Factory of the braked rules (``factory_kwargs={"factor": k, "f_stop": N, "width": N, "lead": x}``).
-BRAKED_SPEED_FACTORY = "experiments.residual_timed.rules:braked_speed"
-
-
-class BrakedSpeedClassical(ConstantSpeedClassical):
-    """The classical default (c2) inside the hand-written force brake
-    (``door_gym_lab.train_residual.speed_rules.ForceBrake``: k_b = clip((f_stop - F_pred) / width, 0, 1)
-    from the measured wrist force), times a constant factor: the env gets clip(factor x k_b x action)."""
-
-    def __init__(self, factor: float, f_stop: float, width: float, lead: float = 0.0, controller: str = "c2") -> None:
-        from door_gym_lab.train_residual.speed_rules import ForceBrake
-
-        super().__init__(factor, controller)
-        ForceBrake.parse_rule((f_stop, width, lead))  # the value checks
-        self.brake = (float(f_stop), float(width), float(lead))
-
-    def wrap_env(self, env):
-        from door_gym_lab.train_residual.speed_rules import ForceBrake
-        from policies.classical import ClassicalPolicy
-
-        self.rule = ConstantSpeed(ForceBrake(ClassicalPolicy.for_env(env, controller=self.controller), *self.brake), self.factor)
-        return env
-
-
-def braked_speed(factor: float, f_stop: float, width: float, lead: float = 0.0) -> BrakedSpeedClassical:
-    return BrakedSpeedClassical(factor, f_stop, width, lead)
+def braked_speed(factor: float, f_stop: float, width: float, lead: float = 0.0) -> SpeedRuleClassical:
+    return SpeedRuleClassical(factor, (f_stop, width, lead))

@@ -42,6 +42,7 @@ from door_gym_lab.bench.scorecard import load_scorecard, save_scorecard
 from door_gym_lab.bench.suites import get_suite
 from door_gym_lab.train_residual.config import TrainConfig, resolve_config
 from experiments.residual_rl.report import write_doc
+from experiments.residual_rl.run import finished_run
 from experiments.residual_timed.constant_grid import constant_spec
 from experiments.residual_timed.env import TIMED_ANY_MAKE_ID
 
@@ -68,15 +69,6 @@ def training_config(suite: str, seed: int, k_best: float, config_path: Path) -> 
                         "run.progress": False, "run.threads": 1})
 
 
-def _same_run(out: Path, cfg: TrainConfig) -> bool:
-    try:
-        saved = resolve_config(json.loads((out / "config.json").read_text())).to_dict()
-        done = (out / "train_time.json").exists() and (out / "best_model.zip").exists()
-        return done and json.loads(json.dumps(saved, default=str)) == json.loads(json.dumps(resolve_config(cfg).to_dict(), default=str))
-    except (OSError, ValueError, KeyError):
-        return False
-
-
 def _train(job: dict[str, Any]) -> dict[str, Any]:
     """One training run (a process-pool job); reused when the same configuration finished before."""
     import torch as th
@@ -85,7 +77,7 @@ def _train(job: dict[str, Any]) -> dict[str, Any]:
 
     th.set_num_threads(1)
     out, cfg = Path(job["out"]), TrainConfig.from_dict(job["cfg"])
-    reused = job["reuse"] and _same_run(out, cfg)
+    reused = job["reuse"] and finished_run(out, cfg)
     if not reused:
         train(cfg, out)
     with open(out / "eval.csv") as fh:

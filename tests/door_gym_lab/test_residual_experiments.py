@@ -40,7 +40,7 @@ def test_experiment_reuses_a_run_saved_before_a_config_field_was_added(tmp_path)
     field existed (its default keeps the old behaviour), or in the flat layout of before the sections,
     still matches; a real difference does not."""
 
-    from experiments.residual_rl.run import _finished_run
+    from experiments.residual_rl.run import finished_run
     from door_gym_lab.train_residual import resolve_config
 
     cfg = {"env_id": ENV_ID, "algo": "td3", "residual_mode": "speed", "scale": 1.0, "seed": 2}
@@ -49,12 +49,12 @@ def test_experiment_reuses_a_run_saved_before_a_config_field_was_added(tmp_path)
     (tmp_path / "config.json").write_text(json.dumps(flat))
     for name in ("train_time.json", "model.zip", "best_model.zip"):
         (tmp_path / name).write_text("{}")
-    assert _finished_run(tmp_path, cfg)
-    assert _finished_run(tmp_path, resolve_config(cfg))
-    assert not _finished_run(tmp_path, {**cfg, "seed": 3})
-    assert not _finished_run(tmp_path, {**cfg, "base_brake": (60.0, 20.0, 2.0)})
+    assert finished_run(tmp_path, cfg)
+    assert finished_run(tmp_path, resolve_config(cfg))
+    assert not finished_run(tmp_path, {**cfg, "seed": 3})
+    assert not finished_run(tmp_path, {**cfg, "base_brake": (60.0, 20.0, 2.0)})
     (tmp_path / "best_model.zip").unlink()
-    assert not _finished_run(tmp_path, cfg)
+    assert not finished_run(tmp_path, cfg)
 
 
 def test_paired_counts_and_sign_test_of_the_experiment_report():
