@@ -20,7 +20,6 @@ import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 
 from door_gym_lab.bench.suites import get_suite
 from door_gym_lab.pool import run_tasks

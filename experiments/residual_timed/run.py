@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -40,7 +39,7 @@ from door_gym_lab.bench.compare import compare_scorecards
 from door_gym_lab.bench.run import run_bench
 from door_gym_lab.bench.scorecard import load_scorecard, save_scorecard
 from door_gym_lab.bench.suites import get_suite
-from door_gym_lab.train_residual.config import TrainConfig, resolve_config
+from door_gym_lab.train_residual.config import TrainConfig
 from experiments.residual_rl.report import write_doc
 from experiments.residual_rl.run import finished_run
 from experiments.residual_timed.constant_grid import constant_spec
