@@ -21,6 +21,7 @@ from door_gym.model.mechanisms import (
     nominal_params, opening_fraction, sample_params, sample_turn_handle, true_direction_world, turn_handle_indices,
 )
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
+from door_gym.model.compile_into import ModelCache
 from door_gym.model.scene import SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import perception_sensors, perception_space
@@ -306,6 +307,8 @@ class DoorEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
+        #: one compiled model per scene structure, compiled into in place (``door_gym.model.compile_into``)
+        self._model_cache = ModelCache(_MAX_STRUCTURES)
         self._renderer = None
         self._viewer = None
         self._needs_reset = True
@@ -362,24 +365,30 @@ class DoorEnv(gym.Env):
                       if cfg.walls.enabled else None)
         self._mech_pose = (mech_pos, mech_yaw)
         self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
-                                                 walls=self.walls)
+                                                 walls=self.walls, cache=self._model_cache)
         self._reuse_or_make_data()
         return params
 
     def _reuse_or_make_data(self) -> None:
         """Indices and ``MjData`` for the new model. A model of the same structure as the last one
         (same sizes, names and body tree: the same family and handle, differently sized) reuses that
-        model's last ``MjData`` (up to ``_MAX_STRUCTURES`` structures are kept) (reset with ``mj_resetData``, which is what a new ``MjData`` starts from) and
-        the last indices; anything else builds them anew."""
+        model's last ``MjData`` (up to ``_MAX_STRUCTURES`` structures are kept) (reset with
+        ``mj_resetData``, which is what a new ``MjData`` starts from) and the last indices; anything
+        else builds them anew. The model cache returns the same model object for a structure, which
+        is found by identity first."""
         m = self.model
-        key = (_sizes_key(m), bytes(m.names), m.body_parentid.tobytes(), m.geom_bodyid.tobytes(),
-               self.mechanism.joint_name, self.mechanism.handle_site_name)
         cache = self.__dict__.setdefault("_structures", {})
-        hit = cache.get(key)
-        if hit is not None and (hit[0] is None or hit[0] == _model_sizes(m)):
-            if hit[0] is not None:  # every size compared once per structure; the key holds the rest
-                cache[key] = hit = (None,) + hit[1:]
-            _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
+        hit = cache.get(id(m))
+        if hit is None or hit[0] is not m:
+            key = (_sizes_key(m), bytes(m.names), m.body_parentid.tobytes(), m.geom_bodyid.tobytes(),
+                   self.mechanism.joint_name, self.mechanism.handle_site_name)
+            hit = cache.get(key)
+            if hit is not None and hit[1] != _model_sizes(m):  # every size compared once per model object
+                hit = None
+            if hit is not None:
+                cache[id(m)] = hit = (m,) + hit[1:]
+        if hit is not None:
+            _, _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
             mujoco.mj_resetData(m, data)
             self.data = data
             return
@@ -388,9 +397,10 @@ class DoorEnv(gym.Env):
         self.data = mujoco.MjData(m)
         self._sl = _Slices(self._idx.robot)
         self._act_adr = _as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
-        if len(cache) >= _MAX_STRUCTURES:
+        while len(cache) >= 2 * _MAX_STRUCTURES:  # a structural key and a model identity per structure
             cache.pop(next(iter(cache)))
-        cache[key] = (_model_sizes(m), self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
+        entry = (m, _model_sizes(m), self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
+        cache[key] = cache[id(m)] = entry
 
     def _place_robot(self, family: str, misalignment: float | None) -> None:
         """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""

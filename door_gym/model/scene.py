@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from door_gym.model.compile_into import ModelCache
 from door_gym.model.mechanisms import MechanismDescription, MechanismParams, add_mechanism
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV, RobotConfig, RobotIndices, add_robot, configure_options
 from door_gym.model.walls import WALL_BODY, WallLayout, add_walls
@@ -104,11 +105,16 @@ def build_scene(
     timestep: float = 0.002,
     impratio: float = 10.0,
     walls: WallLayout | None = None,
+    cache: ModelCache | None = None,
 ) -> tuple[mujoco.MjModel, MechanismDescription]:
     """Compile the scene. The robot's base starts at the world origin; the env places it.
     ``walls`` (root frame of the mechanism) are posed like the mechanism. The floor, light and
     robot part of the spec is built once per (robot config, timestep, impratio) and copied
-    (:func:`_robot_scene_spec`); the compiled model is the same as building it all anew."""
+    (:func:`_robot_scene_spec`); the compiled model is the same as building it all anew.
+
+    With ``cache`` (:class:`~door_gym.model.compile_into.ModelCache`) a scene of a structure
+    compiled before is compiled into that structure's model object, which is returned again
+    (the same values as a new model, bit for bit; its earlier values are gone)."""
     spec = _robot_scene_spec(robot_config, float(timestep), float(impratio)).copy()
     spec.modelname = f"door_gym_{mech_params.family}"
     mech = add_mechanism(spec, mech_params, np.asarray(mech_pos, dtype=float), float(mech_yaw))
@@ -118,4 +124,9 @@ def build_scene(
         name=WELD_NAME, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
         name1="hand", name2=mech.handle_body_name, active=False,
     )
-    return spec.compile(), mech
+    if cache is None:
+        return spec.compile(), mech
+    key = (robot_config, float(timestep), float(impratio), mech.family, mech.fixed_geom_names, mech.moving_geom_names,
+           mech.handle_joint_name, mech.bolt_joint_name,
+           None if walls is None else tuple(b.name for b in walls.boxes) + ("|",) + tuple(b.name for b in walls.visual))
+    return cache.compile(spec, key), mech

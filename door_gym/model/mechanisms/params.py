@@ -3,6 +3,7 @@ geometry included) and each family's nominal instance."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -155,8 +156,10 @@ class MechanismParams:
         return dataclasses.replace(self, **changes)
 
 
+@functools.lru_cache(maxsize=None)
 def nominal_params(family: str, mount: str | None = None) -> MechanismParams:
-    """Nominal (thesis) parameters of a family; ``mount`` ("floor"/"wall") where the family has both."""
+    """Nominal (thesis) parameters of a family; ``mount`` ("floor"/"wall") where the family has both.
+    Cached: every reset samples around them, and a ``MechanismParams`` is immutable."""
     if family not in FAMILIES:
         raise ValueError(f"family: unknown mechanism family {family!r}; expected one of {FAMILIES}")
     spec = FAMILY_SPECS[family]
