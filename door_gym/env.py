@@ -21,11 +21,11 @@ from door_gym.model.mechanisms import (
     nominal_params, opening_fraction, sample_params, sample_turn_handle, true_direction_world, turn_handle_indices,
 )
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
-from door_gym.model.compile_into import ModelCache
-from door_gym.model.scene import SceneIndices, build_scene
+from door_gym.model.scene import SceneCache, SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import perception_sensors, perception_space
-from door_gym.reset import PlacementError, arm_manipulability, cross3 as _cross, place_robot
+from door_gym.model.vec3 import cross3 as _cross
+from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
 #: Keys ``reset(options=...)`` accepts.
@@ -307,8 +307,8 @@ class DoorEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
-        #: one compiled model per scene structure, compiled into in place (``door_gym.model.compile_into``)
-        self._model_cache = ModelCache(_MAX_STRUCTURES)
+        #: each scene structure's spec and model, updated in place (``door_gym.model.scene.SceneCache``)
+        self._scene_cache = SceneCache(_MAX_STRUCTURES)
         self._renderer = None
         self._viewer = None
         self._needs_reset = True
@@ -365,7 +365,7 @@ class DoorEnv(gym.Env):
                       if cfg.walls.enabled else None)
         self._mech_pose = (mech_pos, mech_yaw)
         self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
-                                                 walls=self.walls, cache=self._model_cache)
+                                                 walls=self.walls, cache=self._scene_cache)
         self._reuse_or_make_data()
         return params
 

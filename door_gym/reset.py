@@ -26,6 +26,7 @@ from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import MechanismDescription
 from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START, PANDA_TCP_OFFSET
 from door_gym.model.scene import SceneIndices
+from door_gym.model.vec3 import cross3
 
 # IK seeds [rad]: the two wrist-rolled postures most grasp solutions lie near (measured over all
 # families), then the thesis's start pose; two random seeds per try follow.
@@ -50,11 +51,6 @@ class Placement:
     distance: float = float("nan")  # [m] handle to base centre along the mechanism's normal (the draw)
     lateral: float = float("nan")  # [m] the base's lateral offset (the draw)
     yaw_offset: float = float("nan")  # [rad] the base's yaw from facing the handle (the draw)
-
-
-def cross3(a, b) -> np.ndarray:
-    """3-vector cross product (np.cross costs ~20-30 us a call; used by the reset and the env's step)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _rot_y(angle: float) -> np.ndarray:

@@ -6,14 +6,16 @@ Ids used at every step are looked up here once (:class:`SceneIndices`).
 from __future__ import annotations
 
 import functools
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from door_gym.model.compile_into import ModelCache
+from door_gym.model.compile_into import compile_into
 from door_gym.model.mechanisms import MechanismDescription, MechanismParams, add_mechanism
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV, RobotConfig, RobotIndices, add_robot, configure_options
+from door_gym.model.spec_update import RecordingSpec, StructureChanged
 from door_gym.model.walls import WALL_BODY, WallLayout, add_walls
 
 WELD_NAME = "grasp_weld"
@@ -97,6 +99,20 @@ def _robot_scene_spec(robot_config: RobotConfig, timestep: float, impratio: floa
     return spec
 
 
+def _add_scene_parts(spec, mech_params: MechanismParams, mech_pos: np.ndarray, mech_yaw: float,
+                     walls: WallLayout | None) -> MechanismDescription:
+    """The mechanism, the walls and the (inactive) grasp weld, into ``spec`` (an ``MjSpec`` or a
+    :class:`~door_gym.model.spec_update.RecordingSpec` over one)."""
+    mech = add_mechanism(spec, mech_params, mech_pos, mech_yaw)
+    if walls is not None:
+        add_walls(spec, walls, mech_pos, mech_yaw)
+    spec.add_equality(
+        name=WELD_NAME, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+        name1="hand", name2=mech.handle_body_name, active=False,
+    )
+    return mech
+
+
 def build_scene(
     robot_config: RobotConfig,
     mech_params: MechanismParams,
@@ -105,28 +121,72 @@ def build_scene(
     timestep: float = 0.002,
     impratio: float = 10.0,
     walls: WallLayout | None = None,
-    cache: ModelCache | None = None,
+    cache: "SceneCache | None" = None,
 ) -> tuple[mujoco.MjModel, MechanismDescription]:
     """Compile the scene. The robot's base starts at the world origin; the env places it.
     ``walls`` (root frame of the mechanism) are posed like the mechanism. The floor, light and
     robot part of the spec is built once per (robot config, timestep, impratio) and copied
     (:func:`_robot_scene_spec`); the compiled model is the same as building it all anew.
 
-    With ``cache`` (:class:`~door_gym.model.compile_into.ModelCache`) a scene of a structure
-    compiled before is compiled into that structure's model object, which is returned again
+    With ``cache`` (:class:`SceneCache`) a scene of a structure built before updates that
+    structure's spec and compiles it into that structure's model object, which is returned again
     (the same values as a new model, bit for bit; its earlier values are gone)."""
+    mech_pos = np.asarray(mech_pos, dtype=float)
+    if cache is not None:
+        return cache.build(robot_config, mech_params, mech_pos, float(mech_yaw), float(timestep), float(impratio), walls)
     spec = _robot_scene_spec(robot_config, float(timestep), float(impratio)).copy()
     spec.modelname = f"door_gym_{mech_params.family}"
-    mech = add_mechanism(spec, mech_params, np.asarray(mech_pos, dtype=float), float(mech_yaw))
-    if walls is not None:
-        add_walls(spec, walls, mech_pos, float(mech_yaw))
-    spec.add_equality(
-        name=WELD_NAME, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-        name1="hand", name2=mech.handle_body_name, active=False,
-    )
-    if cache is None:
-        return spec.compile(), mech
-    key = (robot_config, float(timestep), float(impratio), mech.family, mech.fixed_geom_names, mech.moving_geom_names,
-           mech.handle_joint_name, mech.bolt_joint_name,
-           None if walls is None else tuple(b.name for b in walls.boxes) + ("|",) + tuple(b.name for b in walls.visual))
-    return cache.compile(spec, key), mech
+    mech = _add_scene_parts(spec, mech_params, mech_pos, float(mech_yaw), walls)
+    return spec.compile(), mech
+
+
+class SceneCache:
+    """Scenes by structure (family, handle, mount and walls): each one's spec, the elements the
+    builders made in it (:mod:`door_gym.model.spec_update`) and its compiled model, at most
+    ``max_structures`` (the oldest dropped).
+
+    :meth:`build` of a structure seen before sets the new values on that spec's elements and
+    compiles it into that structure's model (:func:`door_gym.model.compile_into.compile_into`);
+    anything else (a new structure, the builders asking for other elements, MuJoCo's library not
+    loaded) builds and compiles anew, exactly as :func:`build_scene` without a cache. Either way the
+    model's values are what ``build_scene`` gives (tested byte for byte)."""
+
+    def __init__(self, max_structures: int = 16) -> None:
+        if max_structures < 1:
+            raise ValueError(f"max_structures: must be >= 1, got {max_structures}")
+        self.max_structures = int(max_structures)
+        self._entries: OrderedDict = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def build(self, robot_config: RobotConfig, mech_params: MechanismParams, mech_pos: np.ndarray, mech_yaw: float,
+              timestep: float, impratio: float, walls: WallLayout | None) -> tuple[mujoco.MjModel, MechanismDescription]:
+        p = mech_params
+        key = (robot_config, timestep, impratio, p.family, p.handle_type, p.handle_shape, p.mount,
+               None if walls is None else (tuple(b.name for b in walls.boxes), tuple(b.name for b in walls.visual)))
+        entry = self._entries.get(key)
+        if entry is not None:
+            spec, elements, model = entry
+            try:
+                recording = RecordingSpec.updating(spec, elements)
+                mech = _add_scene_parts(recording, p, mech_pos, mech_yaw, walls)
+                recording.finish()
+                if compile_into(spec, model):
+                    self._entries.move_to_end(key)
+                    return model, mech
+            except StructureChanged:
+                pass
+        spec = _robot_scene_spec(robot_config, timestep, impratio).copy()
+        spec.modelname = f"door_gym_{p.family}"
+        recording = RecordingSpec.creating(spec)
+        mech = _add_scene_parts(recording, p, mech_pos, mech_yaw, walls)
+        model = spec.compile()
+        self._entries[key] = (spec, recording.elements, model)
+        self._entries.move_to_end(key)
+        while len(self._entries) > self.max_structures:
+            self._entries.popitem(last=False)
+        return model, mech
+
+    def __getstate__(self) -> dict:
+        return {"max_structures": self.max_structures, "_entries": OrderedDict()}  # specs do not pickle: rebuilt on demand

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from door_gym.model.vec3 import cross3
 from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms.families import FAMILY_SPECS
 from door_gym.model.mechanisms.geometry import GAP, KNOB_DEPTH, Box, MechanismLayout, dims
@@ -136,7 +137,7 @@ def _add_bar_handle(body, params: MechanismParams, L: MechanismLayout, bp, prefi
     site at the bar's centre. Returns (bar geom, site, site position in the body frame)."""
     n = np.array(L.normal)
     a = np.array(L.bar_axis)
-    zax = np.cross(n, a)
+    zax = cross3(n, a)
     f = np.array(L.face_point) - bp
     r = params.handle_radius
     so = params.handle_standoff
@@ -210,11 +211,11 @@ def _add_turn_handle(spec, root, panel, params: MechanismParams, L: MechanismLay
     grip = prefix + "handle_bar"
     if kind == "lever":
         g = np.array([0.0, sgn, 0.0])           # from the pivot toward the hinge edge
-        axis = np.cross(g, [0.0, 0.0, -1.0])    # positive turn moves the grip down
+        axis = cross3(g, (0.0, 0.0, -1.0))    # positive turn moves the grip down
         lever_len = params.handle_length
         _geom(hb, prefix + "handle_spindle", cyl, -n * clear / 2, q_n, [1.3 * r, clear / 2, 0.0],
               0.3 * params.handle_mass, rgba, moving_names)
-        q_g = _quat_from_mat([n, np.cross(g, n), g])
+        q_g = _quat_from_mat([n, cross3(g, n), g])
         _geom(hb, grip, capsule, g * lever_len / 2, q_g, [r, lever_len / 2, 0.0], 0.7 * params.handle_mass,
               rgba, moving_names)
         site_pos, bar_axis = g * (0.6 * lever_len), np.array([0.0, 1.0, 0.0])
@@ -236,7 +237,7 @@ def _add_turn_handle(spec, root, panel, params: MechanismParams, L: MechanismLay
                  range=jrange, limited=True, stiffness=params.handle_spring, springref=0.0, damping=0.02,
                  armature=0.001, solref_limit=list(END_STOP_SOLREF), solimp_limit=list(END_STOP_SOLIMP))
     site_name = prefix + "handle"
-    hb.add_site(name=site_name, pos=list(site_pos), quat=list(_quat_from_mat([n, bar_axis, np.cross(n, bar_axis)])),
+    hb.add_site(name=site_name, pos=list(site_pos), quat=list(_quat_from_mat([n, bar_axis, cross3(n, bar_axis)])),
                 size=[0.01, 0.01, 0.01], rgba=[1, 0, 0, 1])
 
     catch = _add_latch(spec, root, panel, params, bp, prefix, handle_joint, poly, moving_names, fixed_names)
