@@ -233,14 +233,28 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
     r = idx.robot
     scored = []
     jac = np.zeros((6, model.nv))  # one buffer for every candidate's Jacobian
+    jp, jr = jac[:3], jac[3:]
+    arm_jac = _as_slice(r.arm_dof)
+    arm_qpos = _as_slice(r.arm_qpos)
+    data.qpos[:] = model.qpos0
+    data.qpos[r.base_qpos] = base_pose
     for q in candidates:
-        data.qpos[:] = model.qpos0
-        data.qpos[r.base_qpos] = base_pose
-        data.qpos[r.arm_qpos] = q
+        data.qpos[arm_qpos] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
-        scored.append((-arm_manipulability(model, data, idx, jac), len(scored), q))
+        mujoco.mj_jacSite(model, data, jp, jr, r.grasp_site)
+        j = jac[:, arm_jac].copy()  # contiguous, as arm_manipulability's fancy index gives it
+        manipulability = math.sqrt(max(np.linalg.det(j @ j.T), 0.0))  # arm_manipulability's numbers
+        scored.append((-manipulability, len(scored), q))
     return [q for _, _, q in sorted(scored, key=lambda t: (t[0], t[1]))]
+
+
+def _as_slice(index: np.ndarray):
+    """A contiguous ascending index array as a slice (the same elements, cheaper to index with)."""
+    index = np.asarray(index)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def _link0_target(base_pose, mount: np.ndarray, p_world: np.ndarray, r_world: np.ndarray) -> np.ndarray:
