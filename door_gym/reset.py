@@ -267,6 +267,14 @@ def _link0_target(base_pose, mount: np.ndarray, p_world: np.ndarray, r_world: np
     return t
 
 
+def _position_and_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """What the feasibility checks read of ``mj_forward``: kinematics, the com-based quantities of
+    ``mj_jacSite`` and the contacts (the same numbers, ~3x cheaper than the whole forward pass)."""
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    mujoco.mj_collision(model, data)
+
+
 def _robot_env_contact(data: mujoco.MjData, idx: SceneIndices) -> bool:
     n = data.ncon
     if n == 0:
@@ -342,7 +350,7 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
                 if not analytic and not projected_ik(model, data, idx, p_h, target_rot, lo, hi):
                     last_reason = "IK found no solution within the joint limits"
                     continue
-                mujoco.mj_forward(model, data)
+                _position_and_contacts(model, data)
                 if arm_manipulability(model, data, idx) < rc.min_manipulability:
                     last_reason = "manipulability below the floor"
                     continue
