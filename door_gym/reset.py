@@ -351,11 +351,12 @@ def place_robot(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, m
                     last_reason = "IK found no solution within the joint limits"
                     continue
                 _position_and_contacts(model, data)
-                if arm_manipulability(model, data, idx) < rc.min_manipulability:
-                    last_reason = "manipulability below the floor"
-                    continue
+                # both checks must pass; the collision first, as it rejects most candidates at large misalignments
                 if _robot_env_contact(data, idx):
                     last_reason = "robot in collision"
+                    continue
+                if arm_manipulability(model, data, idx) < rc.min_manipulability:
+                    last_reason = "manipulability below the floor"
                     continue
                 found = data.qpos[r.arm_qpos].copy()
                 break
