@@ -235,6 +235,10 @@ class SafetyConfig:
             raise ValueError(f"success_requires_grasp must be a bool, got {self.success_requires_grasp!r}")
 
 
+#: The values of ``EnvConfig.step_info``.
+STEP_INFO = ("full", "minimal")
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines an environment instance."""
@@ -284,6 +288,12 @@ class EnvConfig:
     """The hand depth camera (``door_gym.perception.DepthCameraConfig``)."""
     rgb: RGBCameraConfig = field(default_factory=RGBCameraConfig)
     """The RGB cameras (``door_gym.perception.RGBCameraConfig``)."""
+    step_info: str = "full"
+    """What ``step`` returns as ``info``: ``"full"`` (the ground truth listed in ``DoorEnv``'s "Info")
+    or ``"minimal"`` (``is_success``, ``failure_reason`` and ``opening_fraction`` only; cheaper to
+    compute and, above all, to send between processes: for vectorized training, e.g.
+    ``gymnasium.vector.AsyncVectorEnv``). ``reset`` returns the full info either way. The oracle
+    (``door_gym.oracle``) reads the full info."""
     max_episode_time: float | None = None
     """Episode length [s] after which the env truncates (``truncated=True``), at any ``control_dt``;
     None: no limit of the env's own. The registered ids set it (10-20 s); ``gym.make(id,
@@ -307,6 +317,8 @@ class EnvConfig:
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         JointVelocityConfig(action_scale=self.action_scale)  # validates action_scale
+        if self.step_info not in STEP_INFO:
+            raise ValueError(f"step_info must be one of {STEP_INFO}, got {self.step_info!r}")
         if self.max_episode_time is not None:
             check_real("EnvConfig", "max_episode_time", self.max_episode_time)
             if not self.max_episode_time > 0 or not np.isfinite(self.max_episode_time):

@@ -186,9 +186,14 @@ class DoorEnv(gym.Env):
     ``reward_terms``, ``family``; at reset
     also ``mechanism`` (the sampled parameters), ``misalignment`` [rad, signed as above],
     ``misalignment_side`` ("opening", "hinge" or "symmetric") and ``reset_tries``.
+    ``EnvConfig.step_info="minimal"``: ``step`` returns only ``is_success``, ``failure_reason`` and
+    ``opening_fraction`` (for vectorized training; the reset's info stays full).
 
     ``env.unwrapped.dt`` is the control period; ``model`` and ``data`` are the current MuJoCo
-    model and data (a nominal scene from construction on, rebuilt by every reset).
+    model and data (a nominal scene from construction on, rebuilt by every reset; a scene of a
+    structure seen before, the same family, handle and walls, is compiled into that structure's
+    model object, so a model kept from an earlier episode may hold this episode's values:
+    ``door_gym.model.scene.SceneCache``).
 
     ## Handles
     ``EnvConfig.handle_type``: ``"bar"`` (default), or on room and cabinet doors ``"lever"`` /
@@ -307,6 +312,7 @@ class DoorEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
+        self._minimal_info = config.step_info == "minimal"
         #: each scene structure's spec and model, updated in place (``door_gym.model.scene.SceneCache``)
         self._scene_cache = SceneCache(_MAX_STRUCTURES)
         self._renderer = None
@@ -509,7 +515,10 @@ class DoorEnv(gym.Env):
             self._wrench_history.append(wrench)
             self._wrench_history.pop(0)
             obs = self._observation()
-            info = self._info(terms, success, failure, contacts=contacts, slip=slip, fraction=fraction, force_ee=wrench[:3])
+            info = None if self._minimal_info else self._info(terms, success, failure, contacts=contacts, slip=slip,
+                                                               fraction=fraction, force_ee=wrench[:3])
+        if self._minimal_info:
+            info = {"is_success": bool(success), "failure_reason": failure, "opening_fraction": fraction}
         truncated = not terminated and self._time_limit_steps is not None and self._steps >= self._time_limit_steps
         if terminated or truncated:
             self._needs_reset = True

@@ -215,3 +215,27 @@ def test_rgb_array_render():
     assert img.std() > 5  # not a blank frame
     env.close()
     assert env._renderer is None
+
+
+def test_minimal_step_info_holds_the_outcome_and_leaves_the_episode_unchanged():
+    full = gym.make("door_gym/AnyMechanism-v2", action_mode="ee_velocity", flat_obs=True)
+    minimal = gym.make("door_gym/AnyMechanism-v2", action_mode="ee_velocity", flat_obs=True, step_info="minimal")
+    rng = np.random.default_rng(0)
+    _, info_full = full.reset(seed=4)
+    _, info_min = minimal.reset(seed=4)
+    assert info_min.keys() == info_full.keys()  # the reset's info is full either way
+    for _ in range(40):
+        a = rng.uniform(-1, 1, full.action_space.shape)
+        o1, r1, te1, tr1, i1 = full.step(a)
+        o2, r2, te2, tr2, i2 = minimal.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        assert (r1, te1, tr1) == (r2, te2, tr2)
+        assert set(i2) == {"is_success", "failure_reason", "opening_fraction"}
+        assert all(i2[k] == i1[k] for k in i2)
+        if te1 or tr1:
+            break
+
+
+def test_step_info_names_its_values():
+    with pytest.raises(ValueError, match="step_info must be one of"):
+        gym.make("door_gym/Drawer-v2", step_info="none")
