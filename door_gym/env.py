@@ -21,7 +21,7 @@ from door_gym.model.mechanisms import (
     nominal_params, opening_fraction, sample_params, sample_turn_handle, true_direction_world, turn_handle_indices,
 )
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
-from door_gym.model.scene import SceneCache, SceneIndices, build_scene
+from door_gym.model.scene import CONTACT_ROLES, SceneCache, SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import perception_sensors, perception_space
 from door_gym.model.vec3 import cross3 as _cross
@@ -56,6 +56,9 @@ class _Slices:
 
 
 _SIZE_FIELDS: tuple[str, ...] = ()
+_ROLE_PAD_L, _ROLE_PAD_R, _ROLE_HANDLE, _ROLE_BASE, _ROLE_BLOCKS = (
+    CONTACT_ROLES[k] for k in ("pad_left", "pad_right", "handle", "base", "blocks_base"))
+
 #: Scene structures (family x handle x walls) whose ``MjData`` an env keeps for reuse.
 _MAX_STRUCTURES = 16
 
@@ -613,18 +616,21 @@ class DoorEnv(gym.Env):
 
     def _contacts(self) -> tuple[int, bool]:
         """(number of pads touching the handle's body, base touching the mechanism or a wall)."""
-        d, idx = self.data, self._idx
+        d = self.data
         if d.ncon == 0:
             return 0, False
-        g = d.contact.geom
-        g1, g2 = g[:, 0], g[:, 1]
-        pad_left, pad_right = idx.robot.pad_geoms
-        h1, h2 = idx.geom_is_handle[g1], idx.geom_is_handle[g2]
-        left = bool(((g1 == pad_left) & h2).any() or ((g2 == pad_left) & h1).any())
-        right = bool(((g1 == pad_right) & h2).any() or ((g2 == pad_right) & h1).any())
-        blocks = idx.geom_blocks_base
-        base_hit = bool(((idx.geom_is_base[g1] & blocks[g2]) | (idx.geom_is_base[g2] & blocks[g1])).any())
-        return int(left) + int(right), base_hit
+        roles = self._idx.geom_contact_roles  # bit flags per geom (scene.CONTACT_ROLES)
+        pad_l, pad_r, handle, base, blocks = _ROLE_PAD_L, _ROLE_PAD_R, _ROLE_HANDLE, _ROLE_BASE, _ROLE_BLOCKS
+        seen = 0  # 1: left pad on the handle, 2: right pad on the handle, 4: base on the mechanism or a wall
+        for g1, g2 in d.contact.geom.tolist():
+            r1, r2 = roles[g1], roles[g2]
+            if r1 & pad_l and r2 & handle or r2 & pad_l and r1 & handle:
+                seen |= 1
+            if r1 & pad_r and r2 & handle or r2 & pad_r and r1 & handle:
+                seen |= 2
+            if r1 & base and r2 & blocks or r2 & base and r1 & blocks:
+                seen |= 4
+        return (seen & 1) + (seen >> 1 & 1), bool(seen & 4)
 
     def _wrench_ee_true(self) -> np.ndarray:
         """External wrench on the hand in the grasp frame (torque about the TCP), weight removed."""
