@@ -8,7 +8,8 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
 * **AsyncVectorEnv**: uniform random actions on ``door_gym/AnyMechanism-v2`` (ee mode) in a single
   env and in ``gymnasium.vector.AsyncVectorEnv`` with 2 worker processes; *real transitions* per
   second. With Gymnasium's next-step autoreset, the step after an episode's end only resets that
-  sub-env: such reset-only steps are not counted.
+  sub-env: such reset-only steps are not counted. Measured twice: with the default ``info`` and with
+  ``step_info="minimal"`` (three keys instead of ~18 to pickle, send and merge every step).
 
 Everything runs in one process tree in one run (ratios are meaningful on a noisy machine).
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -30,14 +32,14 @@ VEC_ID = "door_gym/AnyMechanism-v2"
 PPO_ID = "door_gym/Drawer-v2"
 
 
-def _make(env_id: str, mode: str = "ee_velocity"):
+def _make(env_id: str, mode: str = "ee_velocity", step_info: str = "full"):
     import door_gym  # noqa: F401  (registers the ids in a worker process)
 
-    return gym.make(env_id, action_mode=mode, flat_obs=True)
+    return gym.make(env_id, action_mode=mode, flat_obs=True, step_info=step_info)
 
 
-def single_env_rate(env_id: str, steps: int, seed: int = 0, mode: str = "ee_velocity") -> float:
-    env = _make(env_id, mode)
+def single_env_rate(env_id: str, steps: int, seed: int = 0, mode: str = "ee_velocity", step_info: str = "full") -> float:
+    env = _make(env_id, mode, step_info)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     t = time.perf_counter()
@@ -48,11 +50,12 @@ def single_env_rate(env_id: str, steps: int, seed: int = 0, mode: str = "ee_velo
     return steps / (time.perf_counter() - t)
 
 
-def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: str = "ee_velocity") -> float:
+def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: str = "ee_velocity",
+               step_info: str = "full") -> float:
     """Real transitions per second of an ``AsyncVectorEnv`` (reset-only autoreset steps excluded)."""
     from functools import partial
 
-    envs = gym.vector.AsyncVectorEnv([partial(_make, env_id, mode) for _ in range(workers)])
+    envs = gym.vector.AsyncVectorEnv([partial(_make, env_id, mode, step_info) for _ in range(workers)])
     rng = np.random.default_rng(seed)
     envs.reset(seed=seed)
     done = np.zeros(workers, dtype=bool)
@@ -86,18 +89,23 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     single = single_env_rate(VEC_ID, args.vec_steps)
     vec = async_rate(VEC_ID, args.vec_steps)
+    single_min = single_env_rate(VEC_ID, args.vec_steps, step_info="minimal")
+    vec_min = async_rate(VEC_ID, args.vec_steps, step_info="minimal")
     fps = ppo_fps(args.ppo_steps)
     row = {"single_env_steps_per_s": single, "async2_real_transitions_per_s": vec, "async2_over_single": vec / single,
+           "single_env_steps_per_s_minimal_info": single_min, "async2_real_transitions_per_s_minimal_info": vec_min,
+           "async2_over_single_minimal_info": vec_min / single_min,
            "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps}
     meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
-            "command": "python -m benchmarks.rl_speed"}
+            "command": " ".join(["python -m benchmarks.rl_speed", *(sys.argv[1:] if argv is None else argv)])}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "rl_speed.json").write_text(json.dumps({"meta": meta, "row": row}, indent=2))
     md = (f"Measured {meta['date']}, `{meta['command']}`\n\n"
-          "| single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | SB3 PPO fps (Drawer-v2, ee) |\n"
-          "|---|---|---|---|\n"
-          f"| {single:.0f} | {vec:.0f} | {vec / single:.2f} | {fps:.0f} |\n")
+          "| step_info | single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | SB3 PPO fps (Drawer-v2, ee) |\n"
+          "|---|---|---|---|---|\n"
+          f"| full (default) | {single:.0f} | {vec:.0f} | {vec / single:.2f} | {fps:.0f} |\n"
+          f"| minimal | {single_min:.0f} | {vec_min:.0f} | {vec_min / single_min:.2f} | - |\n")
     (out / "rl_speed.md").write_text(md)
     print(md)
 

@@ -38,6 +38,7 @@ friction and springs, within the 100 N force limit.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -48,6 +49,7 @@ from gymnasium import spaces
 
 from door_gym.layout import action_scale
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_QDOT_MAX
+from door_gym.model.vec3 import solve
 from door_gym.validation import check_reals
 
 
@@ -274,23 +276,34 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
     worst violation first), and the free joints re-solve the twist that remains (the saturation
     loop of SNS); at most one pass per joint. ``jac`` (6, n), ``v`` (6,), bounds (n,), lo <= 0 <= hi."""
     n = jac.shape[1]
-    eye = lam2 * np.eye(jac.shape[0])
+    eye = _damping_eye(jac.shape[0], lam2)
+    jf = np.asfortranarray(jac)  # the layout of every later pass's jac[:, free] (BLAS rounds by memory layout)
+    qdot = jf.T @ solve(jf @ jf.T + eye, v)  # the unconstrained solution: the common case
+    over = np.maximum(qdot - hi, lo - qdot)
+    worst = int(np.argmax(over))
+    if over[worst] <= 1e-12:
+        return qdot
     free = np.ones(n, dtype=bool)
-    jf = jac[:, free]  # a C-ordered copy, as every later pass uses (BLAS rounds by memory layout)
-    qdot = jf.T @ np.linalg.solve(jf @ jf.T + eye, v)  # the unconstrained solution: the common case
     for _ in range(n):
-        over = np.maximum(qdot - hi, lo - qdot)
-        over[~free] = 0.0
-        worst = int(np.argmax(over))
-        if over[worst] <= 1e-12:
-            return qdot
         qdot[worst] = hi[worst] if qdot[worst] > hi[worst] else lo[worst]
         free[worst] = False
         if not free.any():
             break
         jf = jac[:, free]
-        qdot[free] = jf.T @ np.linalg.solve(jf @ jf.T + eye, v - jac[:, ~free] @ qdot[~free])
+        qdot[free] = jf.T @ solve(jf @ jf.T + eye, v - jac[:, ~free] @ qdot[~free])
+        over = np.maximum(qdot - hi, lo - qdot)
+        over[~free] = 0.0
+        worst = int(np.argmax(over))
+        if over[worst] <= 1e-12:
+            return qdot
     return np.clip(qdot, lo, hi)
+
+
+@functools.lru_cache(maxsize=8)
+def _damping_eye(n: int, lam2: float) -> np.ndarray:
+    eye = lam2 * np.eye(n)
+    eye.flags.writeable = False
+    return eye
 
 
 def _command(env: ActionEnv, qdot_cmd: np.ndarray, vx: float, vy: float, wz: float) -> None:

@@ -56,6 +56,7 @@ class _Slices:
 
 
 _SIZE_FIELDS: tuple[str, ...] = ()
+_WARN_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 _ROLE_PAD_L, _ROLE_PAD_R, _ROLE_HANDLE, _ROLE_BASE, _ROLE_BLOCKS = (
     CONTACT_ROLES[k] for k in ("pad_left", "pad_right", "handle", "base", "blocks_base"))
 
@@ -557,10 +558,11 @@ class DoorEnv(gym.Env):
 
     def _is_unstable(self) -> bool:
         d = self.data
-        # NaN fails the comparison too, so this catches non-finite states.
-        return (not np.abs(d.qvel).max() <= self.config.termination.max_qvel
+        qvel, limit = d.qvel, self.config.termination.max_qvel
+        # NaN fails the comparisons too (max/min propagate it), so this catches non-finite states.
+        return (not (qvel.max() <= limit and qvel.min() >= -limit)
                 or not np.isfinite(d.qpos).all()
-                or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)
+                or d.warning[_WARN_BADQACC].number > 0)
 
     def _outcome(self, force: float) -> tuple[bool, str | None, int, float]:
         """(success, failure reason or None, pads on the handle, slip [m]) after a stable step;
@@ -738,7 +740,7 @@ class DoorEnv(gym.Env):
 
     def _info(self, terms, success, failure, contacts=None, slip=None, fraction=None, force_ee=None) -> dict[str, Any]:
         d, idx = self.data, self._idx
-        direction = true_direction_world(self.model, d, self.mechanism)
+        direction = true_direction_world(self.model, d, self.mechanism, idx.mech_joint, idx.handle_site)
         rg = d.site_xmat[idx.robot.grasp_site].reshape(3, 3)
         direction_ee = rg.T @ direction
         if contacts is None:

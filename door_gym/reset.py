@@ -26,7 +26,7 @@ from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import MechanismDescription
 from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START, PANDA_TCP_OFFSET
 from door_gym.model.scene import SceneIndices
-from door_gym.model.vec3 import cross3
+from door_gym.model.vec3 import cross3, det
 
 # IK seeds [rad]: the two wrist-rolled postures most grasp solutions lie near (measured over all
 # families), then the thesis's start pose; two random seeds per try follow.
@@ -132,7 +132,7 @@ def arm_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
     jac = np.zeros((6, model.nv)) if jac is None else jac
     mujoco.mj_jacSite(model, data, jac[:3], jac[3:], idx.robot.grasp_site)
     j = jac[:, idx.robot.arm_dof]
-    return math.sqrt(max(np.linalg.det(j @ j.T), 0.0))
+    return math.sqrt(max(det(j @ j.T), 0.0))
 
 
 def projected_ik(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, target_pos: np.ndarray,
@@ -243,8 +243,8 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         mujoco.mj_jacSite(model, data, jp, jr, r.grasp_site)
-        j = jac[:, arm_jac].copy()  # contiguous, as arm_manipulability's fancy index gives it
-        manipulability = math.sqrt(max(np.linalg.det(j @ j.T), 0.0))  # arm_manipulability's numbers
+        j = np.asfortranarray(jac[:, arm_jac])  # the layout of arm_manipulability's fancy index
+        manipulability = math.sqrt(max(det(j @ j.T), 0.0))  # arm_manipulability's numbers
         scored.append((-manipulability, len(scored), q))
     return [q for _, _, q in sorted(scored, key=lambda t: (t[0], t[1]))]
 

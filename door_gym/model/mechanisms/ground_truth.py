@@ -2,23 +2,27 @@
 state of a lever/knob and its latch (:class:`~door_gym.model.mechanisms.build.MechanismDescription`)."""
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
 from door_gym.model.mechanisms.build import MechanismDescription
 
 
-def true_direction_world(model: mujoco.MjModel, data: mujoco.MjData, desc: MechanismDescription) -> np.ndarray:
+def true_direction_world(model: mujoco.MjModel, data: mujoco.MjData, desc: MechanismDescription,
+                         joint_id: int | None = None, site_id: int | None = None) -> np.ndarray:
     """Unit vector along which the handle moves when opening (needs kinematics of ``data``):
     the slide axis for prismatic mechanisms, the panel's outward normal (= handle site x axis,
-    rotating with the panel) for hinged ones."""
+    rotating with the panel) for hinged ones. ``joint_id``/``site_id``: the mechanism joint's and
+    the handle site's ids, when known (else looked up by name)."""
     if desc.joint_type == "slide":
-        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, desc.joint_name)
+        jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, desc.joint_name) if joint_id is None else joint_id
         v = np.array(data.xaxis[jid], dtype=float)
     else:
-        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, desc.handle_site_name)
+        sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, desc.handle_site_name) if site_id is None else site_id
         v = np.array(data.site_xmat[sid].reshape(3, 3)[:, 0], dtype=float)
-    return v / np.linalg.norm(v)
+    return v / math.sqrt(v.dot(v))  # np.linalg.norm's numbers
 
 
 def opening_fraction(qpos_joint: float, desc: MechanismDescription) -> float:
