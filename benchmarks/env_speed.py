@@ -1,5 +1,5 @@
 """Env speed benchmark: env steps/s (random actions, oracle) beside the raw physics ceiling, reset
-time and its ratio to a step, and what RL sees: uniform random actions *including* resets, in both
+time and its ratio to a step, the ee step also with ``step_info="minimal"``, and what RL sees: uniform random actions *including* resets, in both
 action modes, with the episodes' median length, and the cost per step of each perception sensor
 (``door_gym.perception``: lidar, wrist depth, RGB; ``--sensor-steps 0`` skips them).
 
@@ -106,6 +106,8 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
     random_sps, raw_sps = _timed_random_steps(env, steps, rng, seed)
     ee_env = gym.make(env_id or door_gym.FAMILY_TO_ID[family], action_mode="ee_velocity").unwrapped
     random_sps_ee, raw_sps_ee = _timed_random_steps(ee_env, steps, rng, seed)
+    ee_min = gym.make(env_id or door_gym.FAMILY_TO_ID[family], action_mode="ee_velocity", step_info="minimal").unwrapped
+    random_sps_ee_min, raw_sps_ee_min = _timed_random_steps(ee_min, steps, rng, seed)
     # Oracle: env.step time and oracle+env time.
     oracle = OraclePolicy()
     obs, info = env.reset(seed=seed)
@@ -132,6 +134,7 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
         "reset_over_step": float(np.median(reset_times)) * 1e3 / step_ms,
         "random_steps_per_s_ee": random_sps_ee,
         "step_cost_vs_ceiling_ee": raw_sps_ee / random_sps_ee,
+        "step_cost_vs_ceiling_ee_minimal_info": raw_sps_ee_min / random_sps_ee_min,
         "family": family,
         "random_steps_per_s": random_sps,
         "oracle_env_steps_per_s": n / env_time,
@@ -213,8 +216,8 @@ def main(argv=None) -> None:
     lines = [f"| {'id' if args.ids else 'family'} | random steps/s | oracle env steps/s | raw ceiling steps/s | ceiling/env "
              "| reset median [ms] | reset p95 [ms] | reset / step | uniform+resets joint [steps/s] | median episode joint "
              "| uniform+resets ee [steps/s] | median episode ee | random ee steps/s | ceiling/env ee "
-             "| lidar [ms] | wrist depth 64x48 [ms] | rgb 2 x 128x96 [ms] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| ceiling/env ee, step_info minimal | lidar [ms] | wrist depth 64x48 [ms] | rgb 2 x 128x96 [ms] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         u = (f"{r['uniform_steps_per_s_joint_velocity']:.0f} | {r['uniform_median_episode_joint_velocity']:.0f} | "
              f"{r['uniform_steps_per_s_ee_velocity']:.0f} | {r['uniform_median_episode_ee_velocity']:.0f}"
@@ -222,7 +225,7 @@ def main(argv=None) -> None:
         lines.append(f"| {r['family']} | {r['random_steps_per_s']:.0f} | {r['oracle_env_steps_per_s']:.0f} | "
                      f"{r['raw_ceiling_steps_per_s']:.0f} | {r['step_cost_vs_ceiling']:.2f} | {r['reset_ms_median']:.2f} | "
                      f"{r['reset_ms_p95']:.2f} | {r['reset_over_step']:.1f} | {u} | {r['random_steps_per_s_ee']:.0f} | "
-                     f"{r['step_cost_vs_ceiling_ee']:.2f} | "
+                     f"{r['step_cost_vs_ceiling_ee']:.2f} | {r['step_cost_vs_ceiling_ee_minimal_info']:.2f} | "
                      + (f"{r['sensor_ms_lidar']:.2f} | {r['sensor_ms_wrist_depth']:.2f} | {r['sensor_ms_rgb']:.1f} |"
                         if "sensor_ms_lidar" in r else "- | - | - |"))
     command = " ".join(["python -m benchmarks.env_speed", *(sys.argv[1:] if argv is None else argv)])
