@@ -1,0 +1,70 @@
+"""Issue 22's speed targets, counted from the files of one benchmark run.
+
+Usage: ``python -m benchmarks.v2_targets benchmarks/results/v2/run4`` reads ``env_speed.json``
+(``python -m benchmarks.env_speed --ids all``) and, where present, ``rl_speed.json``
+(``python -m benchmarks.rl_speed``) in that folder and writes ``targets.md`` beside them: for each
+target the ids that meet it, the range over all ids and the ids that miss it with their values.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+#: (column of env_speed.json, label, bound, "max" = the value must not exceed it / "min" = not fall below)
+TARGETS = (
+    ("reset_ms_median", "reset median [ms]", 3.0, "max"),
+    ("reset_ms_p95", "reset p95 [ms]", 10.0, "max"),
+    ("uniform_median_episode_ee_velocity", "median episode, uniform random ee actions [steps]", 20, "min"),
+    ("uniform_steps_per_s_ee_velocity", "uniform random + resets, ee mode [steps/s]", 600, "min"),
+    ("uniform_steps_per_s_joint_velocity", "uniform random + resets, joint mode [steps/s]", 300, "min"),
+    ("step_cost_vs_ceiling", "step / raw mj_step ceiling, joint mode", 1.3, "max"),
+    ("step_cost_vs_ceiling_ee", "step / raw mj_step ceiling, ee mode", 1.3, "max"),
+    ("step_cost_vs_ceiling_ee_minimal_info", "step / raw mj_step ceiling, ee mode, step_info minimal", 1.3, "max"),
+)
+
+
+def _short(env_id: str) -> str:
+    return env_id.split("/")[-1]
+
+
+def summarize(folder: Path) -> str:
+    run = json.loads((folder / "env_speed.json").read_text())
+    rows = run["rows"]
+    lines = [f"Counted by `python -m benchmarks.v2_targets {folder}` from `env_speed.json` (measured {run['meta']['date']},"
+             f" {len(rows)} ids).", "",
+             "| target | bound | met on | range | missed on |", "|---|---|---|---|---|"]
+    for key, label, bound, kind in TARGETS:
+        have = [r for r in rows if key in r]
+        if not have:
+            continue
+        ok = [(r[key] <= bound) if kind == "max" else (r[key] >= bound) for r in have]
+        values = [r[key] for r in have]
+        missed = ", ".join(f"{_short(r['family'])} {r[key]:.2f}" for r, good in zip(have, ok) if not good) or "-"
+        sign = "≤" if kind == "max" else "≥"
+        lines.append(f"| {label} | {sign} {bound:g} | {sum(ok)} of {len(have)} | {min(values):.2f}-{max(values):.2f} | {missed} |")
+    rl = folder / "rl_speed.json"
+    if rl.exists():
+        row = json.loads(rl.read_text())["row"]
+        lines += ["", f"From `rl_speed.json`: SB3 PPO on Drawer-v2 (ee) {row['ppo_fps_drawer_ee']:.0f} fps (≥ 300); "
+                  f"AsyncVectorEnv x2 / single env in real transitions {row['async2_over_single']:.2f}x (≥ 1.5x)"
+                  + (f", with `step_info=\"minimal\"` {row['async2_over_single_minimal_info']:.2f}x"
+                     if "async2_over_single_minimal_info" in row else "") + "."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("folder", help="a folder with env_speed.json (and rl_speed.json)")
+    args = ap.parse_args(argv)
+    folder = Path(args.folder)
+    if not (folder / "env_speed.json").exists():
+        raise SystemExit(f"{folder}: no env_speed.json (run python -m benchmarks.env_speed --ids all --out {folder})")
+    text = summarize(folder)
+    (folder / "targets.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
