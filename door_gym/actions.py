@@ -49,7 +49,7 @@ from gymnasium import spaces
 
 from door_gym.layout import action_scale
 from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_QDOT_MAX
-from door_gym.model.vec3 import solve
+from door_gym.model.fastpath import solve
 from door_gym.validation import check_reals
 
 

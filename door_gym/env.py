@@ -24,7 +24,7 @@ from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import CONTACT_ROLES, SceneCache, SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import perception_sensors, perception_space
-from door_gym.model.vec3 import cross3 as _cross
+from door_gym.model.fastpath import as_slice, cross3 as _cross
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
@@ -39,20 +39,12 @@ def display_available() -> bool:
     return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _as_slice(index: np.ndarray):
-    """A contiguous index array as a slice (numpy slicing costs a fraction of fancy indexing)."""
-    index = np.asarray(index)
-    if index.size and np.all(np.diff(index) == 1):
-        return slice(int(index[0]), int(index[-1]) + 1)
-    return index
-
-
 class _Slices:
     """Per-scene slices of the robot's qpos/dof/actuator ranges, built once per reset."""
 
     def __init__(self, r) -> None:
         for name in ("arm_qpos", "arm_dof", "base_qpos", "base_dof", "arm_p_act", "arm_d_act", "base_act"):
-            setattr(self, name, _as_slice(getattr(r, name)))
+            setattr(self, name, as_slice(getattr(r, name)))
 
 
 _SIZE_FIELDS: tuple[str, ...] = ()
@@ -216,6 +208,13 @@ class DoorEnv(gym.Env):
     of ``base_pose``), see :meth:`wall_map`.
 
     ## Version history
+    * v2, issue 22 continued (same ids, every episode unchanged bit for bit: a rollout hash over all
+      51 v1/v2 ids, resets and random-action steps in both action modes, is identical): a scene of a
+      structure seen before updates that structure's spec and is compiled into its model object
+      (``door_gym.model.scene.SceneCache``), the reset's feasibility checks run kinematics, com and
+      collision instead of the whole forward pass, and the step's hot paths are cheaper
+      (``door_gym.model.fastpath``); new ``EnvConfig.step_info`` ("full" default, "minimal" for
+      vectorized training).
     * v2, issue 25 (same ids, defaults unchanged bit for bit): optional ``perception`` keys
       (``lidar``, ``wrist_depth``, ``head_rgb``/``wrist_rgb``); the robot's geoms are in geom group 2
       and the robot carries two cameras (``head_camera``, ``wrist_camera``), neither of which
@@ -406,7 +405,7 @@ class DoorEnv(gym.Env):
         self._turn_handle = turn_handle_indices(m, self.mechanism)
         self.data = mujoco.MjData(m)
         self._sl = _Slices(self._idx.robot)
-        self._act_adr = _as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
+        self._act_adr = as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
         while len(cache) >= 2 * _MAX_STRUCTURES:  # a structural key and a model identity per structure
             cache.pop(next(iter(cache)))
         entry = (m, _model_sizes(m), self._idx, self._turn_handle, self.data, self._sl, self._act_adr)

@@ -26,7 +26,7 @@ from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import MechanismDescription
 from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START, PANDA_TCP_OFFSET
 from door_gym.model.scene import SceneIndices
-from door_gym.model.vec3 import cross3, det
+from door_gym.model.fastpath import as_slice, cross3, det
 
 # IK seeds [rad]: the two wrist-rolled postures most grasp solutions lie near (measured over all
 # families), then the thesis's start pose; two random seeds per try follow.
@@ -234,8 +234,8 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
     scored = []
     jac = np.zeros((6, model.nv))  # one buffer for every candidate's Jacobian
     jp, jr = jac[:3], jac[3:]
-    arm_jac = _as_slice(r.arm_dof)
-    arm_qpos = _as_slice(r.arm_qpos)
+    arm_jac = as_slice(r.arm_dof)
+    arm_qpos = as_slice(r.arm_qpos)
     data.qpos[:] = model.qpos0
     data.qpos[r.base_qpos] = base_pose
     for q in candidates:
@@ -247,14 +247,6 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
         manipulability = math.sqrt(max(det(j @ j.T), 0.0))  # arm_manipulability's numbers
         scored.append((-manipulability, len(scored), q))
     return [q for _, _, q in sorted(scored, key=lambda t: (t[0], t[1]))]
-
-
-def _as_slice(index: np.ndarray):
-    """A contiguous ascending index array as a slice (the same elements, cheaper to index with)."""
-    index = np.asarray(index)
-    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
-        return slice(int(index[0]), int(index[0]) + index.size)
-    return index
 
 
 def _link0_target(base_pose, mount: np.ndarray, p_world: np.ndarray, r_world: np.ndarray) -> np.ndarray:

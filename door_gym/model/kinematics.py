@@ -16,15 +16,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from door_gym.model.fastpath import as_slice
 from door_gym.model.robot import RobotConfig, RobotIndices, build_robot_model
-
-
-def _as_slice(index: np.ndarray) -> slice | np.ndarray:
-    """A contiguous ascending index array as a slice (cheaper to index with), else the array."""
-    index = np.asarray(index)
-    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
-        return slice(int(index[0]), int(index[0]) + index.size)
-    return index
 
 
 class RobotKinematics:
@@ -36,8 +29,8 @@ class RobotKinematics:
         self.idx = RobotIndices.from_model(self.model)
         self._jac = np.zeros((6, self.model.nv))  # [linear; angular] rows, filled by mj_jacSite
         self._mass = np.zeros((self.model.nv, self.model.nv))
-        self._qpos = _as_slice(self.idx.arm_qpos)
-        self._dof = _as_slice(self.idx.arm_dof)
+        self._qpos = as_slice(self.idx.arm_qpos)
+        self._dof = as_slice(self.idx.arm_dof)
         self._site = int(self.idx.grasp_site)
         self._complete = True  # mj_fwdPosition/mj_fwdVelocity ran for the current state
         self._make_views()

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from door_gym.model.vec3 import cross3
+from door_gym.model.fastpath import cross3
 from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms.families import FAMILY_SPECS
 from door_gym.model.mechanisms.geometry import GAP, KNOB_DEPTH, Box, MechanismLayout, dims

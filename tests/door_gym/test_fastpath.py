@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from door_gym.model.vec3 import cross3, det, solve
+from door_gym.model.fastpath import cross3, det, solve
 
 
 def test_the_helpers_equal_numpy_bit_for_bit():

@@ -1,8 +1,8 @@
-"""Small-vector and small-matrix helpers for the hot paths (a reset, an env step), where numpy's
-general functions cost more in Python than the arithmetic.
+"""Helpers for the hot paths (a reset, an env step), where numpy's general functions cost more in
+Python than the arithmetic: small-vector and small-matrix algebra, and index arrays as slices.
 
 Each gives exactly the numbers of the numpy function it stands in for (tested for equality in
-tests/door_gym/test_vec3.py): :func:`cross3` is ``np.cross``'s arithmetic on 3-vectors; :func:`solve`
+tests/door_gym/test_fastpath.py): :func:`cross3` is ``np.cross``'s arithmetic on 3-vectors; :func:`solve`
 and :func:`det` call the same LAPACK gufuncs as ``np.linalg.solve`` / ``np.linalg.det`` for
 float64 input, without their argument checks and ``errstate`` (where numpy's private
 ``_umath_linalg`` module is not there, they are ``np.linalg``'s functions).
@@ -18,6 +18,15 @@ try:  # numpy >= 2 and 1.x both have it; private, so checked
     _SOLVE1, _DET = _umath_linalg.solve1, _umath_linalg.det
 except (ImportError, AttributeError):  # pragma: no cover - other numpy builds
     _SOLVE1 = _DET = None
+
+
+def as_slice(index) -> slice | np.ndarray:
+    """A contiguous ascending index array as a slice (the same elements; slicing costs a fraction of
+    fancy indexing), else the array."""
+    index = np.asarray(index)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def cross3(a, b) -> np.ndarray:
