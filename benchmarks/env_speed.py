@@ -54,7 +54,7 @@ def uniform_random_with_resets(family: str, env_id: str | None, mode: str, steps
             "episodes": len(lengths)}
 
 
-def _timed_random_steps(env, steps: int, rng: np.random.Generator, seed: int) -> tuple[float, float]:
+def timed_random_steps(env, steps: int, rng: np.random.Generator, seed: int) -> tuple[float, float]:
     """(env steps/s, raw mj_step steps/s) over ``steps`` small random actions (x0.1), resets excluded."""
     import door_gym.env as env_module
 
@@ -103,11 +103,11 @@ def bench_family(family: str, steps: int, resets: int, seed: int = 0, env_id: st
     # Random actions (small, so that episodes last; resets excluded from the timing). The physics
     # inside env.step is timed too (mj_step wrapped), so the ceiling is measured on the very same
     # states, model and substeps.
-    random_sps, raw_sps = _timed_random_steps(env, steps, rng, seed)
+    random_sps, raw_sps = timed_random_steps(env, steps, rng, seed)
     ee_env = gym.make(env_id or door_gym.FAMILY_TO_ID[family], action_mode="ee_velocity").unwrapped
-    random_sps_ee, raw_sps_ee = _timed_random_steps(ee_env, steps, rng, seed)
+    random_sps_ee, raw_sps_ee = timed_random_steps(ee_env, steps, rng, seed)
     ee_min = gym.make(env_id or door_gym.FAMILY_TO_ID[family], action_mode="ee_velocity", step_info="minimal").unwrapped
-    random_sps_ee_min, raw_sps_ee_min = _timed_random_steps(ee_min, steps, rng, seed)
+    random_sps_ee_min, raw_sps_ee_min = timed_random_steps(ee_min, steps, rng, seed)
     # Oracle: env.step time and oracle+env time.
     oracle = OraclePolicy()
     obs, info = env.reset(seed=seed)

@@ -8,8 +8,11 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
 * **AsyncVectorEnv**: uniform random actions on ``door_gym/AnyMechanism-v2`` (ee mode) in a single
   env and in ``gymnasium.vector.AsyncVectorEnv`` with 2 worker processes; *real transitions* per
   second. With Gymnasium's next-step autoreset, the step after an episode's end only resets that
-  sub-env: such reset-only steps are not counted. Measured twice: with the default ``info`` and with
-  ``step_info="minimal"`` (three keys instead of ~18 to pickle, send and merge every step).
+  sub-env: such reset-only steps are not counted. Measured with the default ``info``, with
+  ``step_info="minimal"`` (three keys instead of ~18 to pickle, send and merge every step) and, as
+  a bound, with a wrapper that returns an empty ``info``.
+* **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
+  (``multiprocessing``); what two workers can get from this machine at that moment.
 
 Everything runs in one process tree in one run (ratios are meaningful on a noisy machine).
 """
@@ -32,10 +35,24 @@ VEC_ID = "door_gym/AnyMechanism-v2"
 PPO_ID = "door_gym/Drawer-v2"
 
 
+class _NoInfo(gym.Wrapper):
+    """An empty ``info`` from ``step`` and ``reset``: the bound on what a smaller info can give."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, _ = self.env.step(action)
+        return obs, reward, terminated, truncated, {}
+
+    def reset(self, **kwargs):
+        obs, _ = self.env.reset(**kwargs)
+        return obs, {}
+
+
 def _make(env_id: str, mode: str = "ee_velocity", step_info: str = "full"):
+    """``step_info``: "full", "minimal" (``EnvConfig.step_info``) or "none" (:class:`_NoInfo`)."""
     import door_gym  # noqa: F401  (registers the ids in a worker process)
 
-    return gym.make(env_id, action_mode=mode, flat_obs=True, step_info=step_info)
+    env = gym.make(env_id, action_mode=mode, flat_obs=True, step_info="minimal" if step_info == "none" else step_info)
+    return _NoInfo(env) if step_info == "none" else env
 
 
 def single_env_rate(env_id: str, steps: int, seed: int = 0, mode: str = "ee_velocity", step_info: str = "full") -> float:
@@ -70,6 +87,27 @@ def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: s
     return real / wall
 
 
+def _cpu_work(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def host_parallelism(n: int = 3_000_000) -> float:
+    """Two CPU-bound Python processes at once against one: the speed-up (2.0 on two free cores)."""
+    import multiprocessing as mp
+
+    t = time.perf_counter()
+    _cpu_work(n)
+    one = time.perf_counter() - t
+    with mp.Pool(2) as pool:
+        t = time.perf_counter()
+        pool.map(_cpu_work, [n, n])
+        two = time.perf_counter() - t
+    return 2 * one / two
+
+
 def ppo_fps(steps: int, seed: int = 0) -> float:
     import torch
     from stable_baselines3 import PPO
@@ -91,10 +129,15 @@ def main(argv=None) -> None:
     vec = async_rate(VEC_ID, args.vec_steps)
     single_min = single_env_rate(VEC_ID, args.vec_steps, step_info="minimal")
     vec_min = async_rate(VEC_ID, args.vec_steps, step_info="minimal")
+    single_none = single_env_rate(VEC_ID, args.vec_steps, step_info="none")
+    vec_none = async_rate(VEC_ID, args.vec_steps, step_info="none")
+    parallel = host_parallelism()
     fps = ppo_fps(args.ppo_steps)
     row = {"single_env_steps_per_s": single, "async2_real_transitions_per_s": vec, "async2_over_single": vec / single,
            "single_env_steps_per_s_minimal_info": single_min, "async2_real_transitions_per_s_minimal_info": vec_min,
            "async2_over_single_minimal_info": vec_min / single_min,
+           "single_env_steps_per_s_no_info": single_none, "async2_real_transitions_per_s_no_info": vec_none,
+           "async2_over_single_no_info": vec_none / single_none, "host_two_process_speedup": parallel,
            "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps}
     meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
             "command": " ".join(["python -m benchmarks.rl_speed", *(sys.argv[1:] if argv is None else argv)])}
@@ -105,7 +148,9 @@ def main(argv=None) -> None:
           "| step_info | single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | SB3 PPO fps (Drawer-v2, ee) |\n"
           "|---|---|---|---|---|\n"
           f"| full (default) | {single:.0f} | {vec:.0f} | {vec / single:.2f} | {fps:.0f} |\n"
-          f"| minimal | {single_min:.0f} | {vec_min:.0f} | {vec_min / single_min:.2f} | - |\n")
+          f"| minimal | {single_min:.0f} | {vec_min:.0f} | {vec_min / single_min:.2f} | - |\n"
+          f"| none (a wrapper returning {{}}: the bound) | {single_none:.0f} | {vec_none:.0f} | {vec_none / single_none:.2f} | - |\n"
+          f"\nTwo CPU-bound Python processes against one on this host, same run: {parallel:.2f}x.\n")
     (out / "rl_speed.md").write_text(md)
     print(md)
 
