@@ -39,6 +39,16 @@ def display_available() -> bool:
     return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _remember(cache: dict, keys, entry) -> None:
+    """Put ``entry`` under ``keys`` as the newest entries of ``cache``, which keeps at most two per
+    structure (a structural key and a model object's identity), the oldest dropped."""
+    for key in keys:
+        cache.pop(key, None)
+        cache[key] = entry
+    while len(cache) > 2 * _MAX_STRUCTURES:
+        cache.pop(next(iter(cache)))
+
+
 class _Slices:
     """Per-scene slices of the robot's qpos/dof/actuator ranges, built once per reset."""
 
@@ -395,7 +405,8 @@ class DoorEnv(gym.Env):
             if hit is not None and hit[1] != _model_sizes(m):  # every size compared once per model object
                 hit = None
             if hit is not None:
-                cache[id(m)] = hit = (m,) + hit[1:]
+                hit = (m,) + hit[1:]
+                _remember(cache, (id(m),), hit)
         if hit is not None:
             _, _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
             mujoco.mj_resetData(m, data)
@@ -406,10 +417,8 @@ class DoorEnv(gym.Env):
         self.data = mujoco.MjData(m)
         self._sl = _Slices(self._idx.robot)
         self._act_adr = as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
-        while len(cache) >= 2 * _MAX_STRUCTURES:  # a structural key and a model identity per structure
-            cache.pop(next(iter(cache)))
         entry = (m, _model_sizes(m), self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
-        cache[key] = cache[id(m)] = entry
+        _remember(cache, (key, id(m)), entry)
 
     def _place_robot(self, family: str, misalignment: float | None) -> None:
         """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""

@@ -25,7 +25,7 @@ import numpy as np
 from door_gym.config import EnvConfig
 from door_gym.model.mechanisms import MechanismDescription
 from door_gym.model.robot import PANDA_Q_MAX, PANDA_Q_MIN, PANDA_Q_START, PANDA_TCP_OFFSET
-from door_gym.model.scene import SceneIndices
+from door_gym.model.scene import CONTACT_ROLES, SceneIndices
 from door_gym.model.fastpath import as_slice, cross3, det
 
 # IK seeds [rad]: the two wrist-rolled postures most grasp solutions lie near (measured over all
@@ -218,11 +218,12 @@ def analytic_ik_candidates(target_link0: np.ndarray, q_lo: np.ndarray, q_hi: np.
     flange = target_link0 @ TCP_TO_FLANGE
     sols = [frankik.ik_full(flange, _IK_SEEDS[0], float(q7)) for q7 in _Q7_GRID]
     q = np.concatenate(sols, axis=0)
-    q = q[np.isfinite(q).all(axis=1)]
-    q = q[((q >= q_lo) & (q <= q_hi)).all(axis=1)]
+    q = q[((q >= q_lo) & (q <= q_hi)).all(axis=1)]  # NaN (no solution) fails the comparisons too
     if not len(q):
         return q
-    dist = np.min([np.sum((q - p) ** 2, axis=1) for p in preferred], axis=0)
+    dist = np.sum((q - preferred[0]) ** 2, axis=1)
+    for p in preferred[1:]:
+        dist = np.minimum(dist, np.sum((q - p) ** 2, axis=1))
     return q[np.argsort(dist, kind="stable")]
 
 
@@ -268,14 +269,14 @@ def _position_and_contacts(model: mujoco.MjModel, data: mujoco.MjData) -> None:
 
 
 def _robot_env_contact(data: mujoco.MjData, idx: SceneIndices) -> bool:
-    n = data.ncon
-    if n == 0:
+    """Whether a contact between a robot geom and a non-robot geom penetrates (distance < 0)."""
+    if data.ncon == 0:
         return False
-    g = data.contact.geom[:n]
-    dist = data.contact.dist[:n]
-    robot1, robot2 = idx.geom_is_robot[g[:, 0]], idx.geom_is_robot[g[:, 1]]
-    cross = robot1 ^ robot2
-    return bool(np.any(cross & (dist < 0.0)))
+    roles, robot = idx.geom_contact_roles, CONTACT_ROLES["robot"]
+    for (g1, g2), dist in zip(data.contact.geom.tolist(), data.contact.dist.tolist()):
+        if (roles[g1] ^ roles[g2]) & robot and dist < 0.0:
+            return True
+    return False
 
 
 def _base_near_wall(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneIndices, base_pose, margin: float) -> bool:

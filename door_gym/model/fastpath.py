@@ -24,8 +24,9 @@ def as_slice(index) -> slice | np.ndarray:
     """A contiguous ascending index array as a slice (the same elements; slicing costs a fraction of
     fancy indexing), else the array."""
     index = np.asarray(index)
-    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
-        return slice(int(index[0]), int(index[0]) + index.size)
+    values = index.ravel().tolist()
+    if values and index.ndim == 1 and values == list(range(values[0], values[0] + len(values))):
+        return slice(values[0], values[0] + len(values))
     return index
 
 

@@ -79,17 +79,19 @@ class SceneIndices:
             geom_is_mech=is_mech, geom_is_base=is_base, geom_is_robot=is_robot, geom_is_pad=is_pad,
             geom_is_handle=is_handle, geom_is_wall=is_wall, geom_blocks_base=is_mech | is_wall,
             wall_geoms=np.flatnonzero(is_wall),
-            geom_contact_roles=_contact_roles(model.ngeom, robot.pad_geoms, is_handle, is_base, is_mech | is_wall),
+            geom_contact_roles=_contact_roles(model.ngeom, robot.pad_geoms, is_handle, is_base, is_mech | is_wall, is_robot),
         )
 
 
 #: Bit flags of ``SceneIndices.geom_contact_roles``: the left / right finger pad, the body that carries
-#: the handle, the base, what the base must not touch (mechanism, walls).
-CONTACT_ROLES = {"pad_left": 1, "pad_right": 2, "handle": 4, "base": 8, "blocks_base": 16}
+#: the handle, the base, what the base must not touch (mechanism, walls), the robot.
+CONTACT_ROLES = {"pad_left": 1, "pad_right": 2, "handle": 4, "base": 8, "blocks_base": 16, "robot": 32}
 
 
-def _contact_roles(ngeom: int, pad_geoms, is_handle: np.ndarray, is_base: np.ndarray, blocks: np.ndarray) -> bytes:
+def _contact_roles(ngeom: int, pad_geoms, is_handle: np.ndarray, is_base: np.ndarray, blocks: np.ndarray,
+                   is_robot: np.ndarray) -> bytes:
     roles = np.zeros(ngeom, dtype=np.uint8)
+    roles[is_robot] |= CONTACT_ROLES["robot"]
     roles[pad_geoms[0]] |= CONTACT_ROLES["pad_left"]
     roles[pad_geoms[1]] |= CONTACT_ROLES["pad_right"]
     roles[is_handle] |= CONTACT_ROLES["handle"]

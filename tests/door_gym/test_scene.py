@@ -122,3 +122,15 @@ def test_a_number_given_to_a_vector_attribute_is_set_as_add_does():
     fresh = mujoco.MjSpec().worldbody.add_body(name="b").add_joint(name="j", stiffness=2.5, damping=0.5)
     joint = spec.joints[0]
     assert list(joint.stiffness) == list(fresh.stiffness) and list(joint.damping) == list(fresh.damping)
+
+
+def test_an_env_without_mujocos_library_keeps_a_bounded_cache(monkeypatch):
+    """Every reset then makes a new model object; the env's data cache must not grow with them."""
+    import door_gym.env as env_module
+
+    monkeypatch.setattr(compile_into_module, "native_compiler", lambda: None)
+    env = gym.make("door_gym/AnyMechanism-v2").unwrapped
+    for seed in range(3 * env_module._MAX_STRUCTURES):
+        env.reset(seed=seed)
+        assert saved(env.model) == saved(fresh_build(env))
+    assert len(env._structures) <= 2 * env_module._MAX_STRUCTURES
