@@ -4,6 +4,11 @@ Usage: ``python -m benchmarks.v2_targets benchmarks/results/v2/run4`` reads ``en
 (``python -m benchmarks.env_speed --ids all``) and, where present, ``rl_speed.json``
 (``python -m benchmarks.rl_speed``) in that folder and writes ``targets.md`` beside them: for each
 target the ids that meet it, the range over all ids and the ids that miss it with their values.
+
+With several folders (``python -m benchmarks.v2_targets RUN_A RUN_B ... --best-of OUT``) it also
+writes ``OUT/targets_best_of.md``: each id's best value over the runs (the lowest where the target
+is a maximum, the highest where it is a minimum), i.e. what the code does when the host was not in
+a slow spell during that id's rows, next to the per-run counts. Runs of the same code only.
 """
 
 from __future__ import annotations
@@ -29,12 +34,8 @@ def _short(env_id: str) -> str:
     return env_id.split("/")[-1]
 
 
-def summarize(folder: Path) -> str:
-    run = json.loads((folder / "env_speed.json").read_text())
-    rows = run["rows"]
-    lines = [f"Counted by `python -m benchmarks.v2_targets {folder}` from `env_speed.json` (measured {run['meta']['date']},"
-             f" {len(rows)} ids).", "",
-             "| target | bound | met on | range | missed on |", "|---|---|---|---|---|"]
+def _target_rows(rows: list[dict]) -> list[str]:
+    lines = ["| target | bound | met on | range | missed on |", "|---|---|---|---|---|"]
     for key, label, bound, kind in TARGETS:
         have = [r for r in rows if key in r]
         if not have:
@@ -44,6 +45,30 @@ def summarize(folder: Path) -> str:
         missed = ", ".join(f"{_short(r['family'])} {r[key]:.2f}" for r, good in zip(have, ok) if not good) or "-"
         sign = "≤" if kind == "max" else "≥"
         lines.append(f"| {label} | {sign} {bound:g} | {sum(ok)} of {len(have)} | {min(values):.2f}-{max(values):.2f} | {missed} |")
+    return lines
+
+
+def best_rows(runs: list[list[dict]]) -> list[dict]:
+    """Per id (ids of the first run that every run has), each target column's best value over the runs."""
+    by_id = [{r["family"]: r for r in rows} for rows in runs]
+    out = []
+    for env_id in by_id[0]:
+        if not all(env_id in run for run in by_id):
+            continue
+        row = {"family": env_id}
+        for key, _, _, kind in TARGETS:
+            values = [run[env_id][key] for run in by_id if key in run[env_id]]
+            if values:
+                row[key] = min(values) if kind == "max" else max(values)
+        out.append(row)
+    return out
+
+
+def summarize(folder: Path) -> str:
+    run = json.loads((folder / "env_speed.json").read_text())
+    rows = run["rows"]
+    lines = [f"Counted by `python -m benchmarks.v2_targets {folder}` from `env_speed.json` (measured {run['meta']['date']},"
+             f" {len(rows)} ids).", ""] + _target_rows(rows)
     rl = folder / "rl_speed.json"
     if rl.exists():
         row = json.loads(rl.read_text())["row"]
@@ -56,14 +81,25 @@ def summarize(folder: Path) -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("folder", help="a folder with env_speed.json (and rl_speed.json)")
+    ap.add_argument("folders", nargs="+", help="folders with env_speed.json (and rl_speed.json)")
+    ap.add_argument("--best-of", default="", help="with several folders: write targets_best_of.md here")
     args = ap.parse_args(argv)
-    folder = Path(args.folder)
-    if not (folder / "env_speed.json").exists():
-        raise SystemExit(f"{folder}: no env_speed.json (run python -m benchmarks.env_speed --ids all --out {folder})")
-    text = summarize(folder)
-    (folder / "targets.md").write_text(text)
-    print(text)
+    folders = [Path(f) for f in args.folders]
+    for folder in folders:
+        if not (folder / "env_speed.json").exists():
+            raise SystemExit(f"{folder}: no env_speed.json (run python -m benchmarks.env_speed --ids all --out {folder})")
+        text = summarize(folder)
+        (folder / "targets.md").write_text(text)
+        print(text)
+    if args.best_of:
+        runs = [json.loads((f / "env_speed.json").read_text())["rows"] for f in folders]
+        names = " ".join(str(f) for f in folders)
+        text = "\n".join([f"Each id's best value over {len(runs)} runs ({names}), counted by `python -m benchmarks.v2_targets "
+                          f"{names} --best-of {args.best_of}`.", ""] + _target_rows(best_rows(runs))) + "\n"
+        out = Path(args.best_of)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "targets_best_of.md").write_text(text)
+        print(text)
 
 
 if __name__ == "__main__":

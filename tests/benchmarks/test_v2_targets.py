@@ -21,3 +21,15 @@ def test_targets_are_counted_from_the_run(tmp_path):
     assert "| step / raw mj_step ceiling, ee mode | ≤ 1.3 | 1 of 2 | 1.29-1.31 | RoomDoor-v2 1.31 |" in text
     assert "ee mode, step_info minimal" not in text  # a column the run does not have is left out
     assert "363 fps" in text and "1.08x" in text
+
+
+def test_best_of_runs_takes_each_ids_best_value():
+    from benchmarks.v2_targets import best_rows
+
+    run_a = [{"family": "a", "reset_ms_median": 3.5, "uniform_steps_per_s_joint_velocity": 280.0},
+             {"family": "b", "reset_ms_median": 1.9, "uniform_steps_per_s_joint_velocity": 390.0}]
+    run_b = [{"family": "a", "reset_ms_median": 2.1, "uniform_steps_per_s_joint_velocity": 330.0},
+             {"family": "b", "reset_ms_median": 2.4, "uniform_steps_per_s_joint_velocity": 310.0}]
+    best = {r["family"]: r for r in best_rows([run_a, run_b])}
+    assert best["a"]["reset_ms_median"] == 2.1 and best["a"]["uniform_steps_per_s_joint_velocity"] == 330.0
+    assert best["b"]["reset_ms_median"] == 1.9 and best["b"]["uniform_steps_per_s_joint_velocity"] == 390.0
