@@ -39,16 +39,6 @@ def display_available() -> bool:
     return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _remember(cache: dict, keys, entry) -> None:
-    """Put ``entry`` under ``keys`` as the newest entries of ``cache``, which keeps at most two per
-    structure (a structural key and a model object's identity), the oldest dropped."""
-    for key in keys:
-        cache.pop(key, None)
-        cache[key] = entry
-    while len(cache) > 2 * _MAX_STRUCTURES:
-        cache.pop(next(iter(cache)))
-
-
 class _Slices:
     """Per-scene slices of the robot's qpos/dof/actuator ranges, built once per reset."""
 
@@ -57,27 +47,12 @@ class _Slices:
             setattr(self, name, as_slice(getattr(r, name)))
 
 
-_SIZE_FIELDS: tuple[str, ...] = ()
 _WARN_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 _ROLE_PAD_L, _ROLE_PAD_R, _ROLE_HANDLE, _ROLE_BASE, _ROLE_BLOCKS = (
     CONTACT_ROLES[k] for k in ("pad_left", "pad_right", "handle", "base", "blocks_base"))
 
-#: Scene structures (family x handle x walls) whose ``MjData`` an env keeps for reuse.
+#: Scene structures (family x handle x walls) whose spec, model and ``MjData`` an env keeps for reuse.
 _MAX_STRUCTURES = 16
-
-
-def _model_sizes(m: mujoco.MjModel) -> tuple[int, ...]:
-    """Every size field of ``m`` (``nq``, ``nv``, ``ngeom``, ..., ``nbuffer``): what an ``MjData``'s layout depends on."""
-    global _SIZE_FIELDS
-    if not _SIZE_FIELDS:
-        _SIZE_FIELDS = tuple(sorted(n for n in dir(m) if n.startswith("n") and isinstance(getattr(m, n, None), int)))
-    return tuple(getattr(m, n) for n in _SIZE_FIELDS)
-
-
-def _sizes_key(m: mujoco.MjModel) -> tuple[int, ...]:
-    """The sizes that differ between door_gym's scene structures (a cheap first check; a match is
-    confirmed with every size of :func:`_model_sizes`)."""
-    return (m.nbuffer, m.nq, m.nv, m.nu, m.na, m.nbody, m.ngeom, m.nsite, m.njnt, m.neq, m.nsensordata, m.narena)
 
 
 class DoorEnv(gym.Env):
@@ -389,26 +364,15 @@ class DoorEnv(gym.Env):
         return params
 
     def _reuse_or_make_data(self) -> None:
-        """Indices and ``MjData`` for the new model. A model of the same structure as the last one
-        (same sizes, names and body tree: the same family and handle, differently sized) reuses that
-        model's last ``MjData`` (up to ``_MAX_STRUCTURES`` structures are kept) (reset with
-        ``mj_resetData``, which is what a new ``MjData`` starts from) and the last indices; anything
-        else builds them anew. The model cache returns the same model object for a structure, which
-        is found by identity first."""
+        """Indices and ``MjData`` for the new model. The scene cache returns the same model object
+        for a structure seen before (``SceneCache``): that object's last ``MjData`` (reset with
+        ``mj_resetData``, which is what a new ``MjData`` starts from) and indices are reused, for
+        up to ``_MAX_STRUCTURES`` model objects; anything else builds them anew."""
         m = self.model
         cache = self.__dict__.setdefault("_structures", {})
         hit = cache.get(id(m))
-        if hit is None or hit[0] is not m:
-            key = (_sizes_key(m), bytes(m.names), m.body_parentid.tobytes(), m.geom_bodyid.tobytes(),
-                   self.mechanism.joint_name, self.mechanism.handle_site_name)
-            hit = cache.get(key)
-            if hit is not None and hit[1] != _model_sizes(m):  # every size compared once per model object
-                hit = None
-            if hit is not None:
-                hit = (m,) + hit[1:]
-                _remember(cache, (id(m),), hit)
-        if hit is not None:
-            _, _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
+        if hit is not None and hit[0] is m:
+            _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
             mujoco.mj_resetData(m, data)
             self.data = data
             return
@@ -417,8 +381,10 @@ class DoorEnv(gym.Env):
         self.data = mujoco.MjData(m)
         self._sl = _Slices(self._idx.robot)
         self._act_adr = as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
-        entry = (m, _model_sizes(m), self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
-        _remember(cache, (key, id(m)), entry)
+        cache.pop(id(m), None)
+        cache[id(m)] = (m, self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
+        while len(cache) > _MAX_STRUCTURES:
+            cache.pop(next(iter(cache)))
 
     def _place_robot(self, family: str, misalignment: float | None) -> None:
         """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""
@@ -527,9 +493,10 @@ class DoorEnv(gym.Env):
             self._wrench_history.append(wrench)
             self._wrench_history.pop(0)
             obs = self._observation()
-            info = None if self._minimal_info else self._info(terms, success, failure, contacts=contacts, slip=slip,
-                                                               fraction=fraction, force_ee=wrench[:3])
-        if self._minimal_info:
+            if not self._minimal_info:
+                info = self._info(terms, success, failure, contacts=contacts, slip=slip, fraction=fraction,
+                                  force_ee=wrench[:3])
+        if self._minimal_info:  # also after physics_unstable: the same three keys every step
             info = {"is_success": bool(success), "failure_reason": failure, "opening_fraction": fraction}
         truncated = not terminated and self._time_limit_steps is not None and self._steps >= self._time_limit_steps
         if terminated or truncated:

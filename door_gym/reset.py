@@ -234,8 +234,6 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
     r = idx.robot
     scored = []
     jac = np.zeros((6, model.nv))  # one buffer for every candidate's Jacobian
-    jp, jr = jac[:3], jac[3:]
-    arm_jac = as_slice(r.arm_dof)
     arm_qpos = as_slice(r.arm_qpos)
     data.qpos[:] = model.qpos0
     data.qpos[r.base_qpos] = base_pose
@@ -243,10 +241,7 @@ def _by_manipulability(model: mujoco.MjModel, data: mujoco.MjData, idx: SceneInd
         data.qpos[arm_qpos] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
-        mujoco.mj_jacSite(model, data, jp, jr, r.grasp_site)
-        j = np.asfortranarray(jac[:, arm_jac])  # the layout of arm_manipulability's fancy index
-        manipulability = math.sqrt(max(det(j @ j.T), 0.0))  # arm_manipulability's numbers
-        scored.append((-manipulability, len(scored), q))
+        scored.append((-arm_manipulability(model, data, idx, jac), len(scored), q))
     return [q for _, _, q in sorted(scored, key=lambda t: (t[0], t[1]))]
 
 
