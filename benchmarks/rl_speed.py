@@ -1,6 +1,6 @@
 """What RL training gets from the env: SB3 PPO's fps and vectorization over worker processes.
 
-Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--out benchmarks/results]``.
+Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--rounds 3] [--out benchmarks/results]``.
 
 * **SB3 PPO fps**: PPO (``MlpPolicy``, SB3 defaults, 1 torch thread) from scratch on
   ``door_gym/Drawer-v2`` in the ee mode (``flat_obs=True``), ``--ppo-steps`` env steps; fps = env
@@ -14,6 +14,9 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
 * **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
   (``multiprocessing``); what two workers can get from this machine at that moment.
 
+The single env, the vector env and the host's parallelism are measured in turn, ``--rounds``
+times (so that the host's drift hits them alike); the tables give each round and the medians
+(the ``*_over_single*`` keys of ``rl_speed.json`` are the medians of the rounds' ratios).
 Everything runs in one process tree in one run (ratios are meaningful on a noisy machine).
 """
 
@@ -94,7 +97,7 @@ def _cpu_work(n: int) -> int:
     return total
 
 
-def host_parallelism(n: int = 3_000_000) -> float:
+def host_parallelism(n: int = 2_000_000) -> float:
     """Two CPU-bound Python processes at once against one: the speed-up (2.0 on two free cores)."""
     import multiprocessing as mp
 
@@ -119,40 +122,66 @@ def ppo_fps(steps: int, seed: int = 0) -> float:
     return model.num_timesteps / (time.perf_counter() - t)
 
 
+STEP_INFOS = {"full": "full (default)", "minimal": "minimal", "none": "none (a wrapper returning {}: the bound)"}
+
+
+def vector_rounds(rounds: int, steps: int) -> list[dict]:
+    """Per round: single env and AsyncVectorEnv x2 rates for each ``step_info``, then the host's
+    two-process speed-up."""
+    out = []
+    for r in range(rounds):
+        row = {}
+        for info in STEP_INFOS:
+            single = single_env_rate(VEC_ID, steps, seed=r, step_info=info)
+            vec = async_rate(VEC_ID, steps, seed=r, step_info=info)
+            row[info] = {"single": single, "async2": vec, "ratio": vec / single}
+        row["host_two_process_speedup"] = host_parallelism()
+        print(f"round {r + 1}/{rounds}: " + ", ".join(f"{k} {row[k]['ratio']:.2f}x" for k in STEP_INFOS)
+              + f"; host {row['host_two_process_speedup']:.2f}x", flush=True)
+        out.append(row)
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ppo-steps", type=int, default=8192)
     ap.add_argument("--vec-steps", type=int, default=3000)
+    ap.add_argument("--rounds", type=int, default=3, help="single/vector/host measurements in turn, this many times")
     ap.add_argument("--out", default="benchmarks/results")
     args = ap.parse_args(argv)
-    single = single_env_rate(VEC_ID, args.vec_steps)
-    vec = async_rate(VEC_ID, args.vec_steps)
-    single_min = single_env_rate(VEC_ID, args.vec_steps, step_info="minimal")
-    vec_min = async_rate(VEC_ID, args.vec_steps, step_info="minimal")
-    single_none = single_env_rate(VEC_ID, args.vec_steps, step_info="none")
-    vec_none = async_rate(VEC_ID, args.vec_steps, step_info="none")
-    parallel = host_parallelism()
+    if args.rounds < 1:
+        raise SystemExit("--rounds must be >= 1")
+    rounds = vector_rounds(args.rounds, args.vec_steps)
     fps = ppo_fps(args.ppo_steps)
-    row = {"single_env_steps_per_s": single, "async2_real_transitions_per_s": vec, "async2_over_single": vec / single,
-           "single_env_steps_per_s_minimal_info": single_min, "async2_real_transitions_per_s_minimal_info": vec_min,
-           "async2_over_single_minimal_info": vec_min / single_min,
-           "single_env_steps_per_s_no_info": single_none, "async2_real_transitions_per_s_no_info": vec_none,
-           "async2_over_single_no_info": vec_none / single_none, "host_two_process_speedup": parallel,
-           "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps}
+
+    def med(info: str, key: str) -> float:
+        return float(np.median([r[info][key] for r in rounds]))
+
+    parallel = float(np.median([r["host_two_process_speedup"] for r in rounds]))
+    row = {"single_env_steps_per_s": med("full", "single"), "async2_real_transitions_per_s": med("full", "async2"),
+           "async2_over_single": med("full", "ratio"),
+           "single_env_steps_per_s_minimal_info": med("minimal", "single"),
+           "async2_real_transitions_per_s_minimal_info": med("minimal", "async2"),
+           "async2_over_single_minimal_info": med("minimal", "ratio"),
+           "single_env_steps_per_s_no_info": med("none", "single"), "async2_real_transitions_per_s_no_info": med("none", "async2"),
+           "async2_over_single_no_info": med("none", "ratio"), "host_two_process_speedup": parallel,
+           "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps, "rounds": rounds}
     meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
             "command": " ".join(["python -m benchmarks.rl_speed", *(sys.argv[1:] if argv is None else argv)])}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "rl_speed.json").write_text(json.dumps({"meta": meta, "row": row}, indent=2))
-    md = (f"Measured {meta['date']}, `{meta['command']}`\n\n"
-          "| step_info | single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | SB3 PPO fps (Drawer-v2, ee) |\n"
-          "|---|---|---|---|---|\n"
-          f"| full (default) | {single:.0f} | {vec:.0f} | {vec / single:.2f} | {fps:.0f} |\n"
-          f"| minimal | {single_min:.0f} | {vec_min:.0f} | {vec_min / single_min:.2f} | - |\n"
-          f"| none (a wrapper returning {{}}: the bound) | {single_none:.0f} | {vec_none:.0f} | {vec_none / single_none:.2f} | - |\n"
-          f"\nTwo CPU-bound Python processes against one on this host, same run: {parallel:.2f}x.\n")
-    (out / "rl_speed.md").write_text(md)
-    print(md)
+    md = [f"Measured {meta['date']}, `{meta['command']}` ({args.rounds} rounds, {args.vec_steps} real transitions "
+          f"each; medians over the rounds)", "",
+          "| step_info | single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | ratio per round |",
+          "|---|---|---|---|---|"]
+    md += [f"| {label} | {med(k, 'single'):.0f} | {med(k, 'async2'):.0f} | {med(k, 'ratio'):.2f} | "
+           + ", ".join(f"{r[k]['ratio']:.2f}" for r in rounds) + " |" for k, label in STEP_INFOS.items()]
+    md += ["", "Two CPU-bound Python processes against one on this host, in the same rounds: "
+           + ", ".join(f"{r['host_two_process_speedup']:.2f}x" for r in rounds) + f" (median {parallel:.2f}x).",
+           "", f"SB3 PPO on {PPO_ID} (ee mode, {args.ppo_steps} steps): {fps:.0f} fps."]
+    (out / "rl_speed.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
 
 
 if __name__ == "__main__":

@@ -183,8 +183,9 @@ class EEVelocityAction:
         self.config = config
         self.scale = config.scale
         self.space = spaces.Box(-1.0, 1.0, shape=(self.size,), dtype=np.float32)
-        self._lo = PANDA_Q_MIN + config.joint_limit_margin
-        self._hi = PANDA_Q_MAX - config.joint_limit_margin
+        self._q_lo = (PANDA_Q_MIN + config.joint_limit_margin).tolist()
+        self._q_hi = (PANDA_Q_MAX - config.joint_limit_margin).tolist()
+        self._qdot_max = PANDA_QDOT_MAX.tolist()
         self._lam2 = config.damping ** 2
         self._jac = None
 
@@ -199,20 +200,23 @@ class EEVelocityAction:
         mujoco.mj_jacSite(m, d, jac[:3], jac[3:], r.grasp_site)
         yaw = d.qpos[sl.base_qpos][2]
         c, s = math.cos(yaw), math.sin(yaw)
-        v = np.empty(6)
-        v[0], v[1], v[2] = c * twist_base[0] - s * twist_base[1], s * twist_base[0] + c * twist_base[1], twist_base[2]
-        v[3], v[4], v[5] = c * twist_base[3] - s * twist_base[4], s * twist_base[3] + c * twist_base[4], twist_base[5]
-        vb = np.array([c * base_cmd[0] - s * base_cmd[1], s * base_cmd[0] + c * base_cmd[1], base_cmd[2]])
+        tx, ty, tz, rx, ry, rz = twist_base.tolist()  # Python floats: the same arithmetic, cheaper
+        bx, by, bz = base_cmd.tolist()
+        v = np.array((c * tx - s * ty, s * tx + c * ty, tz, c * rx - s * ry, s * rx + c * ry, rz))
+        vb = np.array((c * bx - s * by, s * bx + c * by, bz))
         self._limit_force(env, v)
         if self.config.twist_frame == "odometry":
             v -= jac[:, sl.base_dof] @ vb  # the arm cancels what the base's motion does to the hand
         # "base": the twist is relative to the base, the arm alone makes it (the base carries the hand)
-        q = d.qpos[sl.arm_qpos]
+        # The velocity box, joint by joint in Python floats (numpy's elementwise arithmetic, without
+        # its per-call cost): max(-qdot_max, (q_lo - q) / h) capped at 0 and min(qdot_max,
+        # (q_hi - q) / h) kept >= 0 (a joint already past its margin may stay or move back, never
+        # further out).
         h = self.config.limit_horizon
-        lo = np.maximum(-PANDA_QDOT_MAX, (self._lo - q) / h)
-        hi = np.minimum(PANDA_QDOT_MAX, (self._hi - q) / h)
-        lo = np.minimum(lo, 0.0)  # a joint already past its margin may stay or move back, never further out
-        hi = np.maximum(hi, 0.0)
+        lo, hi = [], []
+        for q, q_lo, q_hi, qd in zip(d.qpos[sl.arm_qpos].tolist(), self._q_lo, self._q_hi, self._qdot_max):
+            lo.append(min(max((q_lo - q) / h, -qd), 0.0))
+            hi.append(max(min((q_hi - q) / h, qd), 0.0))
         return saturated_dls(jac[:, sl.arm_dof], v, lo, hi, self._lam2)
 
     def _limit_force(self, env: ActionEnv, v: np.ndarray) -> None:
@@ -224,8 +228,9 @@ class EEVelocityAction:
         w = env.measured_wrench()
         # below both thresholds (the common case) nothing changes; the margin keeps the rotated
         # vectors' rounding from ever deciding differently than the full check below
-        if (w[0] * w[0] + w[1] * w[1] + w[2] * w[2] < (0.999 * cfg.yield_force) ** 2
-                and w[3] * w[3] + w[4] * w[4] + w[5] * w[5] < (0.999 * cfg.yield_torque) ** 2):
+        w0, w1, w2, w3, w4, w5 = w.tolist()
+        if (w0 * w0 + w1 * w1 + w2 * w2 < (0.999 * cfg.yield_force) ** 2
+                and w3 * w3 + w4 * w4 + w5 * w5 < (0.999 * cfg.yield_torque) ** 2):
             return
         rg = env.data.site_xmat[env._idx.robot.grasp_site].reshape(3, 3)
         for part, limit, gain in ((slice(0, 3), cfg.yield_force, cfg.yield_gain),
@@ -246,9 +251,9 @@ class EEVelocityAction:
         d, sl = env.data, env._sl
         # The impedance setpoint, re-anchored on the measured joints: q_des = q + qdot lead_time,
         # held over the step (no integration, no velocity feed-forward: the damping acts on qdot).
-        q = d.qpos[sl.arm_qpos]
-        d.act[env._act_adr] = q + qdot * self.config.lead_time
-        _command(env, np.zeros(7), cmd[6], cmd[7], cmd[8])
+        lead = self.config.lead_time
+        d.act[env._act_adr] = [q + qd * lead for q, qd in zip(d.qpos[sl.arm_qpos].tolist(), qdot.tolist())]
+        _command(env, _ZERO_ARM, cmd[6], cmd[7], cmd[8])
 
     def from_joint_command(self, env: ActionEnv, joint_action: np.ndarray) -> np.ndarray:
         """A joint-mode action (10,) of ``action_scale`` 1 as this mode's action (9,): the hand's twist
@@ -274,15 +279,20 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
 
     Joints whose solution leaves the box are fixed at the violated bound, one pass at a time (the
     worst violation first), and the free joints re-solve the twist that remains (the saturation
-    loop of SNS); at most one pass per joint. ``jac`` (6, n), ``v`` (6,), bounds (n,), lo <= 0 <= hi."""
+    loop of SNS); at most one pass per joint. ``jac`` (6, n), ``v`` (6,), bounds (n,) (arrays or
+    sequences of floats), lo <= 0 <= hi."""
     n = jac.shape[1]
     eye = _damping_eye(jac.shape[0], lam2)
     jf = np.asfortranarray(jac)  # the layout of every later pass's jac[:, free] (BLAS rounds by memory layout)
     qdot = jf.T @ solve(jf @ jf.T + eye, v)  # the unconstrained solution: the common case
+    for q, q_lo, q_hi in zip(qdot.tolist(), lo, hi):  # inside the box (to 1e-12)?
+        if not (q - q_hi <= 1e-12 and q_lo - q <= 1e-12):
+            break
+    else:
+        return qdot
+    lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
     over = np.maximum(qdot - hi, lo - qdot)
     worst = int(np.argmax(over))
-    if over[worst] <= 1e-12:
-        return qdot
     free = np.ones(n, dtype=bool)
     for _ in range(n):
         qdot[worst] = hi[worst] if qdot[worst] > hi[worst] else lo[worst]
@@ -297,6 +307,10 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
         if over[worst] <= 1e-12:
             return qdot
     return np.clip(qdot, lo, hi)
+
+
+_ZERO_ARM = np.zeros(7)
+_ZERO_ARM.flags.writeable = False
 
 
 @functools.lru_cache(maxsize=8)

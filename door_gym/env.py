@@ -47,6 +47,38 @@ class _Slices:
             setattr(self, name, as_slice(getattr(r, name)))
 
 
+class _ObservationNoise:
+    """``SensorConfig``'s white noise on the flat observation, drawn in one call: the joint positions
+    [rad] and velocities [rad/s] (``joint_noise_std``; the velocities' std is that over the control
+    period / 10), then the wrench [N, N m] (``wrench_noise_std``), in that order; the same numbers
+    as one ``Generator.normal(0.0, std, n)`` per part (tested)."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        s, scales, parts = config.sensors, [], []
+        if s.joint_noise_std > 0:
+            q, qd = OBS_SLICE["arm_qpos"], OBS_SLICE["arm_qvel"]
+            scales += [s.joint_noise_std] * 7 + [s.joint_noise_std / config.sim.control_dt / 10.0] * 7
+            parts.append((slice(q.start, qd.stop), slice(0, 14)))
+        if s.wrench_noise_std[0] > 0 or s.wrench_noise_std[1] > 0:
+            n = len(scales)
+            scales += [s.wrench_noise_std[0]] * 3 + [s.wrench_noise_std[1]] * 3
+            parts.append((OBS_SLICE["wrench_ee"], slice(n, n + 6)))
+        self.scale = np.array(scales)
+        #: (entries of the flat observation, their part of the draw)
+        self.parts = parts
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        noise = rng.standard_normal(self.scale.size)
+        noise *= self.scale
+        noise += 0.0  # what Generator.normal(0.0, std) computes: loc + std * z
+        return noise
+
+    def add_to(self, flat: np.ndarray, rng: np.random.Generator) -> None:
+        noise = self.draw(rng)
+        for obs_part, noise_part in self.parts:
+            flat[obs_part] += noise[noise_part]
+
+
 _WARN_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 _ROLE_PAD_L, _ROLE_PAD_R, _ROLE_HANDLE, _ROLE_BASE, _ROLE_BLOCKS = (
     CONTACT_ROLES[k] for k in ("pad_left", "pad_right", "handle", "base", "blocks_base"))
@@ -301,6 +333,9 @@ class DoorEnv(gym.Env):
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
         self._minimal_info = config.step_info == "minimal"
+        self._n_substeps = config.sim.n_substeps
+        noise = _ObservationNoise(config)
+        self._obs_noise = noise if noise.parts else None
         #: each scene structure's spec and model, updated in place (``door_gym.model.scene.SceneCache``)
         self._scene_cache = SceneCache(_MAX_STRUCTURES)
         self._renderer = None
@@ -402,10 +437,12 @@ class DoorEnv(gym.Env):
         idx, d, rng, s = self._idx, self.data, self.np_random, self.config.sensors
         self._base_pose0 = d.qpos[idx.robot.base_qpos].copy()
         x0, y0, yaw0 = self._base_pose0
-        self._odom_origin = (x0, y0, yaw0, np.cos(yaw0), np.sin(yaw0))
+        self._odom_origin = (float(x0), float(y0), float(yaw0), float(np.cos(yaw0)), float(np.sin(yaw0)))
         self._quat_buf = np.empty(4)
+        self._rot_base_t = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        self._rot_buf = np.empty((3, 3))
         self._jac_buf = np.zeros((6, self.model.nv))
-        self._handle_in_grasp0 = self._handle_in_grasp()
+        self._handle_in_grasp0 = self._handle_in_grasp().tolist()  # (3,) Python floats, for _slip
         self._wrench_bias = np.concatenate([
             rng.normal(0.0, s.wrench_bias_std[0], 3), rng.normal(0.0, s.wrench_bias_std[1], 3)])
         self._wrench_history = [self._wrench_ee_true()] * (s.wrench_delay_steps + 1)
@@ -472,7 +509,7 @@ class DoorEnv(gym.Env):
             raise RuntimeError("step() called before reset() (or after the episode ended without reset)")
         action = self._check_action(action)
         self._action.apply(self, action)
-        mujoco.mj_step(self.model, self.data, nstep=self.config.sim.n_substeps)
+        mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
         self._steps += 1
 
         if self._is_unstable():
@@ -527,17 +564,18 @@ class DoorEnv(gym.Env):
         n = self._action.size
         if action.shape != (n,):
             raise ValueError(f"action must have shape ({n},) in action_mode {self.config.action_mode!r}, got {action.shape}")
-        if not np.isfinite(action).all():
+        if not all(map(math.isfinite, action.tolist())):
             raise ValueError(f"action must be finite (no NaN or inf), got {action}")
         return np.minimum(np.maximum(action, -1.0), 1.0)
 
     def _is_unstable(self) -> bool:
         d = self.data
-        qvel, limit = d.qvel, self.config.termination.max_qvel
-        # NaN fails the comparisons too (max/min propagate it), so this catches non-finite states.
-        return (not (qvel.max() <= limit and qvel.min() >= -limit)
-                or not np.isfinite(d.qpos).all()
-                or d.warning[_WARN_BADQACC].number > 0)
+        limit = self.config.termination.max_qvel
+        lo = -limit
+        for v in d.qvel.tolist():  # NaN fails the comparison too
+            if not lo <= v <= limit:
+                return True
+        return not all(map(math.isfinite, d.qpos.tolist())) or d.warning[_WARN_BADQACC].number > 0
 
     def _outcome(self, force: float) -> tuple[bool, str | None, int, float]:
         """(success, failure reason or None, pads on the handle, slip [m]) after a stable step;
@@ -588,7 +626,8 @@ class DoorEnv(gym.Env):
         return rg.T @ (d.site_xpos[idx.handle_site] - d.site_xpos[g])
 
     def _slip(self) -> float:
-        dx, dy, dz = self._handle_in_grasp() - self._handle_in_grasp0
+        (hx, hy, hz), (x0, y0, z0) = self._handle_in_grasp().tolist(), self._handle_in_grasp0
+        dx, dy, dz = hx - x0, hy - y0, hz - z0
         return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def _contacts(self) -> tuple[int, bool]:
@@ -613,21 +652,29 @@ class DoorEnv(gym.Env):
         """External wrench on the hand in the grasp frame (torque about the TCP), weight removed."""
         d, r = self.data, self._idx.robot
         rs = d.site_xmat[r.ft_site].reshape(3, 3)
-        f_s = d.sensordata[r.ft_force_adr:r.ft_force_adr + 3]
-        t_s = d.sensordata[r.ft_torque_adr:r.ft_torque_adr + 3]
+        sensordata = d.sensordata
         # MuJoCo's force/torque sensor reads what the flange (parent) exerts on the hand (child),
         # in the site frame. Quasi-statically, flange + weight + external = 0, so the external
         # wrench is minus the reading minus the hand's weight (inertial terms are neglected, as a
-        # real F/T gravity compensation does).
-        weight_world = np.array([0.0, 0.0, -9.81 * r.hand_subtree_mass])
-        com = d.subtree_com[r.hand_body]
-        p_s = d.site_xpos[r.ft_site]
-        f_w = -(rs @ f_s) - weight_world
-        t_w = -(rs @ t_s) - _cross(com - p_s, weight_world)
-        p_g = d.site_xpos[r.grasp_site]
-        t_w_g = t_w + _cross(p_s - p_g, f_w)
-        rg = d.site_xmat[r.grasp_site].reshape(3, 3)
-        return np.concatenate([rg.T @ f_w, rg.T @ t_w_g])
+        # real F/T gravity compensation does). The 3-vector arithmetic is written out in Python
+        # floats, operation for operation what numpy's elementwise form computes (weight (0, 0, w)).
+        fx, fy, fz = (rs @ sensordata[r.ft_force_adr:r.ft_force_adr + 3]).tolist()
+        tx, ty, tz = (rs @ sensordata[r.ft_torque_adr:r.ft_torque_adr + 3]).tolist()
+        w = -9.81 * r.hand_subtree_mass
+        f_w = (-fx - 0.0, -fy - 0.0, -fz - w)
+        cx, cy, cz = d.subtree_com[r.hand_body].tolist()
+        px, py, pz = d.site_xpos[r.ft_site].tolist()
+        ax, ay, az = cx - px, cy - py, cz - pz  # (com - p_s) x weight
+        t_w = (-tx - (ay * w - az * 0.0), -ty - (az * 0.0 - ax * w), -tz - (ax * 0.0 - ay * 0.0))
+        gx, gy, gz = d.site_xpos[r.grasp_site].tolist()
+        bx, by, bz = px - gx, py - gy, pz - gz  # (p_s - p_g) x f_w
+        fx, fy, fz = f_w
+        both = np.array((f_w, (t_w[0] + (by * fz - bz * fy), t_w[1] + (bz * fx - bx * fz), t_w[2] + (bx * fy - by * fx))))
+        rg_t = d.site_xmat[r.grasp_site].reshape(3, 3).T
+        out = np.empty(6)
+        np.matmul(rg_t, both[0], out=out[:3])
+        np.matmul(rg_t, both[1], out=out[3:])
+        return out
 
     def measured_wrench(self) -> np.ndarray:
         """The wrist wrench as the robot measures it (6,): the delayed, biased reading of
@@ -636,39 +683,37 @@ class DoorEnv(gym.Env):
 
     def _observation(self):
         d, r = self.data, self._idx.robot
-        cfg = self.config.sensors
         flat = np.empty(OBS_SIZE)  # filled in OBS_KEYS order, converted to float32 once
         sl = self._sl
-        flat[0:7] = d.qpos[sl.arm_qpos]
+        qpos = d.qpos
+        flat[0:7] = qpos[sl.arm_qpos]
         flat[7:14] = d.qvel[sl.arm_dof]
-        if cfg.joint_noise_std > 0:
-            flat[0:7] += self.np_random.normal(0.0, cfg.joint_noise_std, 7)
-            flat[7:14] += self.np_random.normal(0.0, cfg.joint_noise_std / self.config.sim.control_dt / 10.0, 7)
-        flat[14:21] = d.qfrc_actuator[sl.arm_dof]
-        flat[14:21] += d.qfrc_gravcomp[sl.arm_dof]
+        np.add(d.qfrc_actuator[sl.arm_dof], d.qfrc_gravcomp[sl.arm_dof], out=flat[14:21])
         flat[14:21] += d.qfrc_applied[sl.arm_dof]
-        bx, by, byaw = d.qpos[sl.base_qpos]
+        # the base pose and velocity in Python floats (the same IEEE arithmetic, without numpy's
+        # per-scalar cost)
+        bx, by, byaw = qpos[sl.base_qpos].tolist()
         x0, y0, yaw0, c0, s0 = self._odom_origin
         dx, dy = bx - x0, by - y0
         cb, sb = math.cos(byaw), math.sin(byaw)
-        vx, vy, wz = d.qvel[sl.base_dof]
-        pg = d.site_xpos[r.grasp_site]
-        ex, ey = pg[0] - bx, pg[1] - by
-        flat[21:30] = (c0 * dx + s0 * dy, -s0 * dx + c0 * dy, (byaw - yaw0 + np.pi) % (2 * np.pi) - np.pi,
+        vx, vy, wz = d.qvel[sl.base_dof].tolist()
+        pgx, pgy, pgz = d.site_xpos[r.grasp_site].tolist()
+        ex, ey = pgx - bx, pgy - by
+        flat[21:30] = (c0 * dx + s0 * dy, -s0 * dx + c0 * dy, (byaw - yaw0 + math.pi) % (2 * math.pi) - math.pi,
                        cb * vx + sb * vy, -sb * vx + cb * vy, wz,
-                       cb * ex + sb * ey, -sb * ex + cb * ey, pg[2])
-        rg = d.site_xmat[r.grasp_site].reshape(3, 3)
-        rb_t = np.array([[cb, sb, 0.0], [-sb, cb, 0.0], [0.0, 0.0, 1.0]])
-        mujoco.mju_mat2Quat(self._quat_buf, (rb_t @ rg).ravel())
+                       cb * ex + sb * ey, -sb * ex + cb * ey, pgz)
+        rb_t = self._rot_base_t  # the base yaw's rotation, transposed (its constant entries set once)
+        rb_t[0, 0], rb_t[0, 1], rb_t[1, 0], rb_t[1, 1] = cb, sb, -sb, cb
+        np.matmul(rb_t, d.site_xmat[r.grasp_site].reshape(3, 3), out=self._rot_buf)
+        mujoco.mju_mat2Quat(self._quat_buf, self._rot_buf.reshape(9))
         flat[30:34] = self._quat_buf
-        flat[34:40] = self._wrench_history[0]
-        flat[34:40] += self._wrench_bias
-        if cfg.wrench_noise_std[0] > 0 or cfg.wrench_noise_std[1] > 0:
-            flat[34:37] += self.np_random.normal(0.0, cfg.wrench_noise_std[0], 3)
-            flat[37:40] += self.np_random.normal(0.0, cfg.wrench_noise_std[1], 3)
+        np.add(self._wrench_history[0], self._wrench_bias, out=flat[34:40])
+        if self._obs_noise is not None:
+            self._obs_noise.add_to(flat, self.np_random)
         # The width a gripper reports is never below its mechanical zero; the fingers' stiff stops
         # still let the 70 N grip press them ~0.05 mm past it.
-        flat[40] = max(0.0, d.qpos[r.finger_qpos[0]] + d.qpos[r.finger_qpos[1]])
+        f0, f1 = r.finger_qpos
+        flat[40] = max(0.0, qpos[f0] + qpos[f1])
         obs = flat.astype(np.float32)
         if self._perception:
             return self._with_perception(obs)

@@ -239,3 +239,34 @@ def test_minimal_step_info_holds_the_outcome_and_leaves_the_episode_unchanged():
 def test_step_info_names_its_values():
     with pytest.raises(ValueError, match="step_info must be one of"):
         gym.make("door_gym/Drawer-v2", step_info="none")
+
+
+@pytest.mark.parametrize("joint_std, wrench_std", [(0.0005, (1.0, 0.05)), (0.0, (0.0, 0.05)), (0.001, (0.0, 0.0))])
+def test_observation_noise_in_one_draw_equals_generator_normal_per_part(joint_std, wrench_std):
+    """The sensors' white noise is drawn in one call; its numbers are those of one
+    ``Generator.normal(0, std, n)`` per part, in the order joint positions, joint velocities,
+    force, torque (the draws the v1/v2 episodes were made with), on the documented entries."""
+    from door_gym.config import EnvConfig, SensorConfig, SimConfig
+    from door_gym.env import _ObservationNoise
+    from door_gym.layout import OBS_SLICE
+
+    config = EnvConfig(sensors=SensorConfig(joint_noise_std=joint_std, wrench_noise_std=wrench_std),
+                       sim=SimConfig(control_dt=0.02))
+    noise = _ObservationNoise(config)
+    one = noise.draw(np.random.default_rng(11))
+    rng = np.random.default_rng(11)
+    parts, entries = [], []
+    if joint_std > 0:
+        parts += [rng.normal(0.0, joint_std, 7), rng.normal(0.0, joint_std / 0.02 / 10.0, 7)]
+        entries += [OBS_SLICE["arm_qpos"], OBS_SLICE["arm_qvel"]]
+    if max(wrench_std) > 0:
+        parts += [rng.normal(0.0, wrench_std[0], 3), rng.normal(0.0, wrench_std[1], 3)]
+        w = OBS_SLICE["wrench_ee"]
+        entries += [slice(w.start, w.start + 3), slice(w.start + 3, w.stop)]
+    np.testing.assert_array_equal(one, np.concatenate(parts))
+    flat = np.zeros(41)
+    noise.add_to(flat, np.random.default_rng(11))
+    expected = np.zeros(41)
+    for part, entry in zip(parts, entries):
+        expected[entry] = part
+    np.testing.assert_array_equal(flat, expected)
