@@ -17,6 +17,13 @@ import argparse
 import json
 from pathlib import Path
 
+#: The ids of the six families (the issue's "per family" for the throughput targets), as named in
+#: ``door_gym.FAMILY_TO_ID``; AnyMechanism-v2 (their mix) is counted with them.
+FAMILY_IDS = ("door_gym/Drawer-v2", "door_gym/SlidingDoor-v2", "door_gym/SlidingLid-v2", "door_gym/RoomDoor-v2",
+              "door_gym/Dishwasher-v2", "door_gym/CabinetDoor-v2", "door_gym/AnyMechanism-v2")
+#: Targets the issue sets "per family": counted on FAMILY_IDS, and on every id beside it.
+PER_FAMILY = ("uniform_steps_per_s_ee_velocity", "uniform_steps_per_s_joint_velocity")
+
 #: (column of env_speed.json, label, bound, "max" = the value must not exceed it / "min" = not fall below)
 TARGETS = (
     ("reset_ms_median", "reset median [ms]", 3.0, "max"),
@@ -37,14 +44,17 @@ def _short(env_id: str) -> str:
 def _target_rows(rows: list[dict]) -> list[str]:
     lines = ["| target | bound | met on | range | missed on |", "|---|---|---|---|---|"]
     for key, label, bound, kind in TARGETS:
-        have = [r for r in rows if key in r]
-        if not have:
-            continue
-        ok = [(r[key] <= bound) if kind == "max" else (r[key] >= bound) for r in have]
-        values = [r[key] for r in have]
-        missed = ", ".join(f"{_short(r['family'])} {r[key]:.2f}" for r, good in zip(have, ok) if not good) or "-"
-        sign = "≤" if kind == "max" else "≥"
-        lines.append(f"| {label} | {sign} {bound:g} | {sum(ok)} of {len(have)} | {min(values):.2f}-{max(values):.2f} | {missed} |")
+        scopes = [(label, [r for r in rows if key in r])]
+        if key in PER_FAMILY:
+            scopes.insert(0, (f"{label}, per family", [r for r in rows if key in r and r["family"] in FAMILY_IDS]))
+        for name, have in scopes:
+            if not have:
+                continue
+            ok = [(r[key] <= bound) if kind == "max" else (r[key] >= bound) for r in have]
+            values = [r[key] for r in have]
+            missed = ", ".join(f"{_short(r['family'])} {r[key]:.2f}" for r, good in zip(have, ok) if not good) or "-"
+            sign = "≤" if kind == "max" else "≥"
+            lines.append(f"| {name} | {sign} {bound:g} | {sum(ok)} of {len(have)} | {min(values):.2f}-{max(values):.2f} | {missed} |")
     return lines
 
 
@@ -75,7 +85,10 @@ def summarize(folder: Path) -> str:
         lines += ["", f"From `rl_speed.json`: SB3 PPO on Drawer-v2 (ee) {row['ppo_fps_drawer_ee']:.0f} fps (≥ 300); "
                   f"AsyncVectorEnv x2 / single env in real transitions {row['async2_over_single']:.2f}x (≥ 1.5x)"
                   + (f", with `step_info=\"minimal\"` {row['async2_over_single_minimal_info']:.2f}x"
-                     if "async2_over_single_minimal_info" in row else "") + "."]
+                     if "async2_over_single_minimal_info" in row else "")
+                  + (f"; the host's two processes / one {row['host_two_process_speedup']:.2f}x"
+                     if "host_two_process_speedup" in row else "")
+                  + (f" (medians of {len(row['rounds'])} rounds)" if "rounds" in row else "") + "."]
     return "\n".join(lines) + "\n"
 
 

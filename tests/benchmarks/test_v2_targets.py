@@ -18,9 +18,20 @@ def test_targets_are_counted_from_the_run(tmp_path):
     assert "| reset median [ms] | ≤ 3 | 1 of 2 | 1.80-3.20 | RoomDoor-v2 3.20 |" in text
     assert "| reset p95 [ms] | ≤ 10 | 2 of 2 | 2.50-4.00 | - |" in text
     assert "| uniform random + resets, joint mode [steps/s] | ≥ 300 | 1 of 2 | 280.00-410.00 | RoomDoor-v2 280.00 |" in text
+    # the throughput targets are the "per family": counted on the family ids too
+    assert "| uniform random + resets, joint mode [steps/s], per family | ≥ 300 | 1 of 2 |" in text
     assert "| step / raw mj_step ceiling, ee mode | ≤ 1.3 | 1 of 2 | 1.29-1.31 | RoomDoor-v2 1.31 |" in text
     assert "ee mode, step_info minimal" not in text  # a column the run does not have is left out
     assert "363 fps" in text and "1.08x" in text
+
+
+def test_per_family_targets_count_the_family_ids_only(tmp_path):
+    rows = [{"family": "door_gym/Drawer-v2", "uniform_steps_per_s_joint_velocity": 410.0},
+            {"family": "door_gym/GentleAnyMechanism-v2", "uniform_steps_per_s_joint_velocity": 281.0}]
+    (tmp_path / "env_speed.json").write_text(json.dumps({"meta": {"date": "2026-12-22 01:00"}, "rows": rows}))
+    text = summarize(tmp_path)
+    assert "| uniform random + resets, joint mode [steps/s], per family | ≥ 300 | 1 of 1 | 410.00-410.00 | - |" in text
+    assert "| uniform random + resets, joint mode [steps/s] | ≥ 300 | 1 of 2 | 281.00-410.00 | GentleAnyMechanism-v2 281.00 |" in text
 
 
 def test_best_of_runs_takes_each_ids_best_value():
