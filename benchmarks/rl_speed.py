@@ -13,6 +13,9 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
   a bound, with a wrapper that returns an empty ``info``.
 * **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
   (``multiprocessing``); what two workers can get from this machine at that moment.
+* **Where a vector step's time goes**: the workers time their own ``step``, ``reset`` and idle
+  time (between sending a result and receiving the next command), against the vector step's wall
+  time and a single env's step.
 
 The single env, the vector env and the host's parallelism are measured in turn, ``--rounds``
 times (so that the host's drift hits them alike); the tables give each round and the medians
@@ -90,6 +93,65 @@ def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: s
     return real / wall
 
 
+class _CycleClock(gym.Wrapper):
+    """Times a worker's own work: seconds in ``step`` and ``reset``, and between them (waiting for
+    the next command), reported as ``info["cycle_clock"]`` = [step s, steps, reset s, resets, idle s]."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.clock = np.zeros(5)
+        self._left = None
+
+    def _timed(self, call, slot: int):
+        start = time.perf_counter()
+        if self._left is not None:
+            self.clock[4] += start - self._left
+        out = call()
+        self._left = time.perf_counter()
+        self.clock[slot] += self._left - start
+        self.clock[slot + 1] += 1
+        return out
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self._timed(lambda: self.env.step(action), 0)
+        return obs, reward, terminated, truncated, {**info, "cycle_clock": self.clock.copy()}
+
+    def reset(self, **kwargs):
+        obs, info = self._timed(lambda: self.env.reset(**kwargs), 2)
+        return obs, {**info, "cycle_clock": self.clock.copy()}
+
+
+def _clocked(env_id: str):
+    return _CycleClock(_make(env_id, step_info="minimal"))
+
+
+def async_cycle(env_id: str, steps: int, seed: int = 0) -> dict:
+    """Where an ``AsyncVectorEnv`` x2 step's time goes (``step_info="minimal"``): the vector step's
+    wall time, each worker's time in ``step`` and ``reset`` and its idle time (waiting for the main
+    process and the other worker) per vector step, and a single env's step in this process."""
+    from functools import partial
+
+    single = _clocked(env_id)
+    rng = np.random.default_rng(seed)
+    single.reset(seed=seed)
+    for _ in range(steps):
+        _, _, term, trunc, _ = single.step(rng.uniform(-1, 1, single.action_space.shape))
+        if term or trunc:
+            single.reset()
+    envs = gym.vector.AsyncVectorEnv([partial(_clocked, env_id) for _ in range(2)])
+    envs.reset(seed=seed)
+    t = time.perf_counter()
+    for _ in range(steps):
+        _, _, _, _, info = envs.step(rng.uniform(-1, 1, envs.action_space.shape))
+    wall = time.perf_counter() - t
+    envs.close()
+    w = np.asarray(info["cycle_clock"])  # (2, 5), cumulative since the workers started
+    return {"vector_step_ms": 1e3 * wall / steps, "single_step_ms": 1e3 * single.clock[0] / single.clock[1],
+            "worker_step_ms": (1e3 * w[:, 0] / w[:, 1]).tolist(), "worker_resets": w[:, 3].tolist(),
+            "worker_reset_ms": (1e3 * w[:, 2] / np.maximum(w[:, 3], 1)).tolist(),
+            "worker_idle_ms_per_vector_step": (1e3 * w[:, 4] / steps).tolist()}
+
+
 def _cpu_work(n: int) -> int:
     total = 0
     for i in range(n):
@@ -152,6 +214,7 @@ def main(argv=None) -> None:
     if args.rounds < 1:
         raise SystemExit("--rounds must be >= 1")
     rounds = vector_rounds(args.rounds, args.vec_steps)
+    cycle = async_cycle(VEC_ID, args.vec_steps)
     fps = ppo_fps(args.ppo_steps)
 
     def med(info: str, key: str) -> float:
@@ -165,7 +228,8 @@ def main(argv=None) -> None:
            "async2_over_single_minimal_info": med("minimal", "ratio"),
            "single_env_steps_per_s_no_info": med("none", "single"), "async2_real_transitions_per_s_no_info": med("none", "async2"),
            "async2_over_single_no_info": med("none", "ratio"), "host_two_process_speedup": parallel,
-           "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps, "rounds": rounds}
+           "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps, "rounds": rounds,
+           "async_cycle": cycle}
     meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
             "command": " ".join(["python -m benchmarks.rl_speed", *(sys.argv[1:] if argv is None else argv)])}
     out = Path(args.out)
@@ -179,6 +243,14 @@ def main(argv=None) -> None:
            + ", ".join(f"{r[k]['ratio']:.2f}" for r in rounds) + " |" for k, label in STEP_INFOS.items()]
     md += ["", "Two CPU-bound Python processes against one on this host, in the same rounds: "
            + ", ".join(f"{r['host_two_process_speedup']:.2f}x" for r in rounds) + f" (median {parallel:.2f}x).",
+           "", f"Where an AsyncVectorEnv x2 step's time goes (`step_info=\"minimal\"`, {args.vec_steps} vector steps, "
+           "timed inside the workers): a vector step "
+           f"{cycle['vector_step_ms']:.2f} ms; in it each worker's step "
+           + " / ".join(f"{x:.2f}" for x in cycle["worker_step_ms"]) + " ms (a single env's step in this process: "
+           f"{cycle['single_step_ms']:.2f} ms), its resets "
+           + " / ".join(f"{int(n)} x {x:.2f} ms" for n, x in zip(cycle["worker_resets"], cycle["worker_reset_ms"]))
+           + ", and its idle time per vector step (waiting for the main process and the other worker) "
+           + " / ".join(f"{x:.2f}" for x in cycle["worker_idle_ms_per_vector_step"]) + " ms.",
            "", f"SB3 PPO on {PPO_ID} (ee mode, {args.ppo_steps} steps): {fps:.0f} fps."]
     (out / "rl_speed.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
