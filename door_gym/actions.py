@@ -61,6 +61,8 @@ class ActionEnv(Protocol):
     """The env's ``EnvConfig``."""
     model: mujoco.MjModel
     data: mujoco.MjData
+    _arrays: Any
+    """Views of ``data``'s arrays (``door_gym.model.fastpath.DataArrays``)."""
     _sl: Any
     """The env's qpos/qvel slices (``door_gym.model.scene.SceneIndices``-derived)."""
     _idx: Any
@@ -193,11 +195,11 @@ class EEVelocityAction:
     def joint_velocity(self, env: ActionEnv, twist_base: np.ndarray, base_cmd: np.ndarray) -> np.ndarray:
         """Arm joint velocities (7,) [rad/s] for a hand twist (6,) in the base's axes [m/s, rad/s]
         and a base command (vx, vy [m/s] in the base frame, wz [rad/s])."""
-        m, d, sl, r = env.model, env.data, env._sl, env._idx.robot
+        m, d, sl, r = env.model, env._arrays, env._sl, env._idx.robot
         if self._jac is None or self._jac.shape[1] != m.nv:
             self._jac = np.zeros((6, m.nv))
         jac = self._jac
-        mujoco.mj_jacSite(m, d, jac[:3], jac[3:], r.grasp_site)
+        mujoco.mj_jacSite(m, env.data, jac[:3], jac[3:], r.grasp_site)
         yaw = d.qpos[sl.base_qpos][2]
         c, s = math.cos(yaw), math.sin(yaw)
         tx, ty, tz, rx, ry, rz = twist_base.tolist()  # Python floats: the same arithmetic, cheaper
@@ -232,7 +234,7 @@ class EEVelocityAction:
         if (w0 * w0 + w1 * w1 + w2 * w2 < (0.999 * cfg.yield_force) ** 2
                 and w3 * w3 + w4 * w4 + w5 * w5 < (0.999 * cfg.yield_torque) ** 2):
             return
-        rg = env.data.site_xmat[env._idx.robot.grasp_site].reshape(3, 3)
+        rg = env._arrays.site_xmat[env._idx.robot.grasp_site].reshape(3, 3)
         for part, limit, gain in ((slice(0, 3), cfg.yield_force, cfg.yield_gain),
                                   (slice(3, 6), cfg.yield_torque, cfg.yield_gain * cfg.yield_force / cfg.yield_torque)):
             f = rg @ w[part]
@@ -248,7 +250,7 @@ class EEVelocityAction:
     def apply(self, env: ActionEnv, action: np.ndarray) -> None:
         cmd = action * self.scale
         qdot = self.joint_velocity(env, cmd[:6], cmd[6:])
-        d, sl = env.data, env._sl
+        d, sl = env._arrays, env._sl
         # The impedance setpoint, re-anchored on the measured joints: q_des = q + qdot lead_time,
         # held over the step (no integration, no velocity feed-forward: the damping acts on qdot).
         lead = self.config.lead_time
@@ -323,7 +325,7 @@ def _damping_eye(n: int, lam2: float) -> np.ndarray:
 def _command(env: ActionEnv, qdot_cmd: np.ndarray, vx: float, vy: float, wz: float) -> None:
     """Arm joint velocities to both impedance actuators, the base-frame base command rotated into
     the world, and the Coriolis compensation held over the control period (gravity: gravcomp)."""
-    d, sl = env.data, env._sl
+    d, sl = env._arrays, env._sl
     d.ctrl[sl.arm_p_act] = qdot_cmd
     d.ctrl[sl.arm_d_act] = qdot_cmd
     yaw = d.qpos[sl.base_qpos][2]

@@ -24,7 +24,7 @@ from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import CONTACT_ROLES, SceneCache, SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import perception_sensors, perception_space
-from door_gym.model.fastpath import as_slice, cross3 as _cross
+from door_gym.model.fastpath import DataArrays, as_slice, cross3 as _cross
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")
@@ -329,7 +329,7 @@ class DoorEnv(gym.Env):
         self.walls: WallLayout | None = None
         self.model, self.mechanism = build_scene(config.robot, nominal_params(self._families[0]), np.zeros(3), 0.0,
                                                  config.sim.timestep, config.sim.impratio)
-        self.data = mujoco.MjData(self.model)
+        self._use_data(mujoco.MjData(self.model))
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
         self._minimal_info = config.step_info == "minimal"
@@ -409,17 +409,22 @@ class DoorEnv(gym.Env):
         if hit is not None and hit[0] is m:
             _, self._idx, self._turn_handle, data, self._sl, self._act_adr = hit
             mujoco.mj_resetData(m, data)
-            self.data = data
+            self._use_data(data)
             return
         self._idx = SceneIndices.from_model(m, self.mechanism)
         self._turn_handle = turn_handle_indices(m, self.mechanism)
-        self.data = mujoco.MjData(m)
+        self._use_data(mujoco.MjData(m))
         self._sl = _Slices(self._idx.robot)
         self._act_adr = as_slice(m.actuator_actadr[self._idx.robot.arm_p_act])
         cache.pop(id(m), None)
         cache[id(m)] = (m, self._idx, self._turn_handle, self.data, self._sl, self._act_adr)
         while len(cache) > _MAX_STRUCTURES:
             cache.pop(next(iter(cache)))
+
+    def _use_data(self, data: mujoco.MjData) -> None:
+        """``data`` as the env's ``MjData``, with the views of its arrays the step uses (``DataArrays``)."""
+        self.data = data
+        self._arrays = DataArrays(data)
 
     def _place_robot(self, family: str, misalignment: float | None) -> None:
         """The thesis's navigate-and-grasp stand-in (``door_gym.reset.place_robot``)."""
@@ -569,18 +574,18 @@ class DoorEnv(gym.Env):
         return np.minimum(np.maximum(action, -1.0), 1.0)
 
     def _is_unstable(self) -> bool:
-        d = self.data
+        d = self._arrays
         limit = self.config.termination.max_qvel
         lo = -limit
         for v in d.qvel.tolist():  # NaN fails the comparison too
             if not lo <= v <= limit:
                 return True
-        return not all(map(math.isfinite, d.qpos.tolist())) or d.warning[_WARN_BADQACC].number > 0
+        return not all(map(math.isfinite, d.qpos.tolist())) or self.data.warning[_WARN_BADQACC].number > 0
 
     def _outcome(self, force: float) -> tuple[bool, str | None, int, float]:
         """(success, failure reason or None, pads on the handle, slip [m]) after a stable step;
         updates the episode's peaks and the contact-loss counter. See "Episode end" above."""
-        d, idx = self.data, self._idx
+        d, idx = self._arrays, self._idx
         tc, sc = self.config.termination, self.config.safety
         contacts, base_hit = self._contacts()
         speed = abs(float(d.qvel[idx.mech_dof])) * self._lever
@@ -617,10 +622,10 @@ class DoorEnv(gym.Env):
 
     # ------------------------------------------------------------ measurements
     def _opening_fraction(self) -> float:
-        return float(opening_fraction(self.data.qpos[self._idx.mech_qpos], self.mechanism))
+        return float(opening_fraction(self._arrays.qpos[self._idx.mech_qpos], self.mechanism))
 
     def _handle_in_grasp(self) -> np.ndarray:
-        d, idx = self.data, self._idx
+        d, idx = self._arrays, self._idx
         g = idx.robot.grasp_site
         rg = d.site_xmat[g].reshape(3, 3)
         return rg.T @ (d.site_xpos[idx.handle_site] - d.site_xpos[g])
@@ -650,7 +655,7 @@ class DoorEnv(gym.Env):
 
     def _wrench_ee_true(self) -> np.ndarray:
         """External wrench on the hand in the grasp frame (torque about the TCP), weight removed."""
-        d, r = self.data, self._idx.robot
+        d, r = self._arrays, self._idx.robot
         rs = d.site_xmat[r.ft_site].reshape(3, 3)
         sensordata = d.sensordata
         # MuJoCo's force/torque sensor reads what the flange (parent) exerts on the hand (child),
@@ -682,7 +687,7 @@ class DoorEnv(gym.Env):
         return self._wrench_history[0] + self._wrench_bias
 
     def _observation(self):
-        d, r = self.data, self._idx.robot
+        d, r = self._arrays, self._idx.robot
         flat = np.empty(OBS_SIZE)  # filled in OBS_KEYS order, converted to float32 once
         sl = self._sl
         qpos = d.qpos
@@ -759,7 +764,7 @@ class DoorEnv(gym.Env):
         return arm_manipulability(self.model, self.data, self._idx, self._jac_buf)
 
     def _info(self, terms, success, failure, contacts=None, slip=None, fraction=None, force_ee=None) -> dict[str, Any]:
-        d, idx = self.data, self._idx
+        d, idx = self._arrays, self._idx  # the ground-truth queries read these arrays as of an MjData
         direction = true_direction_world(self.model, d, self.mechanism, idx.mech_joint, idx.handle_site)
         rg = d.site_xmat[idx.robot.grasp_site].reshape(3, 3)
         direction_ee = rg.T @ direction
@@ -851,4 +856,9 @@ class DoorEnv(gym.Env):
         state["_renderer"] = None
         state["_viewer"] = None
         state["_structures"] = {}  # the reuse cache: rebuilt on demand (the same episodes, see _reuse_or_make_data)
+        state["_arrays"] = None  # views of ``data``'s arrays: made again for the unpickled ``data``
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._arrays = DataArrays(self.data)

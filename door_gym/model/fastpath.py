@@ -20,6 +20,22 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy builds
     _SOLVE1 = _DET = None
 
 
+class DataArrays:
+    """Numpy views of the ``MjData`` arrays the step reads and writes, fetched once per ``MjData``:
+    each ``data.qpos`` makes a new array object through the bindings (~0.1 us, several times that
+    right after ``mj_step``), and MuJoCo never moves these arrays. Views, so they are rebuilt (not
+    pickled) with their ``MjData``. Only arrays: ``ncon``, ``contact`` and ``warning`` are read from
+    the ``MjData`` itself."""
+
+    NAMES = ("qpos", "qvel", "act", "ctrl", "qfrc_actuator", "qfrc_gravcomp", "qfrc_applied", "qfrc_bias",
+             "site_xpos", "site_xmat", "sensordata", "subtree_com", "xaxis", "xanchor")
+    __slots__ = NAMES
+
+    def __init__(self, data) -> None:
+        for name in self.NAMES:
+            setattr(self, name, getattr(data, name))
+
+
 def as_slice(index) -> slice | np.ndarray:
     """A contiguous ascending index array as a slice (the same elements; slicing costs a fraction of
     fancy indexing), else the array."""

@@ -270,3 +270,20 @@ def test_observation_noise_in_one_draw_equals_generator_normal_per_part(joint_st
     for part, entry in zip(parts, entries):
         expected[entry] = part
     np.testing.assert_array_equal(flat, expected)
+
+
+def test_the_steps_array_views_belong_to_the_current_data_after_resets_and_pickling():
+    """The step reads ``MjData`` arrays through views fetched once per ``MjData``
+    (``fastpath.DataArrays``): after resets across structures (new and reused ``MjData``) and
+    after unpickling they are views of the env's current ``data``, never of an old one."""
+    from door_gym.model.fastpath import DataArrays
+
+    env = DoorEnv(family="any")
+    for seed in range(8):
+        env.reset(seed=seed)
+        for name in DataArrays.NAMES:
+            assert np.shares_memory(getattr(env._arrays, name), getattr(env.data, name)), (seed, name)
+    copy = pickle.loads(pickle.dumps(env))
+    for name in DataArrays.NAMES:
+        assert np.shares_memory(getattr(copy._arrays, name), getattr(copy.data, name)), name
+        assert not np.shares_memory(getattr(copy._arrays, name), getattr(env.data, name)), name
