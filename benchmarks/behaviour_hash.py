@@ -5,7 +5,7 @@ Usage: ``python -m benchmarks.behaviour_hash [--ids Drawer,RoomDoor] [--out FILE
 For every registered v1/v2 id (or those whose name contains one of ``--ids``): 40 seeded resets
 (the state after placement and the bodies' inertias) and a 60-step rollout of small random actions
 with resets, in the joint mode, and for v2 ids 5 resets and the same rollout in the ee mode; the
-states' and rewards' bytes are hashed per id. Same code behaviour, same hashes, bit for bit, on
+states', observations', rewards' and infos' bytes (every key and value) are hashed per id. Same code behaviour, same hashes, bit for bit, on
 the same machine type and library versions (MuJoCo's arithmetic may differ on other CPUs, so this
 is a tool for a change, not a test). ``--compare`` reads an earlier ``--out`` file and lists the ids
 whose hash changed (exit status 1 if any).
@@ -32,6 +32,25 @@ def registered_ids(contains: list[str] | None = None) -> list[str]:
     return [i for i in ids if not contains or any(c in i for c in contains)]
 
 
+def _update(h, value) -> None:
+    """Feed ``value`` (an observation, an info, nested dicts of arrays, numbers, strings) into ``h``."""
+    if isinstance(value, dict):
+        for key in sorted(value):
+            h.update(str(key).encode())
+            _update(h, value[key])
+    elif isinstance(value, (tuple, list)):
+        h.update(b"(")
+        for item in value:
+            _update(h, item)
+    elif isinstance(value, np.ndarray):
+        h.update(str(value.dtype).encode() + str(value.shape).encode())
+        h.update(np.ascontiguousarray(value).tobytes())
+    elif isinstance(value, (float, np.floating)):
+        h.update(np.float64(value).tobytes())
+    else:
+        h.update(repr(value).encode())
+
+
 def id_hash(env_id: str) -> str:
     modes = ("joint_velocity", "ee_velocity") if env_id.endswith("-v2") else ("joint_velocity",)
     h = hashlib.sha256()
@@ -45,13 +64,14 @@ def id_hash(env_id: str) -> str:
             u = env.unwrapped
             for a in (u.data.qpos, u.data.qvel, u.model.body_inertia, np.asarray(info.get("reset_tries", 0))):
                 h.update(np.ascontiguousarray(a).tobytes())
-        env.reset(seed=123)
+        _update(h, env.reset(seed=123))
         for k in range(60):
-            _, reward, term, trunc, _ = env.step(rng.uniform(-0.3, 0.3, env.action_space.shape))
+            obs, reward, term, trunc, info = env.step(rng.uniform(-0.3, 0.3, env.action_space.shape))
             h.update(env.unwrapped.data.qpos.tobytes())
             h.update(np.float64(reward).tobytes())
+            _update(h, (obs, info))
             if term or trunc:
-                env.reset(seed=1000 + k)
+                _update(h, env.reset(seed=1000 + k))
         env.close()
     return h.hexdigest()[:12]
 
