@@ -24,7 +24,7 @@ from door_gym.model.panda import PANDA_Q_MAX, PANDA_Q_MIN
 from door_gym.model.scene import CONTACT_ROLES, SceneCache, SceneIndices, build_scene
 from door_gym.model.walls import WallLayout, sample_walls, segments_to_frame
 from door_gym.perception import perception_sensors, perception_space
-from door_gym.model.fastpath import DataArrays, as_slice, cross3 as _cross
+from door_gym.model.fastpath import DataArrays, as_slice
 from door_gym.reset import PlacementError, arm_manipulability, place_robot
 
 FAILURE_REASONS = ("grasp_lost", "base_collision", "excessive_force", "excessive_speed", "physics_unstable")

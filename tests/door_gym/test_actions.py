@@ -116,6 +116,10 @@ def test_saturated_dls_solves_exactly_inside_the_box_and_respects_it_outside():
     lo, hi = np.full(7, -0.05), np.full(7, 0.05)
     q = saturated_dls(jac, 20 * v, lo, hi, 1e-4)
     assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)
+    # the bounds as lists of floats (what the ee controller passes) give the same numbers
+    np.testing.assert_array_equal(saturated_dls(jac, 20 * v, lo.tolist(), hi.tolist(), 1e-4), q)
+    np.testing.assert_array_equal(saturated_dls(jac, v, (-big).tolist(), big.tolist(), 0.0),
+                                  saturated_dls(jac, v, -big, big, 0.0))
 
 
 def test_ee_mode_keeps_the_joints_inside_their_margins_under_random_actions():
