@@ -10,7 +10,8 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
   second. With Gymnasium's next-step autoreset, the step after an episode's end only resets that
   sub-env: such reset-only steps are not counted. Measured with the default ``info``, with
   ``step_info="minimal"`` (three keys instead of ~18 to pickle, send and merge every step) and, as
-  a bound, with a wrapper that returns an empty ``info``.
+  a bound, with a wrapper that returns an empty ``info``; and with 4 workers on the 2 cores
+  (``step_info="minimal"``), for comparison.
 * **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
   (``multiprocessing``); what two workers can get from this machine at that moment.
 * **Where a vector step's time goes**: the workers time their own ``step``, ``reset`` and idle
@@ -197,6 +198,10 @@ def vector_rounds(rounds: int, steps: int) -> list[dict]:
             single = single_env_rate(VEC_ID, steps, seed=r, step_info=info)
             vec = async_rate(VEC_ID, steps, seed=r, step_info=info)
             row[info] = {"single": single, "async2": vec, "ratio": vec / single}
+        # more workers than cores: each vector step's wait is shared by more transitions
+        vec4 = async_rate(VEC_ID, steps, workers=4, seed=r, step_info="minimal")
+        row["minimal_4_workers"] = {"single": row["minimal"]["single"], "async2": vec4,
+                                    "ratio": vec4 / row["minimal"]["single"]}
         row["host_two_process_speedup"] = host_parallelism()
         print(f"round {r + 1}/{rounds}: " + ", ".join(f"{k} {row[k]['ratio']:.2f}x" for k in STEP_INFOS)
               + f"; host {row['host_two_process_speedup']:.2f}x", flush=True)
@@ -228,6 +233,7 @@ def main(argv=None) -> None:
            "async2_over_single_minimal_info": med("minimal", "ratio"),
            "single_env_steps_per_s_no_info": med("none", "single"), "async2_real_transitions_per_s_no_info": med("none", "async2"),
            "async2_over_single_no_info": med("none", "ratio"), "host_two_process_speedup": parallel,
+           "async4_over_single_minimal_info": med("minimal_4_workers", "ratio"),
            "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps, "rounds": rounds,
            "async_cycle": cycle}
     meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
@@ -237,10 +243,11 @@ def main(argv=None) -> None:
     (out / "rl_speed.json").write_text(json.dumps({"meta": meta, "row": row}, indent=2))
     md = [f"Measured {meta['date']}, `{meta['command']}` ({args.rounds} rounds, {args.vec_steps} real transitions "
           f"each; medians over the rounds)", "",
-          "| step_info | single env, uniform random ee [steps/s] | AsyncVectorEnv x2, real transitions/s | ratio | ratio per round |",
+          "| step_info | single env, uniform random ee [steps/s] | AsyncVectorEnv (2 workers unless said), real transitions/s | ratio | ratio per round |",
           "|---|---|---|---|---|"]
     md += [f"| {label} | {med(k, 'single'):.0f} | {med(k, 'async2'):.0f} | {med(k, 'ratio'):.2f} | "
-           + ", ".join(f"{r[k]['ratio']:.2f}" for r in rounds) + " |" for k, label in STEP_INFOS.items()]
+           + ", ".join(f"{r[k]['ratio']:.2f}" for r in rounds) + " |"
+           for k, label in {**STEP_INFOS, "minimal_4_workers": "minimal, 4 workers (not the target's 2)"}.items()]
     md += ["", "Two CPU-bound Python processes against one on this host, in the same rounds: "
            + ", ".join(f"{r['host_two_process_speedup']:.2f}x" for r in rounds) + f" (median {parallel:.2f}x).",
            "", f"Where an AsyncVectorEnv x2 step's time goes (`step_info=\"minimal\"`, {args.vec_steps} vector steps, "
