@@ -29,7 +29,6 @@ import json
 import math
 import os
 import platform
-import subprocess
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -43,6 +42,7 @@ from door_gym_lab.aggregate import aggregate, fmt, markdown_table
 from door_gym_lab.episode import NOT_OPENED, RESET_FAILED
 from door_gym_lab.names import CONTROLLER_NAMES, FAMILY_SYMBOL, METRICS, THESIS_FAMILIES
 from door_gym_lab.pool import run_tasks
+from door_gym_lab.provenance import code_version
 from door_gym_lab.results_io import save_results, write_json
 from door_gym_lab.specs import EpisodeTask, PolicySpec, episode_seed
 
@@ -674,14 +674,6 @@ def _probe_cfg():
     return cfg.initial, cfg.control_dt
 
 
-def _git_commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
-                              cwd=Path(__file__).resolve().parent.parent).stdout.strip() or "unknown"
-    except Exception:  # noqa: BLE001
-        return "unknown"
-
-
 def _report_intro(settings: Mapping[str, Any]) -> list[str]:
     """Title, provenance and the setup section."""
     L: list[str] = []
@@ -977,7 +969,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cmd = "python -m scripts.study" + (" " + " ".join(argv if argv is not None else sys.argv[1:])).rstrip()
     control_dt = float(next((r.get("control_dt") for r in records if r.get("control_dt")), 0.05))
     settings = {
-        "command": cmd.strip(), "date": _dt.datetime.now().strftime("%Y-%m-%d %H:%M"), "commit": _git_commit(),
+        "command": cmd.strip(), "date": _dt.datetime.now().strftime("%Y-%m-%d %H:%M"), "commit": code_version(),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs", "workers": args.workers,
         "n_episodes": n_unique, "wall_s": wall, "quick": args.quick, "runs": runs, "init_error_runs": init_error_runs,
         "seed": args.seed, "randomization": args.randomization, "chosen": args.chosen, "control_dt": control_dt,

@@ -15,7 +15,6 @@ the score card's schema: :mod:`door_gym_lab.bench.scorecard`. Writes ``scorecard
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -25,19 +24,8 @@ from door_gym_lab.bench.policy_specs import env_kwargs_json, resolve_policy
 from door_gym_lab.bench.scorecard import build_scorecard, save_scorecard, scorecard_markdown
 from door_gym_lab.bench.suites import SUITES, get_suite
 from door_gym_lab.pool import run_tasks
+from door_gym_lab.provenance import code_version
 from door_gym_lab.specs import EpisodeTask, PolicySpec
-
-
-def code_version() -> str:
-    """The git commit of the checkout (``+dirty`` with uncommitted changes to tracked files), or "unknown"."""
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-                              timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
-                               text=True, timeout=5).stdout.strip()
-        return head + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def suite_tasks(suite, policy_spec, policy_kwargs: dict[str, Any], episodes: int | None) -> list[EpisodeTask]:
