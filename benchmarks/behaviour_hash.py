@@ -34,12 +34,14 @@ def registered_ids(contains: list[str] | None = None) -> list[str]:
 
 def _update(h, value) -> None:
     """Feed ``value`` (an observation, an info, nested dicts of arrays, numbers, strings) into ``h``."""
+    h.update(type(value).__name__.encode())  # a float turned np.float64 (or a list a tuple) shows
     if isinstance(value, dict):
+        h.update(str(len(value)).encode())
         for key in sorted(value):
             h.update(str(key).encode())
             _update(h, value[key])
     elif isinstance(value, (tuple, list)):
-        h.update(b"(")
+        h.update(str(len(value)).encode())  # nesting shows: [[a], b] is not [[a, b]]
         for item in value:
             _update(h, item)
     elif isinstance(value, np.ndarray):

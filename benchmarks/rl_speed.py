@@ -14,9 +14,9 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
   (``step_info="minimal"``), for comparison.
 * **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
   (``multiprocessing``); what two workers can get from this machine at that moment.
-* **Where a vector step's time goes**: the workers time their own ``step``, ``reset`` and idle
-  time (between sending a result and receiving the next command), against the vector step's wall
-  time and a single env's step.
+* **Where a vector step's time goes**: the workers time their own ``step``, ``reset`` and the
+  time outside them (from the end of one to the start of the next: their side of the pipes and
+  the shared memory, and waiting), against the vector step's wall time and a single env's step.
 
 The single env, the vector env and the host's parallelism are measured in turn, ``--rounds``
 times (so that the host's drift hits them alike); the tables give each round and the medians
@@ -95,8 +95,10 @@ def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: s
 
 
 class _CycleClock(gym.Wrapper):
-    """Times a worker's own work: seconds in ``step`` and ``reset``, and between them (waiting for
-    the next command), reported as ``info["cycle_clock"]`` = [step s, steps, reset s, resets, idle s]."""
+    """Times a worker's own work: seconds in ``step`` and ``reset``, and between them (the worker's
+    side of the vector env: writing the observation to shared memory, pickling and sending the
+    result, then waiting for and unpickling the next command), reported as
+    ``info["cycle_clock"]`` = [step s, steps, reset s, resets, between s]."""
 
     def __init__(self, env):
         super().__init__(env)
@@ -127,9 +129,11 @@ def _clocked(env_id: str):
 
 
 def async_cycle(env_id: str, steps: int, seed: int = 0) -> dict:
-    """Where an ``AsyncVectorEnv`` x2 step's time goes (``step_info="minimal"``): the vector step's
-    wall time, each worker's time in ``step`` and ``reset`` and its idle time (waiting for the main
-    process and the other worker) per vector step, and a single env's step in this process."""
+    """Where an ``AsyncVectorEnv`` x2 step's time goes (``step_info="minimal"`` plus the five numbers
+    of :class:`_CycleClock`): the vector step's wall time and, counted from the end of the vector
+    env's first reset, each worker's time in ``step`` and ``reset`` and outside them per vector step
+    (its pipes and shared-memory work, and waiting for the main process and the other worker); and
+    a single env's step in this process."""
     from functools import partial
 
     single = _clocked(env_id)
@@ -140,17 +144,18 @@ def async_cycle(env_id: str, steps: int, seed: int = 0) -> dict:
         if term or trunc:
             single.reset()
     envs = gym.vector.AsyncVectorEnv([partial(_clocked, env_id) for _ in range(2)])
-    envs.reset(seed=seed)
+    _, info = envs.reset(seed=seed)
+    start = np.asarray(info["cycle_clock"])  # the first reset, not part of the stepping
     t = time.perf_counter()
     for _ in range(steps):
         _, _, _, _, info = envs.step(rng.uniform(-1, 1, envs.action_space.shape))
     wall = time.perf_counter() - t
     envs.close()
-    w = np.asarray(info["cycle_clock"])  # (2, 5), cumulative since the workers started
+    w = np.asarray(info["cycle_clock"]) - start  # (2, 5), over the ``steps`` vector steps
     return {"vector_step_ms": 1e3 * wall / steps, "single_step_ms": 1e3 * single.clock[0] / single.clock[1],
             "worker_step_ms": (1e3 * w[:, 0] / w[:, 1]).tolist(), "worker_resets": w[:, 3].tolist(),
             "worker_reset_ms": (1e3 * w[:, 2] / np.maximum(w[:, 3], 1)).tolist(),
-            "worker_idle_ms_per_vector_step": (1e3 * w[:, 4] / steps).tolist()}
+            "worker_outside_step_ms_per_vector_step": (1e3 * w[:, 4] / steps).tolist()}
 
 
 def _cpu_work(n: int) -> int:
@@ -256,8 +261,9 @@ def main(argv=None) -> None:
            + " / ".join(f"{x:.2f}" for x in cycle["worker_step_ms"]) + " ms (a single env's step in this process: "
            f"{cycle['single_step_ms']:.2f} ms), its resets "
            + " / ".join(f"{int(n)} x {x:.2f} ms" for n, x in zip(cycle["worker_resets"], cycle["worker_reset_ms"]))
-           + ", and its idle time per vector step (waiting for the main process and the other worker) "
-           + " / ".join(f"{x:.2f}" for x in cycle["worker_idle_ms_per_vector_step"]) + " ms.",
+           + ", and its time outside step and reset per vector step (its pipes and shared memory, and waiting "
+           "for the main process and the other worker) "
+           + " / ".join(f"{x:.2f}" for x in cycle["worker_outside_step_ms_per_vector_step"]) + " ms.",
            "", f"SB3 PPO on {PPO_ID} (ee mode, {args.ppo_steps} steps): {fps:.0f} fps."]
     (out / "rl_speed.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))

@@ -188,6 +188,11 @@ class EEVelocityAction:
         self._q_lo = (PANDA_Q_MIN + config.joint_limit_margin).tolist()
         self._q_hi = (PANDA_Q_MAX - config.joint_limit_margin).tolist()
         self._qdot_max = PANDA_QDOT_MAX.tolist()
+        # Python floats for the Python-float arithmetic below (a numpy float32 given in the config
+        # would otherwise make it float32)
+        self._horizon = float(config.limit_horizon)
+        self._lead_time = float(config.lead_time)
+        self._yield_squares = (float((0.999 * config.yield_force) ** 2), float((0.999 * config.yield_torque) ** 2))
         self._lam2 = config.damping ** 2
         self._jac = None
 
@@ -202,8 +207,9 @@ class EEVelocityAction:
         mujoco.mj_jacSite(m, env.data, jac[:3], jac[3:], r.grasp_site)
         yaw = d.qpos[sl.base_qpos][2]
         c, s = math.cos(yaw), math.sin(yaw)
-        tx, ty, tz, rx, ry, rz = twist_base.tolist()  # Python floats: the same arithmetic, cheaper
-        bx, by, bz = base_cmd.tolist()
+        # Python floats: the same arithmetic as on float64 arrays, cheaper
+        tx, ty, tz, rx, ry, rz = np.asarray(twist_base, dtype=np.float64).tolist()
+        bx, by, bz = np.asarray(base_cmd, dtype=np.float64).tolist()
         v = np.array((c * tx - s * ty, s * tx + c * ty, tz, c * rx - s * ry, s * rx + c * ry, rz))
         vb = np.array((c * bx - s * by, s * bx + c * by, bz))
         self._limit_force(env, v)
@@ -214,7 +220,7 @@ class EEVelocityAction:
         # its per-call cost): max(-qdot_max, (q_lo - q) / h) capped at 0 and min(qdot_max,
         # (q_hi - q) / h) kept >= 0 (a joint already past its margin may stay or move back, never
         # further out).
-        h = self.config.limit_horizon
+        h = self._horizon
         lo, hi = [], []
         for q, q_lo, q_hi, qd in zip(d.qpos[sl.arm_qpos].tolist(), self._q_lo, self._q_hi, self._qdot_max):
             lo.append(min(max((q_lo - q) / h, -qd), 0.0))
@@ -231,8 +237,8 @@ class EEVelocityAction:
         # below both thresholds (the common case) nothing changes; the margin keeps the rotated
         # vectors' rounding from ever deciding differently than the full check below
         w0, w1, w2, w3, w4, w5 = w.tolist()
-        if (w0 * w0 + w1 * w1 + w2 * w2 < (0.999 * cfg.yield_force) ** 2
-                and w3 * w3 + w4 * w4 + w5 * w5 < (0.999 * cfg.yield_torque) ** 2):
+        force_sq, torque_sq = self._yield_squares  # (0.999 yield_force)^2, (0.999 yield_torque)^2
+        if w0 * w0 + w1 * w1 + w2 * w2 < force_sq and w3 * w3 + w4 * w4 + w5 * w5 < torque_sq:
             return
         rg = env._arrays.site_xmat[env._idx.robot.grasp_site].reshape(3, 3)
         for part, limit, gain in ((slice(0, 3), cfg.yield_force, cfg.yield_gain),
@@ -253,7 +259,7 @@ class EEVelocityAction:
         d, sl = env._arrays, env._sl
         # The impedance setpoint, re-anchored on the measured joints: q_des = q + qdot lead_time,
         # held over the step (no integration, no velocity feed-forward: the damping acts on qdot).
-        lead = self.config.lead_time
+        lead = self._lead_time
         d.act[env._act_adr] = [q + qd * lead for q, qd in zip(d.qpos[sl.arm_qpos].tolist(), qdot.tolist())]
         _command(env, _ZERO_ARM, cmd[6], cmd[7], cmd[8])
 
@@ -281,9 +287,13 @@ def saturated_dls(jac: np.ndarray, v: np.ndarray, lo: np.ndarray, hi: np.ndarray
 
     Joints whose solution leaves the box are fixed at the violated bound, one pass at a time (the
     worst violation first), and the free joints re-solve the twist that remains (the saturation
-    loop of SNS); at most one pass per joint. ``jac`` (6, n), ``v`` (6,), bounds (n,) (arrays or
-    sequences of floats), lo <= 0 <= hi."""
+    loop of SNS); at most one pass per joint. ``jac`` (6, n), ``v`` (6,), bounds (n,) (lists of
+    floats, arrays or scalars, as float64), lo <= 0 <= hi."""
     n = jac.shape[1]
+    if type(lo) is not list or len(lo) != n:  # arrays, scalars: as (n,) floats (numpy's broadcasting)
+        lo = np.broadcast_to(np.asarray(lo, dtype=np.float64), (n,)).tolist()
+    if type(hi) is not list or len(hi) != n:
+        hi = np.broadcast_to(np.asarray(hi, dtype=np.float64), (n,)).tolist()
     eye = _damping_eye(jac.shape[0], lam2)
     jf = np.asfortranarray(jac)  # the layout of every later pass's jac[:, free] (BLAS rounds by memory layout)
     qdot = jf.T @ solve(jf @ jf.T + eye, v)  # the unconstrained solution: the common case

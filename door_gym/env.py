@@ -333,9 +333,7 @@ class DoorEnv(gym.Env):
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
         self._minimal_info = config.step_info == "minimal"
-        self._n_substeps = config.sim.n_substeps
-        noise = _ObservationNoise(config)
-        self._obs_noise = noise if noise.parts else None
+        self._episode_constants()
         #: each scene structure's spec and model, updated in place (``door_gym.model.scene.SceneCache``)
         self._scene_cache = SceneCache(_MAX_STRUCTURES)
         self._renderer = None
@@ -437,8 +435,19 @@ class DoorEnv(gym.Env):
             self._activate_weld()
         self._close_renderer()
 
+    def _episode_constants(self) -> None:
+        """What the step reads of ``config`` in the units it computes in, taken at each episode's start
+        (an env may change its config between episodes: ``door_gym.variants``)."""
+        config = self.config
+        self._minimal_info = config.step_info == "minimal"
+        self._n_substeps = config.sim.n_substeps
+        self._max_qvel = float(config.termination.max_qvel)  # Python-float comparisons in _is_unstable
+        noise = _ObservationNoise(config)
+        self._obs_noise = noise if noise.parts else None
+
     def _start_episode(self) -> None:
         """Per-episode state: odometry origin, slices and buffers, sensor bias and delay line, peaks."""
+        self._episode_constants()
         idx, d, rng, s = self._idx, self.data, self.np_random, self.config.sensors
         self._base_pose0 = d.qpos[idx.robot.base_qpos].copy()
         x0, y0, yaw0 = self._base_pose0
@@ -575,7 +584,7 @@ class DoorEnv(gym.Env):
 
     def _is_unstable(self) -> bool:
         d = self._arrays
-        limit = self.config.termination.max_qvel
+        limit = self._max_qvel
         lo = -limit
         for v in d.qvel.tolist():  # NaN fails the comparison too
             if not lo <= v <= limit:
@@ -861,4 +870,4 @@ class DoorEnv(gym.Env):
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self._arrays = DataArrays(self.data)
+        self._arrays = DataArrays(self.data) if self.data is not None else None

@@ -287,3 +287,16 @@ def test_the_steps_array_views_belong_to_the_current_data_after_resets_and_pickl
     for name in DataArrays.NAMES:
         assert np.shares_memory(getattr(copy._arrays, name), getattr(copy.data, name)), name
         assert not np.shares_memory(getattr(copy._arrays, name), getattr(env.data, name)), name
+
+
+def test_the_step_follows_a_config_changed_between_episodes():
+    """``door_gym.variants`` swaps ``env.config`` before each episode's scene: what the step takes
+    of the config (sensor noise, substeps, the velocity limit) is taken at each episode's start."""
+    env = DoorEnv(family="drawer")
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs["arm_qpos"], env.data.qpos[env._idx.robot.arm_qpos].astype(np.float32))
+    env.config = env.config.with_overrides(joint_noise_std=0.01, max_qvel=1e-9)
+    obs, _ = env.reset(seed=1)
+    assert np.abs(obs["arm_qpos"] - env.data.qpos[env._idx.robot.arm_qpos]).max() > 1e-4  # noisy now
+    *_, info = env.step(np.zeros(10))
+    assert info["failure_reason"] == "physics_unstable"  # any motion exceeds the new limit

@@ -28,3 +28,11 @@ def test_code_version_is_unknown_outside_a_checkout(tmp_path, monkeypatch):
     monkeypatch.setattr(provenance, "REPO_ROOT", tmp_path)
     monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))  # no repository above it either
     assert code_version() == "unknown"
+
+
+def test_code_version_ignores_a_git_dir_of_the_callers_environment(tmp_path, monkeypatch):
+    head = _git("rev-parse", "--short", "HEAD")
+    other = tmp_path / "other"
+    subprocess.run(["git", "init", "-q", str(other)], check=True)
+    monkeypatch.setenv("GIT_DIR", str(other / ".git"))
+    assert code_version().split("+")[0] == head
