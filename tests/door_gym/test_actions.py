@@ -215,3 +215,17 @@ def test_uniform_random_ee_actions_keep_episodes_alive():
                     break
             lengths.append(n)
         assert np.median(lengths) >= 20, (stem, lengths)
+
+
+def test_a_float32_config_value_acts_as_its_value():
+    """The ee controller's Python-float arithmetic takes config values as Python floats: a numpy
+    float32 in the config gives the episode of its value as a float (float64 arithmetic, as numpy's
+    float64 arrays gave before), not float32 arithmetic."""
+    values = {"lead_time": np.float32(0.06), "limit_horizon": np.float32(0.25), "max_qvel": np.float32(3.0)}
+    runs = []
+    for kwargs in (values, {k: float(v) for k, v in values.items()}):
+        env = DoorEnv(family="drawer", action_mode="ee_velocity", **kwargs)
+        env.reset(seed=3)
+        rng = np.random.default_rng(0)
+        runs.append([env.step(rng.uniform(-0.5, 0.5, 9))[0]["arm_qpos"] for _ in range(30)])
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
