@@ -332,7 +332,6 @@ class DoorEnv(gym.Env):
         self._use_data(mujoco.MjData(self.model))
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
-        self._minimal_info = config.step_info == "minimal"
         self._episode_constants()
         #: each scene structure's spec and model, updated in place (``door_gym.model.scene.SceneCache``)
         self._scene_cache = SceneCache(_MAX_STRUCTURES)
@@ -721,7 +720,7 @@ class DoorEnv(gym.Env):
         np.matmul(rb_t, d.site_xmat[r.grasp_site].reshape(3, 3), out=self._rot_buf)
         mujoco.mju_mat2Quat(self._quat_buf, self._rot_buf.reshape(9))
         flat[30:34] = self._quat_buf
-        np.add(self._wrench_history[0], self._wrench_bias, out=flat[34:40])
+        flat[34:40] = self.measured_wrench()  # the delayed, biased reading; its white noise below
         if self._obs_noise is not None:
             self._obs_noise.add_to(flat, self.np_random)
         # The width a gripper reports is never below its mechanical zero; the fingers' stiff stops
