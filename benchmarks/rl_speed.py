@@ -14,9 +14,16 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
   (``step_info="minimal"``), for comparison.
 * **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
   (``multiprocessing``); what two workers can get from this machine at that moment.
+* **Pinned workers**: the same AsyncVectorEnv x2 with ``door_gym.vector.pinned_worker`` (each
+  worker on its own CPU), for each ``step_info``.
 * **Where a vector step's time goes**: the workers time their own ``step``, ``reset`` and the
   time outside them (from the end of one to the start of the next: their side of the pipes and
-  the shared memory, and waiting), against the vector step's wall time and a single env's step.
+  the shared memory, and waiting), against the vector step's wall time and a single env's step;
+  and how long after the main process starts sending the actions each worker starts its step;
+  with Gymnasium's worker and with the pinned one.
+* **A step after idling**: a single env's step (``step_info="minimal"``) back to back, after a
+  ``time.sleep`` of ``IDLE_S`` and after a busy wait of the same length (what a vector worker
+  does between its steps: it sleeps).
 
 The single env, the vector env and the host's parallelism are measured in turn, ``--rounds``
 times (so that the host's drift hits them alike); the tables give each round and the medians
@@ -75,11 +82,15 @@ def single_env_rate(env_id: str, steps: int, seed: int = 0, mode: str = "ee_velo
 
 
 def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: str = "ee_velocity",
-               step_info: str = "full") -> float:
-    """Real transitions per second of an ``AsyncVectorEnv`` (reset-only autoreset steps excluded)."""
+               step_info: str = "full", pinned: bool = False) -> float:
+    """Real transitions per second of an ``AsyncVectorEnv`` (reset-only autoreset steps excluded);
+    ``pinned``: with ``door_gym.vector.pinned_worker``."""
     from functools import partial
 
-    envs = gym.vector.AsyncVectorEnv([partial(_make, env_id, mode, step_info) for _ in range(workers)])
+    from door_gym.vector import pinned_worker
+
+    envs = gym.vector.AsyncVectorEnv([partial(_make, env_id, mode, step_info) for _ in range(workers)],
+                                     worker=pinned_worker if pinned else None)
     rng = np.random.default_rng(seed)
     envs.reset(seed=seed)
     done = np.zeros(workers, dtype=bool)
@@ -98,17 +109,19 @@ class _CycleClock(gym.Wrapper):
     """Times a worker's own work: seconds in ``step`` and ``reset``, and between them (the worker's
     side of the vector env: writing the observation to shared memory, pickling and sending the
     result, then waiting for and unpickling the next command), reported as
-    ``info["cycle_clock"]`` = [step s, steps, reset s, resets, between s]."""
+    ``info["cycle_clock"]`` = [step s, steps, reset s, resets, between s, this call's start
+    (``time.perf_counter``, the system's monotonic clock: comparable across processes)]."""
 
     def __init__(self, env):
         super().__init__(env)
-        self.clock = np.zeros(5)
+        self.clock = np.zeros(6)
         self._left = None
 
     def _timed(self, call, slot: int):
         start = time.perf_counter()
         if self._left is not None:
             self.clock[4] += start - self._left
+        self.clock[5] = start
         out = call()
         self._left = time.perf_counter()
         self.clock[slot] += self._left - start
@@ -128,13 +141,16 @@ def _clocked(env_id: str):
     return _CycleClock(_make(env_id, step_info="minimal"))
 
 
-def async_cycle(env_id: str, steps: int, seed: int = 0) -> dict:
-    """Where an ``AsyncVectorEnv`` x2 step's time goes (``step_info="minimal"`` plus the five numbers
-    of :class:`_CycleClock`): the vector step's wall time and, counted from the end of the vector
-    env's first reset, each worker's time in ``step`` and ``reset`` and outside them per vector step
-    (its pipes and shared-memory work, and waiting for the main process and the other worker); and
-    a single env's step in this process."""
+def async_cycle(env_id: str, steps: int, seed: int = 0, pinned: bool = False) -> dict:
+    """Where an ``AsyncVectorEnv`` x2 step's time goes (``step_info="minimal"`` plus the numbers of
+    :class:`_CycleClock`; ``pinned``: with ``door_gym.vector.pinned_worker``): the vector step's wall
+    time and, counted from the end of the vector env's first reset, each worker's time in ``step``
+    and ``reset`` and outside them per vector step (its pipes and shared-memory work, and waiting
+    for the main process and the other worker), the mean time from the main process's sending the
+    actions to each worker's start of its step; and a single env's step in this process."""
     from functools import partial
+
+    from door_gym.vector import pinned_worker
 
     single = _clocked(env_id)
     rng = np.random.default_rng(seed)
@@ -143,19 +159,61 @@ def async_cycle(env_id: str, steps: int, seed: int = 0) -> dict:
         _, _, term, trunc, _ = single.step(rng.uniform(-1, 1, single.action_space.shape))
         if term or trunc:
             single.reset()
-    envs = gym.vector.AsyncVectorEnv([partial(_clocked, env_id) for _ in range(2)])
+    envs = gym.vector.AsyncVectorEnv([partial(_clocked, env_id) for _ in range(2)],
+                                     worker=pinned_worker if pinned else None)
     _, info = envs.reset(seed=seed)
     start = np.asarray(info["cycle_clock"])  # the first reset, not part of the stepping
+    lag = np.zeros(2)
     t = time.perf_counter()
     for _ in range(steps):
-        _, _, _, _, info = envs.step(rng.uniform(-1, 1, envs.action_space.shape))
+        action = rng.uniform(-1, 1, envs.action_space.shape)
+        sent = time.perf_counter()
+        _, _, _, _, info = envs.step(action)
+        lag += np.asarray(info["cycle_clock"])[:, 5] - sent
     wall = time.perf_counter() - t
     envs.close()
-    w = np.asarray(info["cycle_clock"]) - start  # (2, 5), over the ``steps`` vector steps
+    w = np.asarray(info["cycle_clock"]) - start  # (2, 6), over the ``steps`` vector steps
     return {"vector_step_ms": 1e3 * wall / steps, "single_step_ms": 1e3 * single.clock[0] / single.clock[1],
             "worker_step_ms": (1e3 * w[:, 0] / w[:, 1]).tolist(), "worker_resets": w[:, 3].tolist(),
             "worker_reset_ms": (1e3 * w[:, 2] / np.maximum(w[:, 3], 1)).tolist(),
-            "worker_outside_step_ms_per_vector_step": (1e3 * w[:, 4] / steps).tolist()}
+            "worker_outside_step_ms_per_vector_step": (1e3 * w[:, 4] / steps).tolist(),
+            "send_to_worker_start_ms": (1e3 * lag / steps).tolist()}
+
+
+IDLE_S = 6e-4
+"""The pause between steps of :func:`step_after_idle` [s], about a pinned worker's time outside its step."""
+
+
+def step_after_idle(env_id: str, steps: int, seed: int = 0, rounds: int = 2) -> dict:
+    """A single env's step time [ms] (``step_info="minimal"``, uniform random ee actions, the
+    step alone timed): back to back, after ``time.sleep(IDLE_S)``, after a busy wait of ``IDLE_S``;
+    ``rounds`` times in turn (lists, one value a round)."""
+    env = _make(env_id, step_info="minimal")
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+
+    def timed(pause: str) -> float:
+        total = 0.0
+        for _ in range(steps):
+            action = rng.uniform(-1, 1, env.action_space.shape)
+            if pause == "sleep":
+                time.sleep(IDLE_S)
+            elif pause == "busy":
+                until = time.perf_counter() + IDLE_S
+                while time.perf_counter() < until:
+                    pass
+            start = time.perf_counter()
+            _, _, term, trunc, _ = env.step(action)
+            total += time.perf_counter() - start
+            if term or trunc:
+                env.reset()
+        return 1e3 * total / steps
+
+    out = {"back_to_back": [], "after_sleep": [], "after_busy_wait": []}
+    for _ in range(rounds):
+        for key, pause in (("back_to_back", ""), ("after_sleep", "sleep"), ("after_busy_wait", "busy")):
+            out[key].append(timed(pause))
+    return out
 
 
 def _cpu_work(n: int) -> int:
@@ -202,13 +260,16 @@ def vector_rounds(rounds: int, steps: int) -> list[dict]:
         for info in STEP_INFOS:
             single = single_env_rate(VEC_ID, steps, seed=r, step_info=info)
             vec = async_rate(VEC_ID, steps, seed=r, step_info=info)
+            pinned = async_rate(VEC_ID, steps, seed=r, step_info=info, pinned=True)
             row[info] = {"single": single, "async2": vec, "ratio": vec / single}
+            row[f"{info}_pinned"] = {"single": single, "async2": pinned, "ratio": pinned / single}
         # more workers than cores: each vector step's wait is shared by more transitions
         vec4 = async_rate(VEC_ID, steps, workers=4, seed=r, step_info="minimal")
         row["minimal_4_workers"] = {"single": row["minimal"]["single"], "async2": vec4,
                                     "ratio": vec4 / row["minimal"]["single"]}
         row["host_two_process_speedup"] = host_parallelism()
-        print(f"round {r + 1}/{rounds}: " + ", ".join(f"{k} {row[k]['ratio']:.2f}x" for k in STEP_INFOS)
+        print(f"round {r + 1}/{rounds}: " + ", ".join(f"{k} {row[k]['ratio']:.2f}x (pinned {row[k + '_pinned']['ratio']:.2f}x)"
+                                                     for k in STEP_INFOS)
               + f"; host {row['host_two_process_speedup']:.2f}x", flush=True)
         out.append(row)
     return out
@@ -224,7 +285,8 @@ def main(argv=None) -> None:
     if args.rounds < 1:
         raise SystemExit("--rounds must be >= 1")
     rounds = vector_rounds(args.rounds, args.vec_steps)
-    cycle = async_cycle(VEC_ID, args.vec_steps)
+    cycles = {"gymnasium": async_cycle(VEC_ID, args.vec_steps), "pinned": async_cycle(VEC_ID, args.vec_steps, pinned=True)}
+    idle = step_after_idle(VEC_ID, args.vec_steps // 2)
     fps = ppo_fps(args.ppo_steps)
 
     def med(info: str, key: str) -> float:
@@ -239,8 +301,10 @@ def main(argv=None) -> None:
            "single_env_steps_per_s_no_info": med("none", "single"), "async2_real_transitions_per_s_no_info": med("none", "async2"),
            "async2_over_single_no_info": med("none", "ratio"), "host_two_process_speedup": parallel,
            "async4_over_single_minimal_info": med("minimal_4_workers", "ratio"),
+           **{f"async2_pinned_over_single{suffix}": med(f"{k}_pinned", "ratio")
+              for k, suffix in (("full", ""), ("minimal", "_minimal_info"), ("none", "_no_info"))},
            "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps, "rounds": rounds,
-           "async_cycle": cycle}
+           "async_cycle": cycles["gymnasium"], "async_cycle_pinned": cycles["pinned"], "step_after_idle_ms": idle}
     meta = {"machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d %H:%M"),
             "command": " ".join(["python -m benchmarks.rl_speed", *(sys.argv[1:] if argv is None else argv)])}
     out = Path(args.out)
@@ -252,18 +316,27 @@ def main(argv=None) -> None:
           "|---|---|---|---|---|"]
     md += [f"| {label} | {med(k, 'single'):.0f} | {med(k, 'async2'):.0f} | {med(k, 'ratio'):.2f} | "
            + ", ".join(f"{r[k]['ratio']:.2f}" for r in rounds) + " |"
-           for k, label in {**STEP_INFOS, "minimal_4_workers": "minimal, 4 workers (not the target's 2)"}.items()]
+           for k, label in {**{key: value for info, text in STEP_INFOS.items()
+                               for key, value in ((info, text), (f"{info}_pinned", f"{text}, pinned workers"))},
+                            "minimal_4_workers": "minimal, 4 workers (not the target's 2)"}.items()]
     md += ["", "Two CPU-bound Python processes against one on this host, in the same rounds: "
            + ", ".join(f"{r['host_two_process_speedup']:.2f}x" for r in rounds) + f" (median {parallel:.2f}x).",
            "", f"Where an AsyncVectorEnv x2 step's time goes (`step_info=\"minimal\"`, {args.vec_steps} vector steps, "
-           "timed inside the workers): a vector step "
-           f"{cycle['vector_step_ms']:.2f} ms; in it each worker's step "
-           + " / ".join(f"{x:.2f}" for x in cycle["worker_step_ms"]) + " ms (a single env's step in this process: "
-           f"{cycle['single_step_ms']:.2f} ms), its resets "
-           + " / ".join(f"{int(n)} x {x:.2f} ms" for n, x in zip(cycle["worker_resets"], cycle["worker_reset_ms"]))
-           + ", and its time outside step and reset per vector step (its pipes and shared memory, and waiting "
-           "for the main process and the other worker) "
-           + " / ".join(f"{x:.2f}" for x in cycle["worker_outside_step_ms_per_vector_step"]) + " ms.",
+           "timed inside the workers):", ""]
+    for name, cycle in (("Gymnasium's worker", cycles["gymnasium"]), ("pinned workers (`door_gym.vector.pinned_worker`)", cycles["pinned"])):
+        md += [f"- {name}: a vector step {cycle['vector_step_ms']:.2f} ms; in it each worker's step "
+               + " / ".join(f"{x:.2f}" for x in cycle["worker_step_ms"]) + " ms (a single env's step in this process: "
+               f"{cycle['single_step_ms']:.2f} ms), its resets "
+               + " / ".join(f"{int(n)} x {x:.2f} ms" for n, x in zip(cycle["worker_resets"], cycle["worker_reset_ms"]))
+               + ", its time outside step and reset per vector step (its pipes and shared memory, and waiting "
+               "for the main process and the other worker) "
+               + " / ".join(f"{x:.2f}" for x in cycle["worker_outside_step_ms_per_vector_step"]) + " ms; the workers "
+               "started their steps " + " / ".join(f"{x:.2f}" for x in cycle["send_to_worker_start_ms"])
+               + " ms after the main process began sending the actions."]
+    md += ["", f"A single env's step (`step_info=\"minimal\"`, {args.vec_steps // 2} steps each, in turn) back to back: "
+           + ", ".join(f"{x:.2f}" for x in idle["back_to_back"]) + f" ms; after a {1e3 * IDLE_S:.1f} ms `time.sleep`: "
+           + ", ".join(f"{x:.2f}" for x in idle["after_sleep"]) + " ms; after a busy wait as long: "
+           + ", ".join(f"{x:.2f}" for x in idle["after_busy_wait"]) + " ms.",
            "", f"SB3 PPO on {PPO_ID} (ee mode, {args.ppo_steps} steps): {fps:.0f} fps."]
     (out / "rl_speed.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))

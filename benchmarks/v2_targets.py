@@ -86,6 +86,9 @@ def summarize(folder: Path) -> str:
                   f"AsyncVectorEnv x2 / single env in real transitions {row['async2_over_single']:.2f}x (≥ 1.5x)"
                   + (f", with `step_info=\"minimal\"` {row['async2_over_single_minimal_info']:.2f}x"
                      if "async2_over_single_minimal_info" in row else "")
+                  + (f"; with pinned workers (`door_gym.vector.pinned_worker`) {row['async2_pinned_over_single']:.2f}x, "
+                     f"minimal info {row['async2_pinned_over_single_minimal_info']:.2f}x"
+                     if "async2_pinned_over_single" in row else "")
                   + (f"; the host's two processes / one {row['host_two_process_speedup']:.2f}x"
                      if "host_two_process_speedup" in row else "")
                   + (f" (medians of {len(row['rounds'])} rounds)" if "rounds" in row else "") + "."]

@@ -23,6 +23,11 @@ def test_targets_are_counted_from_the_run(tmp_path):
     assert "| step / raw mj_step ceiling, ee mode | ≤ 1.3 | 1 of 2 | 1.29-1.31 | RoomDoor-v2 1.31 |" in text
     assert "ee mode, step_info minimal" not in text  # a column the run does not have is left out
     assert "363 fps" in text and "1.08x" in text
+    assert "pinned" not in text  # a run without the pinned rows does not mention them
+    (tmp_path / "rl_speed.json").write_text(json.dumps({"row": {
+        "ppo_fps_drawer_ee": 363.0, "async2_over_single": 1.08, "async2_over_single_minimal_info": 1.2,
+        "async2_pinned_over_single": 1.31, "async2_pinned_over_single_minimal_info": 1.44}}))
+    assert "with pinned workers (`door_gym.vector.pinned_worker`) 1.31x, minimal info 1.44x" in summarize(tmp_path)
 
 
 def test_per_family_targets_count_the_family_ids_only(tmp_path):
