@@ -16,22 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from door_gym_lab.bench.scorecard import wilson_interval as wilson
+
 
 def markers(block: str = "RESULTS") -> tuple[str, str]:
     """The ``doc`` comment lines around the generated block named ``block``."""
     if not block.replace("_", "").isalnum():
         raise ValueError(f"block must be letters, digits and '_', got {block!r}")
     return f"<!-- BEGIN {block} -->", f"<!-- END {block} -->"
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
 
 
 def moving_success(monitor_dir: Path, window: int = 50) -> tuple[np.ndarray, np.ndarray]:
