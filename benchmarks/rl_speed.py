@@ -21,9 +21,9 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
   the shared memory, and waiting), against the vector step's wall time and a single env's step;
   and how long after the main process starts sending the actions each worker starts its step;
   with Gymnasium's worker and with the pinned one.
-* **A step after idling**: a single env's step (``step_info="minimal"``) back to back, after a
-  ``time.sleep`` of ``IDLE_S`` and after a busy wait of the same length (what a vector worker
-  does between its steps: it sleeps).
+* **A step after idling**: a single env's step (``step_info="minimal"``, the process pinned to
+  one CPU like a pinned worker) back to back, after a ``time.sleep`` of ``IDLE_S`` (what a vector
+  worker does between its steps: it sleeps in its pipe) and after a busy wait of the same length.
 
 The single env, the vector env and the host's parallelism are measured in turn, ``--rounds``
 times (so that the host's drift hits them alike); the tables give each round and the medians
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -105,23 +106,41 @@ def async_rate(env_id: str, steps: int, workers: int = 2, seed: int = 0, mode: s
     return real / wall
 
 
+def _current_cpu() -> int:
+    """The CPU the calling thread runs on now (glibc's ``sched_getcpu``), -1 where unknown."""
+    global _SCHED_GETCPU
+    if _SCHED_GETCPU is None:
+        try:
+            import ctypes
+
+            _SCHED_GETCPU = ctypes.CDLL(None).sched_getcpu
+        except (OSError, AttributeError):
+            _SCHED_GETCPU = lambda: -1  # noqa: E731
+    return int(_SCHED_GETCPU())
+
+
+_SCHED_GETCPU = None
+
+
 class _CycleClock(gym.Wrapper):
     """Times a worker's own work: seconds in ``step`` and ``reset``, and between them (the worker's
     side of the vector env: writing the observation to shared memory, pickling and sending the
     result, then waiting for and unpickling the next command), reported as
-    ``info["cycle_clock"]`` = [step s, steps, reset s, resets, between s, this call's start
-    (``time.perf_counter``, the system's monotonic clock: comparable across processes)]."""
+    ``info["cycle_clock"]`` = [step s, steps, reset s, resets, between s, this call's start on the
+    system's ``CLOCK_MONOTONIC`` (comparable across processes), the CPU it started on (-1 where
+    unknown)]."""
 
     def __init__(self, env):
         super().__init__(env)
-        self.clock = np.zeros(6)
+        self.clock = np.zeros(7)
         self._left = None
 
     def _timed(self, call, slot: int):
         start = time.perf_counter()
         if self._left is not None:
             self.clock[4] += start - self._left
-        self.clock[5] = start
+        self.clock[5] = time.clock_gettime(time.CLOCK_MONOTONIC)
+        self.clock[6] = _current_cpu()
         out = call()
         self._left = time.perf_counter()
         self.clock[slot] += self._left - start
@@ -147,7 +166,8 @@ def async_cycle(env_id: str, steps: int, seed: int = 0, pinned: bool = False) ->
     time and, counted from the end of the vector env's first reset, each worker's time in ``step``
     and ``reset`` and outside them per vector step (its pipes and shared-memory work, and waiting
     for the main process and the other worker), the mean time from the main process's sending the
-    actions to each worker's start of its step; and a single env's step in this process."""
+    actions to each worker's start of its step, the share of vector steps on which both workers
+    started on the same CPU; and a single env's step in this process."""
     from functools import partial
 
     from door_gym.vector import pinned_worker
@@ -164,20 +184,23 @@ def async_cycle(env_id: str, steps: int, seed: int = 0, pinned: bool = False) ->
     _, info = envs.reset(seed=seed)
     start = np.asarray(info["cycle_clock"])  # the first reset, not part of the stepping
     lag = np.zeros(2)
+    same_cpu = 0
     t = time.perf_counter()
     for _ in range(steps):
         action = rng.uniform(-1, 1, envs.action_space.shape)
-        sent = time.perf_counter()
+        sent = time.clock_gettime(time.CLOCK_MONOTONIC)
         _, _, _, _, info = envs.step(action)
-        lag += np.asarray(info["cycle_clock"])[:, 5] - sent
+        clock = np.asarray(info["cycle_clock"])
+        lag += clock[:, 5] - sent
+        same_cpu += int(clock[0, 6] == clock[1, 6] >= 0)
     wall = time.perf_counter() - t
     envs.close()
-    w = np.asarray(info["cycle_clock"]) - start  # (2, 6), over the ``steps`` vector steps
+    w = np.asarray(info["cycle_clock"]) - start  # (2, 7), over the ``steps`` vector steps (columns 0-4)
     return {"vector_step_ms": 1e3 * wall / steps, "single_step_ms": 1e3 * single.clock[0] / single.clock[1],
             "worker_step_ms": (1e3 * w[:, 0] / w[:, 1]).tolist(), "worker_resets": w[:, 3].tolist(),
             "worker_reset_ms": (1e3 * w[:, 2] / np.maximum(w[:, 3], 1)).tolist(),
             "worker_outside_step_ms_per_vector_step": (1e3 * w[:, 4] / steps).tolist(),
-            "send_to_worker_start_ms": (1e3 * lag / steps).tolist()}
+            "send_to_worker_start_ms": (1e3 * lag / steps).tolist(), "share_started_on_one_cpu": same_cpu / steps}
 
 
 IDLE_S = 6e-4
@@ -186,8 +209,11 @@ IDLE_S = 6e-4
 
 def step_after_idle(env_id: str, steps: int, seed: int = 0, rounds: int = 2) -> dict:
     """A single env's step time [ms] (``step_info="minimal"``, uniform random ee actions, the
-    step alone timed): back to back, after ``time.sleep(IDLE_S)``, after a busy wait of ``IDLE_S``;
-    ``rounds`` times in turn (lists, one value a round)."""
+    step alone timed, this process pinned to one CPU meanwhile, as a pinned worker is): back to
+    back, after ``time.sleep(IDLE_S)``, after a busy wait of ``IDLE_S``; ``rounds`` times in turn
+    (lists, one value a round)."""
+    from door_gym.vector import pin_to_cpu
+
     env = _make(env_id, step_info="minimal")
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
@@ -210,9 +236,18 @@ def step_after_idle(env_id: str, steps: int, seed: int = 0, rounds: int = 2) -> 
         return 1e3 * total / steps
 
     out = {"back_to_back": [], "after_sleep": [], "after_busy_wait": []}
-    for _ in range(rounds):
-        for key, pause in (("back_to_back", ""), ("after_sleep", "sleep"), ("after_busy_wait", "busy")):
-            out[key].append(timed(pause))
+    allowed = sorted(os.sched_getaffinity(0))
+    pin_to_cpu(0)
+    try:
+        for _ in range(rounds):
+            for key, pause in (("back_to_back", ""), ("after_sleep", "sleep"), ("after_busy_wait", "busy")):
+                out[key].append(timed(pause))
+    finally:
+        for tid in os.listdir("/proc/self/task"):
+            try:
+                os.sched_setaffinity(int(tid), allowed)
+            except OSError:
+                pass
     return out
 
 
@@ -259,8 +294,10 @@ def vector_rounds(rounds: int, steps: int) -> list[dict]:
         row = {}
         for info in STEP_INFOS:
             single = single_env_rate(VEC_ID, steps, seed=r, step_info=info)
-            vec = async_rate(VEC_ID, steps, seed=r, step_info=info)
-            pinned = async_rate(VEC_ID, steps, seed=r, step_info=info, pinned=True)
+            # the two workers in turn, which first alternating by round
+            order = (False, True) if r % 2 == 0 else (True, False)
+            rates = {p: async_rate(VEC_ID, steps, seed=r, step_info=info, pinned=p) for p in order}
+            vec, pinned = rates[False], rates[True]
             row[info] = {"single": single, "async2": vec, "ratio": vec / single}
             row[f"{info}_pinned"] = {"single": single, "async2": pinned, "ratio": pinned / single}
         # more workers than cores: each vector step's wait is shared by more transitions
@@ -332,7 +369,8 @@ def main(argv=None) -> None:
                "for the main process and the other worker) "
                + " / ".join(f"{x:.2f}" for x in cycle["worker_outside_step_ms_per_vector_step"]) + " ms; the workers "
                "started their steps " + " / ".join(f"{x:.2f}" for x in cycle["send_to_worker_start_ms"])
-               + " ms after the main process began sending the actions."]
+               + " ms after the main process began sending the actions (worker 0 is sent its action first), and "
+               f"both started on the same CPU on {100 * cycle['share_started_on_one_cpu']:.0f} % of the vector steps."]
     md += ["", f"A single env's step (`step_info=\"minimal\"`, {args.vec_steps // 2} steps each, in turn) back to back: "
            + ", ".join(f"{x:.2f}" for x in idle["back_to_back"]) + f" ms; after a {1e3 * IDLE_S:.1f} ms `time.sleep`: "
            + ", ".join(f"{x:.2f}" for x in idle["after_sleep"]) + " ms; after a busy wait as long: "

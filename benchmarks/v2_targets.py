@@ -88,7 +88,7 @@ def summarize(folder: Path) -> str:
                      if "async2_over_single_minimal_info" in row else "")
                   + (f"; with pinned workers (`door_gym.vector.pinned_worker`) {row['async2_pinned_over_single']:.2f}x, "
                      f"minimal info {row['async2_pinned_over_single_minimal_info']:.2f}x"
-                     if "async2_pinned_over_single" in row else "")
+                     if {"async2_pinned_over_single", "async2_pinned_over_single_minimal_info"} <= row.keys() else "")
                   + (f"; the host's two processes / one {row['host_two_process_speedup']:.2f}x"
                      if "host_two_process_speedup" in row else "")
                   + (f" (medians of {len(row['rounds'])} rounds)" if "rounds" in row else "") + "."]

@@ -2,11 +2,12 @@
 
 Gymnasium's ``AsyncVectorEnv`` steps its workers in lock-step: the main process sends every
 worker its action, each steps, and the vector step ends when the slowest has sent its result. On
-a machine with few cores the kernel's scheduler often wakes two workers on the same CPU (it
-places a woken process near the one that woke it), and then they step one after the other; on
-this project's 2-core VM the second worker started its step 0.36-0.55 ms after the first, against
-0.13 ms with each worker pinned to a CPU (``python -m benchmarks.rl_speed`` times it). Pinning
-changes no numbers of the episodes, only where the workers run::
+a machine with few cores the kernel's scheduler may wake a worker on a CPU that is still busy
+(it places a woken process near the one that woke it). On this project's 2-core VM worker 1 (sent
+its action second) started its step 0.32-0.45 ms after the main process began sending, against
+0.14-0.16 ms with each worker pinned to a CPU (``python -m benchmarks.rl_speed``,
+benchmarks/results/v2/run11 and run12). Pinning changes no numbers of the episodes, only where
+the workers run::
 
     import gymnasium as gym
     import door_gym
@@ -16,41 +17,77 @@ changes no numbers of the episodes, only where the workers run::
                         vector_kwargs={"worker": pinned_worker},
                         action_mode="ee_velocity", flat_obs=True, step_info="minimal")
 
-Worker ``i`` runs on the ``i``-th (modulo their number) of the CPUs the main process may use
-(``os.sched_getaffinity``), so with as many workers as CPUs each has one to itself. Use it where
-the workers are the machine's main load: a pinned worker shares its CPU with whatever else runs
-there, and the kernel will not move it to an idle one. Where the platform cannot pin (no
-``os.sched_setaffinity``: macOS, Windows) the worker runs unpinned. ``step_info="minimal"`` is the
-other half of a fast vector step: every step's info is pickled, sent and merged by the main
-process, and the default (ground-truth) info has 18 keys, the minimal one 3.
+Worker ``i`` runs on the ``(first_cpu + i)``-th (modulo their number) of the CPUs the process
+that starts it may use (``os.sched_getaffinity``; with the ``forkserver`` context, the forkserver's),
+so with as many workers as CPUs each has one to itself. A second vector env in the same machine
+(an evaluation env, another run) starts at CPU 0 too unless given another start:
+``vector_kwargs={"worker": functools.partial(pinned_worker, first_cpu=2)}``. Use it where the
+workers are the machine's main load: a pinned worker shares its CPU with whatever else runs there,
+and the kernel will not move it to an idle one. Where the platform cannot pin (no
+``os.sched_setaffinity``: macOS, Windows) or refuses to (a sandbox), the worker runs unpinned (the
+latter with a warning). ``step_info="minimal"`` is the other half of a fast vector step: every
+step's info is pickled, sent and merged by the main process, and the default (ground-truth) info
+has 18 keys, the minimal one 3.
 """
 
 from __future__ import annotations
 
+import inspect
+import operator
 import os
+import warnings
 from typing import Any, Callable
 
 
-def pin_to_cpu(index: int) -> int | None:
-    """Pin the calling process to the ``index``-th (modulo their number) of the CPUs it may run on.
+def pin_to_cpu(index: int, first_cpu: int = 0) -> int | None:
+    """Pin the calling process (each of its threads) to the ``(first_cpu + index)``-th, modulo
+    their number, of the CPUs it may run on.
 
-    Returns that CPU's number, or None where the platform has no ``os.sched_setaffinity``."""
-    if not isinstance(index, int) or isinstance(index, bool) or index < 0:
-        raise ValueError(f"index must be a non-negative int (a worker's index), got {index!r}")
+    Returns that CPU's number, or None where the platform has no ``os.sched_setaffinity``; an
+    ``OSError`` where the system refuses."""
+    values = {}
+    for name, value in (("index", index), ("first_cpu", first_cpu)):
+        try:
+            values[name] = operator.index(value)
+        except TypeError:
+            values[name] = None
+        if isinstance(value, bool) or values[name] is None or values[name] < 0:
+            raise ValueError(f"{name} must be a non-negative int, got {value!r}")
     if not (hasattr(os, "sched_getaffinity") and hasattr(os, "sched_setaffinity")):
         return None
     cpus = sorted(os.sched_getaffinity(0))
-    cpu = cpus[index % len(cpus)]
+    cpu = cpus[(values["first_cpu"] + values["index"]) % len(cpus)]
     os.sched_setaffinity(0, {cpu})
+    # On Linux an affinity is a thread's: threads started before (numpy's BLAS pool under the
+    # spawn and forkserver contexts) keep theirs unless set too; later threads inherit it.
+    try:
+        threads = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        threads = []
+    for tid in threads:
+        try:
+            os.sched_setaffinity(tid, {cpu})
+        except OSError:  # a thread that ended meanwhile
+            pass
     return cpu
 
 
 def pinned_worker(index: int, env_fn: Callable[[], Any], pipe: Any, parent_pipe: Any, shared_memory: Any,
-                  error_queue: Any, autoreset_mode: Any, semaphore: Any = None) -> None:
+                  error_queue: Any, autoreset_mode: Any, semaphore: Any = None, *, first_cpu: int = 0) -> None:
     """An ``AsyncVectorEnv`` worker (its ``worker=`` argument, the signature of Gymnasium's own)
-    that first pins its process to one CPU (:func:`pin_to_cpu` of its index), then runs Gymnasium's
-    worker unchanged: the same commands, autoreset, shared memory and errors."""
-    from gymnasium.vector.async_vector_env import _async_worker
+    that first pins its process to one CPU (:func:`pin_to_cpu` of its index and ``first_cpu``),
+    then runs Gymnasium's worker unchanged: the same commands, autoreset, shared memory, errors
+    and ``max_concurrency`` (Gymnasium >= 1.4 passes its semaphore; older releases call the worker
+    with seven arguments)."""
+    from gymnasium.vector import async_vector_env
 
-    pin_to_cpu(index)
-    _async_worker(index, env_fn, pipe, parent_pipe, shared_memory, error_queue, autoreset_mode, semaphore)
+    try:
+        pin_to_cpu(index, first_cpu)
+    except OSError as err:
+        warnings.warn(f"door_gym.vector.pinned_worker: worker {index} runs unpinned ({err})", RuntimeWarning,
+                      stacklevel=1)
+    worker = async_vector_env._async_worker
+    args = (index, env_fn, pipe, parent_pipe, shared_memory, error_queue, autoreset_mode)
+    if len(inspect.signature(worker).parameters) > len(args):  # Gymnasium >= 1.4: the semaphore
+        args += (semaphore,)
+    worker(*args)
