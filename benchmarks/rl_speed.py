@@ -15,7 +15,10 @@ Usage: ``python -m benchmarks.rl_speed [--ppo-steps 8192] [--vec-steps 3000] [--
 * **The host's parallelism**: a pure-Python CPU-bound loop in one process and in two at once
   (``multiprocessing``); what two workers can get from this machine at that moment.
 * **Pinned workers**: the same AsyncVectorEnv x2 with ``door_gym.vector.pinned_worker`` (each
-  worker on its own CPU), for each ``step_info``.
+  worker on its own CPU), for each ``step_info``; and SB3's ``SubprocVecEnv`` x2 (what SB3's
+  ``make_vec_env(..., vec_env_cls=SubprocVecEnv)`` builds; it resets a sub-env within the step
+  that ended it, so every step is two real transitions), with ``step_info="minimal"``, its env
+  factories plain and calling ``door_gym.vector.pin_to_cpu(rank)``.
 * **Where a vector step's time goes**: the workers time their own ``step``, ``reset`` and the
   time outside them (from the end of one to the start of the next: their side of the pipes and
   the shared memory, and waiting), against the vector step's wall time and a single env's step;
@@ -251,6 +254,36 @@ def step_after_idle(env_id: str, steps: int, seed: int = 0, rounds: int = 2) -> 
     return out
 
 
+def _make_sb3_worker_env(env_id: str, rank: int, pinned: bool):
+    """An env factory for SB3's ``SubprocVecEnv`` (runs in the worker process)."""
+    if pinned:
+        from door_gym.vector import pin_to_cpu
+
+        pin_to_cpu(rank)
+    return _make(env_id, step_info="minimal")
+
+
+def sb3_subproc_rate(env_id: str, steps: int, seed: int = 0, pinned: bool = False) -> float:
+    """Real transitions per second of SB3's ``SubprocVecEnv`` with 2 workers (``step_info="minimal"``,
+    uniform random ee actions); ``pinned``: each factory pins its worker (``pin_to_cpu(rank)``)."""
+    from functools import partial
+
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    envs = SubprocVecEnv([partial(_make_sb3_worker_env, env_id, rank, pinned) for rank in range(2)])
+    try:
+        envs.seed(seed)
+        envs.reset()
+        rng = np.random.default_rng(seed)
+        n = max(1, steps // 2)
+        t = time.perf_counter()
+        for _ in range(n):
+            envs.step(rng.uniform(-1, 1, (2, *envs.action_space.shape)))
+        return 2 * n / (time.perf_counter() - t)
+    finally:
+        envs.close()
+
+
 def _cpu_work(n: int) -> int:
     total = 0
     for i in range(n):
@@ -300,6 +333,10 @@ def vector_rounds(rounds: int, steps: int) -> list[dict]:
             vec, pinned = rates[False], rates[True]
             row[info] = {"single": single, "async2": vec, "ratio": vec / single}
             row[f"{info}_pinned"] = {"single": single, "async2": pinned, "ratio": pinned / single}
+        order = (False, True) if r % 2 == 0 else (True, False)
+        sb3 = {p: sb3_subproc_rate(VEC_ID, steps, seed=r, pinned=p) for p in order}
+        for p, key in ((False, "sb3_subproc"), (True, "sb3_subproc_pinned")):
+            row[key] = {"single": row["minimal"]["single"], "async2": sb3[p], "ratio": sb3[p] / row["minimal"]["single"]}
         # more workers than cores: each vector step's wait is shared by more transitions
         vec4 = async_rate(VEC_ID, steps, workers=4, seed=r, step_info="minimal")
         row["minimal_4_workers"] = {"single": row["minimal"]["single"], "async2": vec4,
@@ -338,6 +375,8 @@ def main(argv=None) -> None:
            "single_env_steps_per_s_no_info": med("none", "single"), "async2_real_transitions_per_s_no_info": med("none", "async2"),
            "async2_over_single_no_info": med("none", "ratio"), "host_two_process_speedup": parallel,
            "async4_over_single_minimal_info": med("minimal_4_workers", "ratio"),
+           "sb3_subproc2_over_single_minimal_info": med("sb3_subproc", "ratio"),
+           "sb3_subproc2_pinned_over_single_minimal_info": med("sb3_subproc_pinned", "ratio"),
            **{f"async2_pinned_over_single{suffix}": med(f"{k}_pinned", "ratio")
               for k, suffix in (("full", ""), ("minimal", "_minimal_info"), ("none", "_no_info"))},
            "ppo_fps_drawer_ee": fps, "ppo_steps": args.ppo_steps, "vec_steps": args.vec_steps, "rounds": rounds,
@@ -355,7 +394,9 @@ def main(argv=None) -> None:
            + ", ".join(f"{r[k]['ratio']:.2f}" for r in rounds) + " |"
            for k, label in {**{key: value for info, text in STEP_INFOS.items()
                                for key, value in ((info, text), (f"{info}_pinned", f"{text}, pinned workers"))},
-                            "minimal_4_workers": "minimal, 4 workers (not the target's 2)"}.items()]
+                            "minimal_4_workers": "minimal, 4 workers (not the target's 2)",
+                            "sb3_subproc": "minimal, SB3 SubprocVecEnv (not AsyncVectorEnv)",
+                            "sb3_subproc_pinned": "minimal, SB3 SubprocVecEnv, pinned workers"}.items()]
     md += ["", "Two CPU-bound Python processes against one on this host, in the same rounds: "
            + ", ".join(f"{r['host_two_process_speedup']:.2f}x" for r in rounds) + f" (median {parallel:.2f}x).",
            "", f"Where an AsyncVectorEnv x2 step's time goes (`step_info=\"minimal\"`, {args.vec_steps} vector steps, "
