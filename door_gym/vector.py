@@ -5,9 +5,9 @@ worker its action, each steps, and the vector step ends when the slowest has sen
 a machine with few cores the kernel's scheduler may wake a worker on a CPU that is still busy
 (it places a woken process near the one that woke it). On this project's 2-core VM worker 1 (sent
 its action second) started its step 0.32-0.57 ms after the main process began sending, against
-0.14-0.18 ms with each worker pinned to a CPU, and in one run both workers started on the same
-CPU on 18 % of the vector steps (``python -m benchmarks.rl_speed``, benchmarks/results/v2/run12
-and run13). Pinning changes no numbers of the episodes, only where
+0.14-0.22 ms with each worker pinned to a CPU, and both workers started on the same CPU on 12-18 %
+of the vector steps (0 % pinned; ``python -m benchmarks.rl_speed``, benchmarks/results/v2/run12
+to run14). Pinning changes no numbers of the episodes, only where
 the workers run::
 
     import gymnasium as gym
