@@ -9,7 +9,7 @@ import pytest
 from gymnasium.vector import async_vector_env
 
 import door_gym  # noqa: F401
-from door_gym.vector import pin_to_cpu, pinned_worker
+from door_gym.vector import PinnedWorker, pin_to_cpu, pinned_worker
 
 CAN_PIN = hasattr(os, "sched_setaffinity")
 needs_pinning = pytest.mark.skipif(not CAN_PIN, reason="no os.sched_setaffinity on this platform")
@@ -81,7 +81,7 @@ def test_each_pinned_worker_runs_on_one_cpu_of_the_parents():
 @needs_pinning
 def test_first_cpu_shifts_the_workers_cpus():
     allowed = sorted(os.sched_getaffinity(0))
-    envs = gym.vector.AsyncVectorEnv([_make] * 2, worker=partial(pinned_worker, first_cpu=1))
+    envs = gym.vector.AsyncVectorEnv([_make] * 2, worker=PinnedWorker(first_cpu=1))
     try:
         assert _workers_cpus(envs) == [[allowed[(1 + i) % len(allowed)]] for i in range(2)]
     finally:
@@ -114,6 +114,19 @@ def test_pin_to_cpu_rejects_a_bad_index(kwargs, field):
         pin_to_cpu(**kwargs)
 
 
+@pytest.mark.parametrize("first_cpu", [-1, 0.5, True, "1"])
+def test_a_bad_first_cpu_is_refused_in_the_main_process(first_cpu):
+    with pytest.raises(ValueError, match="^PinnedWorker.first_cpu must be a non-negative int"):
+        PinnedWorker(first_cpu=first_cpu)
+
+
+def test_a_pinned_worker_pickles_with_its_first_cpu():
+    import pickle
+
+    assert pickle.loads(pickle.dumps(PinnedWorker(first_cpu=3))) == PinnedWorker(first_cpu=3)
+    assert PinnedWorker(first_cpu=np.int64(2)).first_cpu == 2 and type(PinnedWorker(first_cpu=np.int64(2)).first_cpu) is int
+
+
 def _recording(n_params: int, calls: list):
     names = ["index", "env_fn", "pipe", "parent_pipe", "shared_memory", "error_queue", "autoreset_mode", "semaphore"]
     namespace = {"calls": calls}
@@ -140,7 +153,7 @@ def test_a_worker_that_cannot_pin_runs_unpinned_with_a_warning(monkeypatch, rest
     monkeypatch.setattr(vector.os, "sched_setaffinity", refuse, raising=False)
     monkeypatch.setattr(vector.os, "sched_getaffinity", lambda pid: {0}, raising=False)
     monkeypatch.setattr(async_vector_env, "_async_worker", _recording(8, calls))
-    with pytest.warns(RuntimeWarning, match="worker 0 runs unpinned"):
+    with pytest.warns(RuntimeWarning, match="PinnedWorker: worker 0 runs unpinned"):
         pinned_worker(0, *range(6), None)
     assert len(calls) == 1
 
