@@ -215,7 +215,7 @@ def step_after_idle(env_id: str, steps: int, seed: int = 0, rounds: int = 2) -> 
     step alone timed, this process pinned to one CPU meanwhile, as a pinned worker is): back to
     back, after ``time.sleep(IDLE_S)``, after a busy wait of ``IDLE_S``; ``rounds`` times in turn
     (lists, one value a round)."""
-    from door_gym.vector import pin_to_cpu
+    from door_gym.vector import pin_to_cpu, set_process_affinity
 
     env = _make(env_id, step_info="minimal")
     rng = np.random.default_rng(seed)
@@ -246,11 +246,7 @@ def step_after_idle(env_id: str, steps: int, seed: int = 0, rounds: int = 2) -> 
             for key, pause in (("back_to_back", ""), ("after_sleep", "sleep"), ("after_busy_wait", "busy")):
                 out[key].append(timed(pause))
     finally:
-        for tid in os.listdir("/proc/self/task"):
-            try:
-                os.sched_setaffinity(int(tid), allowed)
-            except OSError:
-                pass
+        set_process_affinity(allowed)
     return out
 
 

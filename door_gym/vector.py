@@ -50,6 +50,25 @@ def _non_negative_int(name: str, value) -> int:
     return number
 
 
+def set_process_affinity(cpus) -> None:
+    """Let every thread of the calling process run on ``cpus`` (CPU numbers) only (Linux).
+
+    On Linux an affinity is a thread's: the calling thread is set with ``os.sched_setaffinity(0,
+    ...)``, the others (numpy's BLAS pool under the spawn and forkserver contexts) through
+    ``/proc/self/task``; threads started later inherit it. A thread that ends meanwhile is skipped."""
+    cpus = set(cpus)
+    os.sched_setaffinity(0, cpus)
+    try:
+        threads = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        threads = []
+    for tid in threads:
+        try:
+            os.sched_setaffinity(tid, cpus)
+        except OSError:
+            pass
+
+
 def pin_to_cpu(index: int, first_cpu: int = 0) -> int | None:
     """Pin the calling process (each of its threads) to the ``(first_cpu + index)``-th, modulo
     their number, of the CPUs it may run on.
@@ -61,18 +80,7 @@ def pin_to_cpu(index: int, first_cpu: int = 0) -> int | None:
         return None
     cpus = sorted(os.sched_getaffinity(0))
     cpu = cpus[(first_cpu + index) % len(cpus)]
-    os.sched_setaffinity(0, {cpu})
-    # On Linux an affinity is a thread's: threads started before (numpy's BLAS pool under the
-    # spawn and forkserver contexts) keep theirs unless set too; later threads inherit it.
-    try:
-        threads = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:
-        threads = []
-    for tid in threads:
-        try:
-            os.sched_setaffinity(tid, {cpu})
-        except OSError:  # a thread that ended meanwhile
-            pass
+    set_process_affinity({cpu})
     return cpu
 
 

@@ -9,7 +9,7 @@ import pytest
 from gymnasium.vector import async_vector_env
 
 import door_gym  # noqa: F401
-from door_gym.vector import PinnedWorker, pin_to_cpu, pinned_worker
+from door_gym.vector import PinnedWorker, pin_to_cpu, pinned_worker, set_process_affinity
 
 CAN_PIN = hasattr(os, "sched_setaffinity")
 needs_pinning = pytest.mark.skipif(not CAN_PIN, reason="no os.sched_setaffinity on this platform")
@@ -17,14 +17,11 @@ needs_pinning = pytest.mark.skipif(not CAN_PIN, reason="no os.sched_setaffinity 
 
 @pytest.fixture
 def restore_affinity():
-    """For tests that pin the test process itself: its CPUs (and its threads') afterwards as before."""
+    """For tests that pin the test process itself: its CPUs (and its threads') afterwards as before.
+    Request it before ``monkeypatch``: its teardown must run after the patched ``os`` is restored."""
     allowed = sorted(os.sched_getaffinity(0))
     yield allowed
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setaffinity(int(tid), allowed)
-        except OSError:
-            pass
+    set_process_affinity(allowed)
 
 
 def _workers_cpus(envs) -> list[list[int]]:
@@ -135,7 +132,7 @@ def _recording(n_params: int, calls: list):
 
 
 @pytest.mark.parametrize("n_params", [8, 7])  # Gymnasium >= 1.4 (with max_concurrency's semaphore), 1.1-1.3
-def test_pinned_worker_hands_its_arguments_to_gymnasiums_worker(monkeypatch, restore_affinity, n_params):
+def test_pinned_worker_hands_its_arguments_to_gymnasiums_worker(restore_affinity, monkeypatch, n_params):
     calls = []
     monkeypatch.setattr(async_vector_env, "_async_worker", _recording(n_params, calls))
     args = tuple(f"arg{i}" for i in range(1, 7))
@@ -143,7 +140,7 @@ def test_pinned_worker_hands_its_arguments_to_gymnasiums_worker(monkeypatch, res
     assert calls == [(1, *args, "the semaphore")[:n_params]]
 
 
-def test_a_worker_that_cannot_pin_runs_unpinned_with_a_warning(monkeypatch, restore_affinity):
+def test_a_worker_that_cannot_pin_runs_unpinned_with_a_warning(restore_affinity, monkeypatch):
     import door_gym.vector as vector
 
     def refuse(pid, cpus):
