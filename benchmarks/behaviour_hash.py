@@ -2,9 +2,9 @@
 
 Usage: ``python -m benchmarks.behaviour_hash [--ids Drawer,RoomDoor] [--out FILE] [--compare FILE]``.
 
-For every registered v1/v2 id (or those whose name contains one of ``--ids``): 40 seeded resets
+For every registered v1/v2/v3 id (or those whose name contains one of ``--ids``): 40 seeded resets
 (the state after placement and the bodies' inertias) and a 60-step rollout of small random actions
-with resets, in the joint mode, and for v2 ids 5 resets and the same rollout in the ee mode; the
+with resets, in the joint mode, and for v2 and v3 ids 5 resets and the same rollout in the ee mode; the
 states', observations', rewards' and infos' bytes (every key and value) are hashed per id. Same code behaviour, same hashes, bit for bit, on
 the same machine type and library versions (MuJoCo's arithmetic may differ on other CPUs, so this
 is a tool for a change, not a test). ``--compare`` reads an earlier ``--out`` file and lists the ids
@@ -28,7 +28,7 @@ import door_gym  # noqa: F401
 def registered_ids(contains: list[str] | None = None) -> list[str]:
     from gymnasium.envs.registration import registry
 
-    ids = sorted(i for i in registry if i.startswith("door_gym/") and i.rsplit("-", 1)[-1] in ("v1", "v2"))
+    ids = sorted(i for i in registry if i.startswith("door_gym/") and i.rsplit("-", 1)[-1] in ("v1", "v2", "v3"))
     return [i for i in ids if not contains or any(c in i for c in contains)]
 
 
@@ -54,12 +54,13 @@ def _update(h, value) -> None:
 
 
 def id_hash(env_id: str) -> str:
-    modes = ("joint_velocity", "ee_velocity") if env_id.endswith("-v2") else ("joint_velocity",)
+    has_modes = not env_id.endswith("-v1")  # the action modes exist from v2 on
+    modes = ("joint_velocity", "ee_velocity") if has_modes else ("joint_velocity",)
     h = hashlib.sha256()
     for mode in modes:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # v1 ids are "out of date"
-            env = gym.make(env_id, action_mode=mode) if env_id.endswith("-v2") else gym.make(env_id)
+            env = gym.make(env_id, action_mode=mode) if has_modes else gym.make(env_id)
         rng = np.random.default_rng(0)
         for seed in range(40 if mode == "joint_velocity" else 5):
             _, info = env.reset(seed=seed)
@@ -80,7 +81,7 @@ def id_hash(env_id: str) -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ids", default="", help="comma-separated parts of id names (default: every v1/v2 id)")
+    ap.add_argument("--ids", default="", help="comma-separated parts of id names (default: every v1/v2/v3 id)")
     ap.add_argument("--out", default="", help="write the hashes as JSON to this file")
     ap.add_argument("--compare", default="", help="an earlier --out file: list the ids whose hash changed")
     args = ap.parse_args(argv)
@@ -98,7 +99,9 @@ def main(argv=None) -> None:
         with open(args.compare) as f:
             before = json.load(f)["ids"]
         changed = [i for i in hashes if i in before and before[i] != hashes[i]]
-        print("changed:", ", ".join(changed) if changed else "none", f"({len([i for i in hashes if i in before])} compared)")
+        new = [i for i in hashes if i not in before]
+        print("changed:", ", ".join(changed) if changed else "none", f"({len([i for i in hashes if i in before])} compared"
+              + (f"; {len(new)} ids not in the earlier file" if new else "") + ")")
         sys.exit(1 if changed else 0)
 
 

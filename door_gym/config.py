@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from door_gym.actions import ACTION_MODES, EEVelocityConfig, JointVelocityConfig
+from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms import FAMILIES, HALLWAY_FAMILIES, HANDLE_TYPES, TURN_HANDLE_FAMILIES, WALL_FAMILIES
 from door_gym.model.robot import RobotConfig
 from door_gym.model.walls import HallwayConfig, WallConfig
@@ -32,14 +33,27 @@ class SimConfig:
     control_dt: float = 0.05
     """Control period Delta T [s] (the thesis's real-robot value); must be a multiple of ``timestep``."""
     timestep: float = 0.002
-    """Physics timestep [s], at most 2 ms."""
+    """Physics timestep [s], at most 5 ms."""
     impratio: float = 10.0
     """Frictional-to-normal impedance ratio of the elliptic cones (stiffer friction, less creep)."""
+    end_stop_solref: tuple[float, float] = END_STOP_SOLREF
+    """MuJoCo solref (time constant [s], damping ratio [-]) of every joint limit (``door_gym.model.end_stops``)."""
+    end_stop_solimp: tuple[float, float, float, float, float] = END_STOP_SOLIMP
+    """MuJoCo solimp (d0, d_width, width [m], midpoint, power) of every joint limit."""
 
     def __post_init__(self) -> None:
         check_reals(self)
-        if not 0 < self.timestep <= 0.002:
-            raise ValueError(f"timestep must be in (0, 0.002] s, got {self.timestep}")
+        object.__setattr__(self, "end_stop_solref", tuple(float(v) for v in self.end_stop_solref))
+        object.__setattr__(self, "end_stop_solimp", tuple(float(v) for v in self.end_stop_solimp))
+        if len(self.end_stop_solref) != 2 or not all(v > 0 for v in self.end_stop_solref):
+            raise ValueError(f"end_stop_solref must be 2 values > 0 (time constant [s], damping ratio), "
+                             f"got {self.end_stop_solref!r}")
+        d0, dw, width, mid, power = self.end_stop_solimp if len(self.end_stop_solimp) == 5 else (0,) * 5
+        if not (0 < d0 < 1 and 0 < dw < 1 and width > 0 and 0 < mid < 1 and power >= 1):
+            raise ValueError("end_stop_solimp must be (d0, d_width, width, midpoint, power) with d0, d_width and "
+                             f"midpoint in (0, 1), width > 0 [m], power >= 1, got {self.end_stop_solimp!r}")
+        if not 0 < self.timestep <= 0.005:
+            raise ValueError(f"timestep must be in (0, 0.005] s, got {self.timestep}")
         if not self.control_dt >= self.timestep:
             raise ValueError(f"control_dt must be >= timestep ({self.timestep} s), got {self.control_dt}")
         n = self.control_dt / self.timestep
@@ -51,6 +65,11 @@ class SimConfig:
     @property
     def n_substeps(self) -> int:
         return int(round(self.control_dt / self.timestep))
+
+    @property
+    def end_stops(self) -> tuple[tuple[float, float], tuple[float, ...]]:
+        """(solref, solimp) of every joint limit, as ``build_scene`` takes them."""
+        return self.end_stop_solref, self.end_stop_solimp
 
 
 @dataclass(frozen=True)
@@ -375,7 +394,7 @@ class EnvConfig:
             if len(owners) > 1:
                 raise ValueError(f"configuration field {key!r} exists in several sections {owners}; "
                                  f"pass the section instead, e.g. {owners[0]}=dataclasses.replace(...)")
-            per_section[owners[0]][key] = value
+            per_section[owners[0]][key] = _as_tuples(value)  # a JSON list is a tuple field's value
         for s in ("walls", "hallway"):  # a bool section (walls=True) plus its fields (extent=...)
             if isinstance(top.get(s), bool):
                 top[s] = dataclasses.replace(getattr(self, s), enabled=top[s])
@@ -383,6 +402,14 @@ class EnvConfig:
         if "mechanism_overrides" in top and isinstance(top["mechanism_overrides"], dict):
             top["mechanism_overrides"] = tuple(sorted(top["mechanism_overrides"].items()))
         return dataclasses.replace(self, **{**top, **replaced})
+
+
+def _as_tuples(value: Any) -> Any:
+    """``value`` with every list turned into a tuple, nested ones too (the config's sequence fields
+    are tuples; JSON and command lines give lists)."""
+    if isinstance(value, list):
+        return tuple(_as_tuples(v) for v in value)
+    return value
 
 
 #: Section name -> its dataclass (``EnvConfig`` checks each section's kind).

@@ -225,49 +225,13 @@ class DoorEnv(gym.Env):
     of ``base_pose``), see :meth:`wall_map`.
 
     ## Version history
-    * v2, issue 22 continued (same ids, every episode unchanged bit for bit: a rollout hash over all
-      51 v1/v2 ids, resets and random-action steps in both action modes, is identical): a scene of a
-      structure seen before updates that structure's spec and is compiled into its model object
-      (``door_gym.model.scene.SceneCache``), the reset's feasibility checks run kinematics, com and
-      collision instead of the whole forward pass, and the step's hot paths are cheaper
-      (``door_gym.model.fastpath``); new ``EnvConfig.step_info`` ("full" default, "minimal" for
-      vectorized training).
-    * v2, issue 25 (same ids, defaults unchanged bit for bit): optional ``perception`` keys
-      (``lidar``, ``wrist_depth``, ``head_rgb``/``wrist_rgb``); the robot's geoms are in geom group 2
-      and the robot carries two cameras (``head_camera``, ``wrist_camera``), neither of which
-      changes the dynamics.
-    * v2, issue 22 (every id ``-v2``; the ``-v1`` ids stay registered and reproduce v1 bit for bit:
-      ``placement="ik_search"``, ``finger_gap=0.003``, ``settle_time=0.3``, step-count limits): the time limit is in
-      seconds (``max_episode_time``); resets take a few milliseconds: the grasp posture comes from
-      the Panda's analytic IK over a q7 grid (``ResetConfig.placement="analytic"``), the finger pads
-      start at the handle and settle for 0.01 s (was 0.3 s from 3 mm open), the robot's part of the
-      scene is built once and copied, and a model of the last one's structure reuses its
-      ``MjData``; base pose, misalignment and mechanism are drawn as in v1, the arm's posture and
-      the redraw rate differ (docs/environment.md has the distributions before and after);
-      ``action_mode="ee_velocity"`` and the joint mode's ``action_scale``; a section given a value of
-      the wrong kind (``sensors=("lidar",)``) is a ``ValueError``.
-    * v1.1, issue 9 (every id, changed in place): the finger pads' contact is overdamped
-      (``RobotConfig.pad_solref`` (0.004, 3.0) instead of (0.004, 1.0)): the stiff box pads chattered
-      on a square bar (one pad off for 2-3 substeps, a 100-110 N spike at the wrist that ended 5 of
-      40 room-door tuning episodes as ``excessive_force``); the pads now yield 0.1 mm under the grip,
-      the friction (set by the contact damping) is unchanged. This broke the versioning rule: it
-      changed trajectories (from the first contact change on) under the same ``-v1`` ids instead of
-      registering new ones, so ``-v1`` has meant v1.1 since then and no id reproduces v1.0.
-    * v1, issue 12 (the bar ids unchanged): ``handle_type`` lever/knob with a latch, ``handle_angle``/``latched`` in
-      info (bars: unchanged behaviour, same random streams).
-    * v1, issue 12 (the existing ids unchanged, bit for bit): walls and frames (``WallConfig``) and a
-      hallway (``HallwayConfig``), both off by default; new ids ``RoomDoorWall-v1``,
-      ``SlidingDoorWall-v1``, ``RoomDoorHallway-v1``; ``base_collision`` includes walls;
-      ``info["wall_map"]`` at reset where there are walls; ``wall_map()``, ``base_wall_clearance()``.
-    * v1: success needs a controlled opening (grasp held, ``SafetyConfig`` force and speed limits,
-      new failures ``excessive_force`` and ``excessive_speed``; ``peak_force``/``peak_handle_speed``
-      in info); the misalignment sign is fixed to the mechanism (``misalignment_side`` in config and
-      info); stiff end stops on every joint limit (``door_gym.model.end_stops``: the lid's closed stop
-      yielded 67 mm at 100 N, now 0.4 mm); ``gripper_opening`` never below 0; ``render_mode="human"``
-      without a display is a ``ValueError`` and is left out of ``metadata["render_modes"]``;
-      ``reset(options=...)`` validates its keys; ``dt``, ``model``, ``data`` as in ``MujocoEnv``.
-      The v0 ids are no longer registered (their behaviour is not kept).
+    * v3: v2 at a 5 ms physics timestep (10 substeps, was 25 at 2 ms), the pads', friction's and end
+      stops' contact settings rescaled to keep v2's contacts (``door_gym.model.timestep_scaling``).
+    * v2: the time limit in seconds, millisecond resets, the ee action mode.
+    * v1: controlled-opening success (force and speed limits), stiff end stops, walls and handles.
     * v0: first release.
+
+    CHANGELOG.md has every change, with the measurements behind it.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
@@ -328,7 +292,7 @@ class DoorEnv(gym.Env):
         #: this episode's walls (mechanism root frame; None without ``WallConfig.enabled``)
         self.walls: WallLayout | None = None
         self.model, self.mechanism = build_scene(config.robot, nominal_params(self._families[0]), np.zeros(3), 0.0,
-                                                 config.sim.timestep, config.sim.impratio)
+                                                 config.sim.timestep, config.sim.impratio, end_stops=config.sim.end_stops)
         self._use_data(mujoco.MjData(self.model))
         mujoco.mj_forward(self.model, self.data)
         self._idx: SceneIndices | None = None
@@ -349,6 +313,7 @@ class DoorEnv(gym.Env):
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        self._needs_reset = True  # until this reset has placed the robot: a reset that raises leaves no episode to step
         super().reset(seed=seed)
         options = self._check_options(options)
         params = self._build_scene(options)
@@ -391,7 +356,7 @@ class DoorEnv(gym.Env):
                       if cfg.walls.enabled else None)
         self._mech_pose = (mech_pos, mech_yaw)
         self.model, self.mechanism = build_scene(cfg.robot, params, mech_pos, mech_yaw, cfg.sim.timestep, cfg.sim.impratio,
-                                                 walls=self.walls, cache=self._scene_cache)
+                                                 walls=self.walls, cache=self._scene_cache, end_stops=cfg.sim.end_stops)
         self._reuse_or_make_data()
         return params
 
@@ -519,7 +484,7 @@ class DoorEnv(gym.Env):
     # ------------------------------------------------------------------- step
     def step(self, action):
         if self._needs_reset or self.data is None:
-            raise RuntimeError("step() called before reset() (or after the episode ended without reset)")
+            raise RuntimeError("step() called before a successful reset() (never reset, the episode ended, or the last reset raised)")
         action = self._check_action(action)
         self._action.apply(self, action)
         mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
@@ -573,7 +538,10 @@ class DoorEnv(gym.Env):
         self._time_limit_steps = None
 
     def _check_action(self, action) -> np.ndarray:
-        action = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "biuf":  # complex (its imaginary part would be dropped), strings, objects
+            raise ValueError(f"action must be real numbers, got {raw.dtype} values: {action!r}")
+        action = raw.astype(np.float64, copy=False)
         n = self._action.size
         if action.shape != (n,):
             raise ValueError(f"action must have shape ({n},) in action_mode {self.config.action_mode!r}, got {action.shape}")

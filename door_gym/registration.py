@@ -4,10 +4,13 @@ The family ids are derived from ``door_gym.model.mechanisms.FAMILY_SPECS`` (each
 ``id_stem`` and ``episode_time``); the handle and wall variants name their family and take its
 episode length from there too.
 
-Every id exists as ``-v2`` (current) and ``-v1`` (kept for the results measured on it). v2 ends an
-episode after ``max_episode_time`` seconds at any ``control_dt`` (``gym.make(id,
-max_episode_steps=N)`` replaces that with N steps); v1 after the same seconds as a step count at
-its 0.05 s control period (``max_episode_steps``), with v1's reset. See ``DoorEnv``'s version history.
+Every id exists as ``-v3`` (current), ``-v2`` and ``-v1`` (kept, bit for bit, for the results
+measured on them). v3 is v2 at a 5 ms physics timestep with the contact settings that keep v2's
+contacts there (:data:`V3_PHYSICS`, ``door_gym.model.timestep_scaling``; measured by
+``benchmarks.fidelity``, docs/fidelity.md). v2 and v3 end an episode after ``max_episode_time``
+seconds at any ``control_dt`` (``gym.make(id, max_episode_steps=N)`` replaces that with N steps);
+v1 after the same seconds as a step count at its 0.05 s control period (``max_episode_steps``),
+with v1's reset. See CHANGELOG.md.
 
 | id | family | episode [s] (v1: steps x 0.05 s) |
 |---|---|---|
@@ -37,6 +40,7 @@ from gymnasium.envs.registration import WrapperSpec, register, registry
 from gymnasium.wrappers import TimeLimit
 
 from door_gym.model.mechanisms import FAMILY_SPECS
+from door_gym.model.timestep_scaling import contact_settings
 
 #: The stem and episode length of the id that draws a family per episode (``family="any"``; also
 #: ``GentleAnyMechanism`` and ``AnyVariant``).
@@ -48,13 +52,21 @@ ENV_IDS: dict[str, tuple[str, float]] = {
     **{spec.id_stem: (family, spec.episode_time) for family, spec in FAMILY_SPECS.items()},
     ANY_STEM: ("any", ANY_EPISODE_TIME),
 }
-#: The current version of every id; ``V1`` ids stay registered (see ``VERSIONS``).
-VERSION = "v2"
-#: What each registered version sets beyond the id's own kwargs. v2: the time limit in seconds
-#: (``EnvConfig.max_episode_time``) and v2's reset; v1: a step limit (the seconds at its 0.05 s
-#: control period) and v1's reset (``placement="ik_search"``, 3 mm finger gap, 0.3 s settle), bit for bit.
-VERSIONS = ("v1", "v2")
+#: The current version of every id; the older ones stay registered (see ``VERSIONS``).
+VERSION = "v3"
+#: What each registered version sets beyond the id's own kwargs. v3: v2 with :data:`V3_PHYSICS`;
+#: v2: the time limit in seconds (``EnvConfig.max_episode_time``) and v2's reset (the config's
+#: defaults); v1: a step limit (the seconds at its 0.05 s control period) and v1's reset
+#: (``placement="ik_search"``, 3 mm finger gap, 0.3 s settle), bit for bit.
+VERSIONS = ("v1", "v2", "v3")
 _V1_RESET = {"placement": "ik_search", "settle_time": 0.3, "finger_gap": 0.003}
+#: v3's physics timestep [s]: 10 substeps of the 0.05 s control period.
+V3_TIMESTEP = 0.005
+#: v3's ``gym.make`` overrides: the timestep and the pads', friction's and end stops' settings that
+#: keep v2's contact behaviour at it (``door_gym.model.timestep_scaling.contact_settings``).
+V3_PHYSICS: dict = contact_settings(V3_TIMESTEP)
+#: The versions whose ids have no v1 twin but exist from v2 on (the ``OOD`` ids).
+OOD_VERSIONS = ("v2", "v3")
 CONTROL_DT_V1 = 0.05
 #: family (or "any") -> standard id.
 FAMILY_TO_ID: dict[str, str] = {fam: f"door_gym/{stem}-{VERSION}" for stem, (fam, _) in ENV_IDS.items()}
@@ -113,6 +125,9 @@ def _register(env_id: str, entry: str, seconds: float, kwargs: dict) -> None:
     if env_id.endswith("-v1"):
         register(id=env_id, entry_point=entry, max_episode_steps=int(round(seconds / CONTROL_DT_V1)),
                  kwargs={**kwargs, **_V1_RESET})
+    elif env_id.endswith("-v3"):
+        register(id=env_id, entry_point=entry, max_episode_steps=None,
+                 kwargs={**kwargs, "max_episode_time": seconds, **V3_PHYSICS}, additional_wrappers=(_STEP_LIMIT_WINS,))
     else:
         register(id=env_id, entry_point=entry, max_episode_steps=None, kwargs={**kwargs, "max_episode_time": seconds},
                  additional_wrappers=(_STEP_LIMIT_WINS,))
@@ -133,5 +148,6 @@ def register_all() -> None:
             _register(f"door_gym/{stem}-{version}", "door_gym.env:DoorEnv", seconds, {"family": family, **kwargs})
         _register(f"door_gym/AnyVariant-{version}", "door_gym.variants:AnyVariantDoorEnv", ANY_EPISODE_TIME,
                   {"variant_version": version})
-    for stem, (family, seconds) in ENV_IDS.items():  # new in v2: no v1 twin
-        _register(f"door_gym/OOD{stem}-{VERSION}", "door_gym.ood:OODDoorEnv", seconds, {"family": family})
+    for version in OOD_VERSIONS:  # new in v2: no v1 twin
+        for stem, (family, seconds) in ENV_IDS.items():
+            _register(f"door_gym/OOD{stem}-{version}", "door_gym.ood:OODDoorEnv", seconds, {"family": family})

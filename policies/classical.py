@@ -6,7 +6,9 @@ odometry, and its **own** robot model (:class:`door_gym.model.kinematics.RobotKi
 robot-only MuJoCo model used like libfranka's model library for the Jacobian, the mass matrix and
 the gravity/Coriolis torques). It never reads the simulator, ``info`` or the mechanism.
 
-Its action is the env's normalized action (joint velocities / qdot_max, base velocity / limits).
+Its action is the env's normalized action: in the joint mode the joint velocities / qdot_max and the
+base velocity / limits (10 values), in the ee mode (``action_mode="ee_velocity"``) the planned hand
+twist and base velocity / the env's ``max_*`` speeds (9 values; ``_EEActionMap``).
 After every step :attr:`ClassicalPolicy.diagnostics` holds the estimate of the unconstrained
 direction (EE, base and odometry frames), the phase, the planned velocities, the solver statuses
 and the time per module.
@@ -89,10 +91,12 @@ class ClassicalPolicy:
         self.reference = reference
         env_config = getattr(getattr(env, "unwrapped", env), "config", None) if env is not None else None
         mode = getattr(env_config, "action_mode", "joint_velocity")
-        if mode != "joint_velocity":
-            raise ValueError(f"ClassicalPolicy commands joint velocities: the env's action_mode must be 'joint_velocity', "
-                             f"got {mode!r} (an ee-mode env can be driven with "
-                             f"env.unwrapped._action.from_joint_command(env.unwrapped, action))")
+        if mode not in ("joint_velocity", "ee_velocity"):
+            raise ValueError(f"ClassicalPolicy drives the action modes 'joint_velocity' and 'ee_velocity', got {mode!r}")
+        #: the env's action mode: "joint_velocity" (10 values) or "ee_velocity" (9: the planned hand twist and base velocity)
+        self.action_mode = mode
+        self._ee = _EEActionMap(env_config.ee, config) if mode == "ee_velocity" else None
+        self.action_size = 9 if self._ee is not None else 10
         # the env's joint-mode action_scale (1 by default): +-1 maps to that fraction of the limits
         self._action_scale = action_scale(robot) * float(getattr(env_config, "action_scale", 1.0))
         self._action_scale_list = self._action_scale.astype(float).tolist()
@@ -200,7 +204,7 @@ class ClassicalPolicy:
         n = q.shape[0]
         self._ensure(n)
         starts = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
-        actions = np.zeros((n, 10), dtype=np.float32)
+        actions = np.zeros((n, self.action_size), dtype=np.float32)
         for i in range(n):
             if starts[i]:
                 self._episode_start(i)
@@ -247,7 +251,7 @@ class ClassicalPolicy:
         self._diagnostics[i] = {"phase": "safe_stop", "status": fault, "direction_ee": np.full(3, np.nan),
                                 "mechanism_type": "unknown", "recoveries": 0, "speed_factor": 0.0,
                                 "timings": {}, "qp_status": "safe_stop", "splitter_status": "safe_stop"}
-        return np.zeros(10, dtype=np.float32)
+        return np.zeros(self.action_size, dtype=np.float32)
 
     def planner_input(self, obs: dict[str, np.ndarray], env_index: int = 0) -> PlannerInput:
         """Measurements -> planner input, with the robot's own model (no simulator state)."""
@@ -285,12 +289,15 @@ class ClassicalPolicy:
     def _act(self, i: int, obs: dict[str, np.ndarray]) -> np.ndarray:
         inp, (c, s) = self._planner_input(obs, i)
         out: PlannerOutput = self._planners[i].step(inp)
-        # np.clip(cmd / scale, -1, 1) as float32, on Python floats (nan stays nan)
-        action = []
-        for value, scale in zip(out.qdot_arm.tolist() + out.base_velocity.tolist(), self._action_scale_list):
-            value /= scale
-            action.append(-1.0 if value < -1.0 else (1.0 if value > 1.0 else value))
-        action = np.array(action, dtype=np.float32)
+        if self._ee is not None:
+            action = self._ee.action(out, inp.R_base_ee)
+        else:
+            # np.clip(cmd / scale, -1, 1) as float32, on Python floats (nan stays nan)
+            action = []
+            for value, scale in zip(out.qdot_arm.tolist() + out.base_velocity.tolist(), self._action_scale_list):
+                value /= scale
+                action.append(-1.0 if value < -1.0 else (1.0 if value > 1.0 else value))
+            action = np.array(action, dtype=np.float32)
         dx, dy, dz = out.unconstrained_direction_base.tolist()
         direction_world = np.array([c * dx - s * dy, s * dx + c * dy, dz])  # R_world_base direction_base
         self._diagnostics[i] = {
@@ -317,6 +324,34 @@ class ClassicalPolicy:
             "status": "ok",
         }
         return action
+
+
+class _EEActionMap:
+    """The planner's output as the env's ee-mode action (``door_gym.actions.EEVelocityConfig``): the
+    hand's planned twist (the EE velocity v_des of eq. 5.7-5.9 and omega_EE of eq. 5.6, in the base's
+    axes; with ``twist_frame="base"`` the arm's share of v_des, the hand's motion relative to the
+    base) and the split's base velocity (zero for c1), each divided by the env's ``max_*`` speed and
+    clipped to +-1 as the env clips. The joint-level QP's role (eq. 5.10-5.13) is the env's: its
+    damped least squares with joint limits and force yielding turn the twist into joint velocities."""
+
+    def __init__(self, ee: Any, config: ClassicalPolicyConfig) -> None:
+        top = max(config.profile.v1, config.profile.v2)
+        if ee.max_linear_speed < top:
+            raise ValueError(f"the env's EEVelocityConfig.max_linear_speed ({ee.max_linear_speed} m/s) is below the "
+                             f"policy's pull speed (VelocityProfileConfig v1/v2, up to {top} m/s): the ee action cannot "
+                             f"express the pipeline's pull; raise max_linear_speed or lower the profile")
+        self.twist_frame = ee.twist_frame
+        self.scale = [float(v) for v in ee.scale]
+
+    def action(self, out: PlannerOutput, r_base_ee: np.ndarray) -> np.ndarray:
+        linear = out.v_des_base if self.twist_frame == "odometry" else out.v_arm_base
+        angular = r_base_ee @ out.omega_ee
+        values = linear.tolist() + angular.tolist() + out.base_velocity.tolist()
+        action = []
+        for value, scale in zip(values, self.scale):
+            value /= scale
+            action.append(-1.0 if value < -1.0 else (1.0 if value > 1.0 else value))
+        return np.array(action, dtype=np.float32)
 
 
 def _bind_to_env(config: ClassicalPolicyConfig, env: Any, adopt_dt: bool) -> ClassicalPolicyConfig:

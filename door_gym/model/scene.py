@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 
 from door_gym.model.compile_into import compile_into
+from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
 from door_gym.model.mechanisms import MechanismDescription, MechanismParams, add_mechanism
 from door_gym.model.robot import COLLIDE_ARM, COLLIDE_BASE, COLLIDE_ENV, RobotConfig, RobotIndices, add_robot, configure_options
 from door_gym.model.spec_update import RecordingSpec, StructureChanged
@@ -141,6 +142,7 @@ def build_scene(
     impratio: float = 10.0,
     walls: WallLayout | None = None,
     cache: "SceneCache | None" = None,
+    end_stops: tuple[tuple[float, float], tuple[float, ...]] | None = None,
 ) -> tuple[mujoco.MjModel, MechanismDescription]:
     """Compile the scene. The robot's base starts at the world origin; the env places it.
     ``walls`` (root frame of the mechanism) are posed like the mechanism. The floor, light and
@@ -149,14 +151,36 @@ def build_scene(
 
     With ``cache`` (:class:`SceneCache`) a scene of a structure built before updates that
     structure's spec and compiles it into that structure's model object, which is returned again
-    (the same values as a new model, bit for bit; its earlier values are gone)."""
+    (the same values as a new model, bit for bit; its earlier values are gone).
+
+    ``end_stops`` (solref, solimp) replaces :data:`~door_gym.model.end_stops.END_STOP_SOLREF` /
+    ``END_STOP_SOLIMP`` on every limited joint of the compiled model (None: those)."""
     mech_pos = np.asarray(mech_pos, dtype=float)
+    end_stops = _end_stops_key(end_stops)
     if cache is not None:
-        return cache.build(robot_config, mech_params, mech_pos, float(mech_yaw), float(timestep), float(impratio), walls)
+        return cache.build(robot_config, mech_params, mech_pos, float(mech_yaw), float(timestep), float(impratio), walls,
+                           end_stops)
     spec = _robot_scene_spec(robot_config, float(timestep), float(impratio)).copy()
     spec.modelname = f"door_gym_{mech_params.family}"
     mech = _add_scene_parts(spec, mech_params, mech_pos, float(mech_yaw), walls)
-    return spec.compile(), mech
+    return _with_end_stops(spec.compile(), end_stops), mech
+
+
+def _end_stops_key(end_stops) -> tuple | None:
+    """None for the builders' own stops (END_STOP_SOLREF / END_STOP_SOLIMP), else (solref, solimp) as float tuples."""
+    if end_stops is None:
+        return None
+    solref, solimp = (tuple(float(v) for v in end_stops[0]), tuple(float(v) for v in end_stops[1]))
+    return None if (solref, solimp) == (tuple(END_STOP_SOLREF), tuple(END_STOP_SOLIMP)) else (solref, solimp)
+
+
+def _with_end_stops(model: mujoco.MjModel, end_stops: tuple | None) -> mujoco.MjModel:
+    """``model`` with ``end_stops`` (solref, solimp) on every limited joint (unchanged for None)."""
+    if end_stops is not None:
+        limited = np.flatnonzero(model.jnt_limited)
+        model.jnt_solref[limited] = end_stops[0]
+        model.jnt_solimp[limited] = end_stops[1]
+    return model
 
 
 class SceneCache:
@@ -180,9 +204,11 @@ class SceneCache:
         return len(self._entries)
 
     def build(self, robot_config: RobotConfig, mech_params: MechanismParams, mech_pos: np.ndarray, mech_yaw: float,
-              timestep: float, impratio: float, walls: WallLayout | None) -> tuple[mujoco.MjModel, MechanismDescription]:
+              timestep: float, impratio: float, walls: WallLayout | None,
+              end_stops: tuple | None = None) -> tuple[mujoco.MjModel, MechanismDescription]:
         p = mech_params
-        key = (robot_config, timestep, impratio, p.family, p.handle_type, p.handle_shape, p.mount,
+        end_stops = _end_stops_key(end_stops)
+        key = (robot_config, timestep, impratio, end_stops, p.family, p.handle_type, p.handle_shape, p.mount,
                None if walls is None else (tuple(b.name for b in walls.boxes), tuple(b.name for b in walls.visual)))
         entry = self._entries.get(key)
         if entry is not None:
@@ -193,14 +219,14 @@ class SceneCache:
                 recording.finish()
                 if compile_into(spec, model):
                     self._entries.move_to_end(key)
-                    return model, mech
+                    return _with_end_stops(model, end_stops), mech
             except StructureChanged:
                 pass
         spec = _robot_scene_spec(robot_config, timestep, impratio).copy()
         spec.modelname = f"door_gym_{p.family}"
         recording = RecordingSpec.creating(spec)
         mech = _add_scene_parts(recording, p, mech_pos, mech_yaw, walls)
-        model = spec.compile()
+        model = _with_end_stops(spec.compile(), end_stops)
         self._entries[key] = (spec, recording.elements, model)
         self._entries.move_to_end(key)
         while len(self._entries) > self.max_structures:

@@ -35,12 +35,12 @@ LEADERBOARD: tuple[tuple[str, str, str], ...] = (
     ("classical-c3", "classical:c3", "the classical default, QCCO split (c3)"),
     ("classical-c4", "classical:c4", "the classical default, SOCP split (c4)"),
     ("thesis-c2", "classical:thesis:c2", "the thesis's printed sec. 7.1 values, c2"),
-    ("ppo-scratch-any", "experiments/learnability/results/anymechanism_ppo/model.zip",
-     "PPO from scratch on AnyMechanism-v2, ee mode, 200k steps"),
-    ("ppo-scratch-drawer", "experiments/learnability/results/drawer_ppo/model.zip",
-     "PPO from scratch on Drawer-v2, ee mode, 200k steps"),
+    ("ppo-scratch-any", "experiments/learnability/results/anymechanism_ppo_v3/model.zip",
+     "PPO from scratch on AnyMechanism-v3, ee mode, 200k steps"),
+    ("ppo-scratch-drawer", "experiments/learnability/results/drawer_ppo_v3/model.zip",
+     "PPO from scratch on Drawer-v3, ee mode, 200k steps"),
     ("sac-scratch-drawer", "experiments/learnability/results/drawer_sac/checkpoint.zip",
-     "SAC from scratch on Drawer-v2, ee mode, its 120k-step checkpoint (run stopped at 127k)"),
+     "SAC from scratch on Drawer-v2 (trained at 2 ms), ee mode, its 120k-step checkpoint (run stopped at 127k)"),
     ("residual-ppo", "results/residual/v9_episode_speed_ppo_v24/residual_ppo_seed0/best_model.zip",
      "the residual PPO speed agent of docs/residual_rl.md (run 9, seed 0: one speed factor per episode, "
      "trained on GentleAnyMechanism-v1 at 60 N), base policy bound to each id"),
@@ -63,10 +63,13 @@ def _missing(spec: str) -> bool:
 
 def _card(label: str, spec: str, suite: str, episodes: int, workers: int, out: Path) -> tuple[dict, bool]:
     """(the score card, whether an earlier card of the same suite, spec and episode count was reused)."""
+    from door_gym.registration import VERSION
+
     path = out / suite / label / "scorecard.json"
     if path.exists():
         card = load_scorecard(path)
-        if card["policy"]["spec"] == spec and card["suite"]["episodes_per_id"] == episodes:
+        if (card["policy"]["spec"] == spec and card["suite"]["episodes_per_id"] == episodes
+                and card.get("door_gym_version") == VERSION):  # a card of an older env version is scored again
             return card, True
     card = run_bench(spec, suite, episodes, workers, progress=False)
     save_scorecard(card, path.parent)

@@ -1,4 +1,4 @@
-"""Learnability of door_gym v2's ee mode: SB3 SAC (or PPO) from scratch, success on unseen seeds.
+"""Learnability of door_gym's ee mode (v2, v3): SB3 SAC (or PPO) from scratch, success on unseen seeds.
 
 Usage (one family per run; checkpoints and logs under ``--out``, resumable with ``--resume``)::
 

@@ -5,8 +5,9 @@ For each family the default preset, controller c2, runs ``--episodes`` episodes 
 id on the tuning seeds ``episode_seed(7, family, i)`` (base 7: the seeds the v2.1 force
 regulation was tuned on; ``door_gym_lab.bench.suites.tuning_and_training_seeds`` reserves them,
 so no suite uses them) with the registered time limit; the budget is the median time to open
-(a failed episode counts as never opening), rounded up to a whole control period (0.05 s). Writes ``results/budgets.json``
-and prints the table. ``door_gym_lab.bench.suites.TIMED_BUDGETS`` holds the values it produced.
+(a failed episode counts as never opening), rounded up to a whole control period (0.05 s). Writes
+``results/budgets_<version>.json`` (the env version of the standard ids; ``results/budgets.json`` is
+v2's) and prints the table. ``door_gym_lab.bench.suites.TIMED_BUDGETS`` holds the values it produced.
 
 Usage: ``python -m experiments.timed_budgets.run [--episodes 40]`` (about 3 min with 2 workers).
 """
@@ -51,7 +52,10 @@ def main(argv=None) -> int:
     out = HERE / "results"
     out.mkdir(parents=True, exist_ok=True)
     cmd = f"python -m experiments.timed_budgets.run --episodes {a.episodes} --seed {a.seed}"
-    (out / "budgets.json").write_text(json.dumps({"command": cmd, "families": rows}, indent=2))
+    from door_gym.registration import VERSION
+
+    (out / f"budgets_{VERSION}.json").write_text(json.dumps({"command": cmd, "env_version": VERSION, "families": rows},
+                                                           indent=2))
     return 0
 
 

@@ -168,7 +168,7 @@ def test_wrench_observation_measures_external_force():
 
 def test_bad_inputs_raise_clear_errors():
     env = DoorEnv(family="drawer")
-    with pytest.raises(RuntimeError, match="before reset"):
+    with pytest.raises(RuntimeError, match="before a successful reset"):
         env.step(np.zeros(10))
     env.reset(seed=0)
     with pytest.raises(ValueError, match="shape"):
@@ -178,6 +178,10 @@ def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([np.inf] + [0.0] * 9))
     obs, *_ = env.step(np.full(10, 5.0))  # out of range: clipped, not an error
+    with pytest.raises(ValueError, match="action must be real numbers"):
+        env.step(np.zeros(10) + 1j)  # the imaginary part is not dropped
+    with pytest.raises(ValueError, match="action must be real numbers"):
+        env.step(["a"] * 10)
     with pytest.raises(ValueError, match="family"):
         DoorEnv(family="garage")
     with pytest.raises(ValueError, match="distance"):
@@ -186,6 +190,18 @@ def test_bad_inputs_raise_clear_errors():
         DoorEnv(grasp_strength=3)
     with pytest.raises(ValueError, match="timestep"):
         DoorEnv(timestep=0.01)
+
+
+def test_a_reset_that_raises_leaves_no_episode_to_step():
+    env = DoorEnv(family="drawer")
+    env.reset(seed=0)
+    env.step(np.zeros(10))
+    with pytest.raises(ValueError, match="misalignment"):
+        env.reset(seed=1, options={"misalignment": 3.0})
+    with pytest.raises(RuntimeError, match="the last reset raised"):
+        env.step(np.zeros(10))
+    env.reset(seed=2)
+    env.step(np.zeros(10))  # a successful reset makes it steppable again
 
 
 def test_overrides_reach_the_model():

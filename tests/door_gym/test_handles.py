@@ -198,7 +198,7 @@ def test_any_variant_id_draws_each_variant_reproducibly():
     assert ia["variant"] == ib["variant"] and all(np.array_equal(a[k], b[k]) for k in a)
     with pytest.raises(ValueError, match="variants"):
         AnyVariantDoorEnv(variants=("door_gym/Drawer-v1",))
-    check_env(AnyVariantDoorEnv(variants=("door_gym/RoomDoorKnob-v2", "door_gym/RoomDoorHallway-v2")),
+    check_env(AnyVariantDoorEnv(variants=("door_gym/RoomDoorKnob-v2", "door_gym/RoomDoorHallway-v2"), variant_version="v2"),
               skip_render_check=True)
 
 

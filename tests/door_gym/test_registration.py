@@ -1,4 +1,4 @@
-"""door_gym.registration: v2's time limit in seconds, v1 kept, max_episode_steps still wins."""
+"""door_gym.registration: the time limit in seconds (v2, v3), v1 and v2 kept, v3's physics, max_episode_steps still wins."""
 
 import gymnasium as gym
 import numpy as np
@@ -52,7 +52,7 @@ def test_v1_ids_stay_registered_with_their_step_limits_and_reset():
     cfg = env.unwrapped.config
     assert cfg.reset.placement == "ik_search" and cfg.reset.settle_time == 0.3 and cfg.reset.finger_gap == 0.003
     assert cfg.max_episode_time is None
-    assert door_gym.FAMILY_TO_ID["drawer"] == "door_gym/Drawer-v2"
+    assert door_gym.FAMILY_TO_ID["drawer"] == "door_gym/Drawer-v3"
 
 
 def test_every_v2_id_resets_with_the_handle_grasped_and_a_time_limit():
@@ -89,24 +89,60 @@ FROZEN_IDS = [
 ]
 
 
+#: v3's physics, frozen: 5 ms and the contact settings of door_gym.model.timestep_scaling at 5 ms.
+V3_FROZEN = {"timestep": 0.005, "impratio": 25.0, "pad_solref": (0.01, 1.2), "end_stop_solref": (0.01, 1.0),
+             "end_stop_solimp": (0.9984, 0.99984, 0.001, 0.5, 2.0)}
+
+
 def _frozen_spec(stem, entry, kwargs, seconds, version):
     kwargs = {k: (version if v is None else v) for k, v in kwargs.items()}
     if version == "v1":  # v1: a step limit at its 0.05 s control period and v1's reset, bit for bit
         return (f"door_gym/{stem}-v1", entry, {**kwargs, "placement": "ik_search", "settle_time": 0.3,
                                                "finger_gap": 0.003}, int(round(seconds / 0.05)), ())
-    return (f"door_gym/{stem}-v2", entry, {**kwargs, "max_episode_time": seconds}, None, ("StepLimitWins",))
+    physics = V3_FROZEN if version == "v3" else {}
+    return (f"door_gym/{stem}-{version}", entry, {**kwargs, "max_episode_time": seconds, **physics}, None,
+            ("StepLimitWins",))
+
+
+def _rounded(value):
+    """Floats to 12 significant digits, inside tuples and dicts too (0.9984 computed vs written)."""
+    if isinstance(value, float):
+        return float(f"{value:.12g}")
+    if isinstance(value, tuple):
+        return tuple(_rounded(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    return value
 
 
 def test_registered_ids_their_kwargs_and_order_are_the_frozen_ones():
     from gymnasium.envs.registration import registry
 
-    registered = [(k, s.entry_point, s.kwargs, s.max_episode_steps, tuple(w.name for w in s.additional_wrappers))
+    registered = [(k, s.entry_point, _rounded(s.kwargs), s.max_episode_steps, tuple(w.name for w in s.additional_wrappers))
                   for k, s in registry.items() if k.startswith("door_gym/")]
-    expected = [_frozen_spec(*row, version) for version in ("v1", "v2") for row in FROZEN_IDS]
-    # the ood ids (issue 24, door_gym.ood) exist in v2 only, after the others
-    expected += [_frozen_spec(f"OOD{stem}", "door_gym.ood:OODDoorEnv", {"family": family}, seconds, "v2")
-                 for stem, family, seconds in OOD_ROWS]
+    expected = [_frozen_spec(*row, version) for version in ("v1", "v2", "v3") for row in FROZEN_IDS]
+    # the ood ids (door_gym.ood) exist from v2 on, after the others
+    expected += [_frozen_spec(f"OOD{stem}", "door_gym.ood:OODDoorEnv", {"family": family}, seconds, version)
+                 for version in ("v2", "v3") for stem, family, seconds in OOD_ROWS]
     assert registered == expected
+
+
+@pytest.mark.parametrize("version", ["v2", "v3"])
+def test_v3_ids_step_at_five_milliseconds_and_v2_ids_at_two(version):
+    env = gym.make(f"door_gym/Drawer-{version}")
+    env.reset(seed=0)
+    m = env.unwrapped.model
+    limited = np.flatnonzero(m.jnt_limited)
+    if version == "v2":
+        assert m.opt.timestep == 0.002 and m.opt.impratio == 10.0 and env.unwrapped._n_substeps == 25
+        np.testing.assert_allclose(m.jnt_solref[limited], np.tile((0.004, 1.0), (len(limited), 1)))
+    else:
+        assert m.opt.timestep == 0.005 and m.opt.impratio == pytest.approx(25.0) and env.unwrapped._n_substeps == 10
+        np.testing.assert_allclose(m.jnt_solref[limited], np.tile((0.01, 1.0), (len(limited), 1)))
+        np.testing.assert_allclose(m.jnt_solimp[limited], np.tile(V3_FROZEN["end_stop_solimp"], (len(limited), 1)))
+    pads = [g for g in range(m.ngeom) if m.geom_priority[g] == 1 and m.geom_condim[g] == 4]
+    assert len(pads) == 2
+    np.testing.assert_allclose(m.geom_solref[pads], np.tile((0.004, 3.0) if version == "v2" else (0.01, 1.2), (2, 1)))
 
 
 OOD_ROWS = [("Drawer", "drawer", 15.0), ("SlidingDoor", "sliding_door", 15.0), ("SlidingLid", "sliding_lid", 10.0),

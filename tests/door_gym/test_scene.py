@@ -25,12 +25,13 @@ def fresh_build(env) -> mujoco.MjModel:
     """The episode's scene built and compiled anew, without the env's cache."""
     cfg = env.config
     pos, yaw = env._mech_pose
-    model, _ = build_scene(cfg.robot, env.mechanism.params, pos, yaw, cfg.sim.timestep, cfg.sim.impratio, walls=env.walls)
+    model, _ = build_scene(cfg.robot, env.mechanism.params, pos, yaw, cfg.sim.timestep, cfg.sim.impratio, walls=env.walls,
+                           end_stops=cfg.sim.end_stops)
     return model
 
 
 @pytest.mark.parametrize("env_id", ["door_gym/AnyVariant-v2", "door_gym/AnyMechanism-v2", "door_gym/HardAnyMechanism-v2",
-                                    "door_gym/OODAnyMechanism-v2"])
+                                    "door_gym/OODAnyMechanism-v2", "door_gym/AnyVariant-v3", "door_gym/AnyMechanism-v3"])
 def test_cached_scenes_are_the_models_a_fresh_build_compiles(env_id):
     env = gym.make(env_id).unwrapped
     reused = 0
@@ -55,6 +56,31 @@ def test_a_structure_keeps_its_model_object_and_another_gets_its_own():
     assert m3 is m1 and m2 is not m1
     expected, _ = build_scene(cfg.robot, drawer[1], np.array([0.1, 0.0, 0.0]), 0.2)
     assert saved(m3) == saved(expected)
+
+
+def test_end_stops_are_part_of_a_cached_structure():
+    """Two end-stop settings in one cache: each gets its own model, with its stops on every limited joint,
+    also when a structure seen before is compiled into its model again."""
+    from door_gym.model.end_stops import END_STOP_SOLIMP, END_STOP_SOLREF
+
+    cfg, rng = EnvConfig(), np.random.default_rng(5)
+    cache = SceneCache(max_structures=4)
+    stiff = ((0.01, 1.0), (0.9984, 0.99984, 0.001, 0.5, 2.0))
+    for k in range(3):
+        params = sample_params("sliding_lid", rng)
+        plain, _ = cache.build(cfg.robot, params, np.zeros(3), 0.0, 0.005, 25.0, None)
+        scaled, _ = cache.build(cfg.robot, params, np.zeros(3), 0.0, 0.005, 25.0, None, stiff)
+        assert scaled is not plain
+        limited = np.flatnonzero(plain.jnt_limited)
+        np.testing.assert_array_equal(plain.jnt_solref[limited], np.tile(END_STOP_SOLREF, (len(limited), 1)))
+        np.testing.assert_array_equal(plain.jnt_solimp[limited], np.tile(END_STOP_SOLIMP, (len(limited), 1)))
+        np.testing.assert_array_equal(scaled.jnt_solref[limited], np.tile(stiff[0], (len(limited), 1)))
+        np.testing.assert_array_equal(scaled.jnt_solimp[limited], np.tile(stiff[1], (len(limited), 1)))
+        fresh, _ = build_scene(cfg.robot, params, np.zeros(3), 0.0, 0.005, 25.0, end_stops=stiff)
+        assert saved(fresh) == saved(scaled)
+    # the builders' own values given explicitly are the plain structure's
+    again, _ = cache.build(cfg.robot, params, np.zeros(3), 0.0, 0.005, 25.0, None, (END_STOP_SOLREF, END_STOP_SOLIMP))
+    assert again is plain
 
 
 def test_the_oldest_structure_is_dropped_and_built_anew():

@@ -14,7 +14,7 @@ from door_gym.model.walls import WALL_PREFIX
 from tests.env_helpers import assert_same, check_random_action_health, rollout
 
 WALL_IDS = sorted(door_gym.WALL_IDS)
-HALLWAY = "door_gym/RoomDoorHallway-v2"
+HALLWAY = next(i for i in WALL_IDS if "Hallway" in i)  # the current version's
 
 
 def _wall_geoms(model):
