@@ -188,7 +188,8 @@ class RewardConfig:
     (-5.0 to -5.3 on every family), below idling (0) and far below the classical policy (12-16):
     ``python -m door_gym_lab.reward_order`` measures the order in both action modes (docs/reward_order.md;
     in the ee mode with its default limits a saturated command is the thesis's pull speed and cannot
-    slam, with limits that can (0.6 m/s) the slam's return is negative again).
+    slam; with limits that can (0.6 m/s) most slams fail, their median return is negative, though at v3's
+5 ms a rare slam opens, docs/environment.md).
     """
 
     progress_weight: float = 10.0

@@ -346,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--misalignment-deg", default=None, help="grasp misalignment [deg], a value or LO:HI; default the env's random draw")
     p.add_argument("--preset", default="default", help="ClassicalPolicyConfig preset: default (v2), thesis, tuned, real_robot")
     p.add_argument("--variant", default="", choices=VARIANTS,
-                   help="task variant: standard ids, door_gym/Hard<Stem>-v2, <Stem>Wall-v2 or <Stem>Hallway-v2")
+                   help="task variant: standard ids, door_gym/Hard<Stem>-v3, <Stem>Wall-v3 or <Stem>Hallway-v3 (the current version)")
     p.add_argument("--env-id", default=None,
                    help="any registered id instead of --families/--variant (e.g. door_gym/GentleAnyMechanism-v1)")
     p.add_argument("--mixing", type=float, default=None, help="m of eq. 4.19 (policy default 0.5)")

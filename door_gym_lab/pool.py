@@ -27,6 +27,8 @@ def _run_task_safe(task: EpisodeTask):
         rec = {"run_id": task.run_id, "label": task.policy.label, "kind": task.policy.kind, "family": task.family,
                "episode": task.episode, "seed": task.seed, "success": False, "failure_reason": POLICY_ERROR,
                "error": f"{type(err).__name__}: {err}\n{traceback.format_exc(limit=5)}", "steps": 0}
+        if task.env_id is not None:  # a suite's record names its id (the score card groups by it)
+            rec["env_id"] = task.env_id
         return rec, {}
 
 

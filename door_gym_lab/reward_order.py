@@ -1,7 +1,7 @@
 """The reward's order, measured: the classical policy > idle (0) > a slam, per family and action mode.
 
 ``python -m door_gym_lab.reward_order [--seeds 3] [--out docs/reward_order.md]`` plays, on every
-family's v2 id and in both action modes, three policies from the same seeded resets:
+family's id of the current version (v3) and in both action modes, three policies from the same seeded resets:
 
 * ``classical``: the classical pipeline (``ClassicalPolicy``, c2); in the ee mode its joint-velocity
   action is turned into the ee action that makes the same hand and base motion
@@ -108,7 +108,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     res = measure(args.seeds, args.seed0)
     lines = [f"Measured {time.strftime('%Y-%m-%d %H:%M')} by `python -m door_gym_lab.reward_order --seeds {args.seeds}` "
-             f"(seeds {args.seed0}-{args.seed0 + args.seeds - 1}, v2 ids): mean undiscounted return.", "",
+             f"(seeds {args.seed0}-{args.seed0 + args.seeds - 1}, {VERSION} ids): mean undiscounted return.", "",
              "| action mode | family | classical | idle | slam (x30) | order holds |", "|---|---|---|---|---|---|"]
     for mode, per in res.items():
         for stem, r in per.items():

@@ -50,10 +50,13 @@ def episode_row(record: Mapping[str, Any]) -> dict[str, Any]:
     success = bool(record.get("success"))
     steps = int(record.get("steps") or 0)
     peak = record.get("peak_force")
-    return {"env_id": record["env_id"], "seed": int(record["seed"]), "index": int(record["episode"]),
-            "outcome": "success" if success else str(record.get("failure_reason")), "success": success,
-            "steps": steps, "time_s": steps * float(record.get("control_dt") or 0.0),
-            "peak_force": None if peak is None or not math.isfinite(float(peak)) else float(peak)}
+    row = {"env_id": record["env_id"], "seed": int(record["seed"]), "index": int(record["episode"]),
+           "outcome": "success" if success else str(record.get("failure_reason")), "success": success,
+           "steps": steps, "time_s": steps * float(record.get("control_dt") or 0.0),
+           "peak_force": None if peak is None or not math.isfinite(float(peak)) else float(peak)}
+    if not success and record.get("error"):  # a policy that raised: its message, first line
+        row["error"] = str(record["error"]).strip().splitlines()[0]
+    return row
 
 
 def cell(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

@@ -23,14 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
+from door_gym.registration import VERSION
 from door_gym_lab.bench.scorecard import wilson_interval as wilson
 from door_gym_lab.evaluate import EvalConfig, run_evaluation
 
-#: id -> (family, evaluation-runner variant)
+#: id (the current version's, which the evaluation runner's variants run) -> (family, evaluation-runner variant)
 WALL_VARIANTS = {
-    "door_gym/RoomDoorWall-v2": ("room_door", "Wall"),
-    "door_gym/SlidingDoorWall-v2": ("sliding_door", "Wall"),
-    "door_gym/RoomDoorHallway-v2": ("room_door", "Hallway"),
+    f"door_gym/RoomDoorWall-{VERSION}": ("room_door", "Wall"),
+    f"door_gym/SlidingDoorWall-{VERSION}": ("sliding_door", "Wall"),
+    f"door_gym/RoomDoorHallway-{VERSION}": ("room_door", "Hallway"),
 }
 #: source -> env kwargs
 SOURCES = {

@@ -90,6 +90,18 @@ def make_idle():
     return IdlePolicy()
 
 
+def make_always_raising():
+    raise ImportError("no such policy module")
+
+
+def test_a_policy_that_raises_is_an_episode_outcome_and_the_card_is_complete(tmp_path):
+    card = run_bench("tests.door_gym_lab.test_bench:make_always_raising", "strict", episodes=2, workers=1, progress=False)
+    assert card["overall"]["episodes"] == 12 and card["overall"]["successes"] == 0
+    assert card["overall"]["failures"] == {"policy_error": 12}
+    assert all(e["env_id"] in SUITES["strict"].ids for e in card["episodes"])
+    assert all("no such policy module" in e["error"] for e in card["episodes"])
+
+
 def test_classical_scorecard_of_a_short_suite_round_trips(tmp_path):
     card = run_bench("classical", "standard", episodes=1, workers=2, progress=False)
     assert card["schema_version"] == SCHEMA_VERSION and card["suite"]["name"] == "standard"

@@ -1,8 +1,9 @@
 """door_gym_lab.reward_order: the reward ranks the classical policy above idling above a slam.
 
-Pins docs/reward_order.md (seeds 0-2, every family's v2 id): in the joint mode the full order
+Pins docs/reward_order.md (seeds 0-2, every family's id of the current version): in the joint mode the full order
 classical > idle > slam on every family; in the ee mode classical > idle on every family, and with
-limits that let a saturated command slam (``FAST_EE``) the slam below idle. (With the default ee
+limits that let a saturated command slam (``FAST_EE``) most slams end in a failure (the median
+below idle; a rare slam opens, more often at v3's 5 ms). (With the default ee
 limits a full-scale command is the thesis's pull speed, so the "slam" there opens like the
 classical policy on four of six families: docs/environment.md.)"""
 
@@ -37,6 +38,11 @@ def test_ee_mode_ranks_the_classical_motion_over_idle(stem):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("stem", FAMILIES)
-def test_ee_mode_with_limits_that_can_slam_ranks_the_slam_below_idle(stem):
-    slam = _mean(stem, "ee_velocity", "slam", **FAST_EE)
-    assert slam < -2.0, slam
+def test_ee_mode_with_limits_that_can_slam_ends_most_slams_in_a_failure(stem):
+    """With FAST_EE limits most slams trip a limit: the median return of seeds 0-5 is below -2. (Not
+    every one: a 0.6 m/s slam opened 0-1 of 8 drawers or cabinet doors at 1 ms and 2.5 ms and 2 of 8 at
+    5 ms, where the pads' contact damping is lower (docs/environment.md, "Physics timestep and
+    contacts"); on v3's seeds 0-2 one such success puts the drawer's and the cabinet door's mean
+    above idle: docs/reward_order.md.)"""
+    returns = [episode_return(f"door_gym/{stem}-{VERSION}", "ee_velocity", "slam", s, **FAST_EE)[0] for s in range(6)]
+    assert float(np.median(returns)) < -2.0, returns
