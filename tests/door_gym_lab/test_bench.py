@@ -102,6 +102,31 @@ def test_a_policy_that_raises_is_an_episode_outcome_and_the_card_is_complete(tmp
     assert all("no such policy module" in e["error"] for e in card["episodes"])
 
 
+def test_the_command_checks_policy_out_and_counts_before_the_first_episode(tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    for argv, message in (
+        (["--policy", "nosuchmod:func", "--suite", "strict", "--out", str(tmp_path / "x")], "cannot load 'nosuchmod:func'"),
+        (["--policy", "idle", "--suite", "strict", "--out", str(a_file)], "is a file"),
+        (["--policy", "idle", "--suite", "strict", "--out", str(a_file / "child")], "not a writable directory"),
+        (["--policy", "idle", "--suite", "strict", "--workers", "0"], "--workers must be >= 1"),
+        (["--policy", "idle", "--suite", "strict", "--episodes", "0", "--out", str(tmp_path / "y")], "episodes must be"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2 and message in capsys.readouterr().err, argv
+    out = tmp_path / "card"
+    assert main(["--policy", "idle", "--suite", "strict", "--episodes", "1", "--workers", "1", "--out", str(out),
+                 "--no-progress"]) == 0
+    before = (out / "scorecard.json").read_text()
+    with pytest.raises(SystemExit):  # another episode count into the same folder: refused, the card kept
+        main(["--policy", "idle", "--suite", "strict", "--episodes", "2", "--workers", "1", "--out", str(out), "--no-progress"])
+    assert "holds the card of another run" in capsys.readouterr().err and (out / "scorecard.json").read_text() == before
+    assert main(["--policy", "idle", "--suite", "strict", "--episodes", "2", "--workers", "1", "--out", str(out),
+                 "--no-progress", "--overwrite"]) == 0
+    assert load_scorecard(out / "scorecard.json")["suite"]["episodes_per_id"] == 2
+
+
 def test_classical_scorecard_of_a_short_suite_round_trips(tmp_path):
     card = run_bench("classical", "standard", episodes=1, workers=2, progress=False)
     assert card["schema_version"] == SCHEMA_VERSION and card["suite"]["name"] == "standard"
