@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.fidelity.battery import (
-    PASS_MEDIAN_REL, PASS_SLIP_FORCE_REL, PASS_STOP_MM, PASS_SUCCESS_POINTS, SUITES, id_stats, timestep_of,
+    TIMESTEPS, PASS_MEDIAN_REL, PASS_SLIP_FORCE_REL, PASS_STOP_MM, PASS_SUCCESS_POINTS, SUITES, id_stats, timestep_of,
 )
 
 MEDIANS = (("median_peak_force", "peak force"), ("median_time_to_open", "time to open"),
@@ -153,6 +153,13 @@ def _fuzz_cell(f: dict | None) -> str:
         f", {f['physics_unstable_episodes']} unstable" if f["physics_unstable_episodes"] else "")
 
 
+def _v3_candidate() -> str:
+    from door_gym.registration import V3_TIMESTEP
+
+    name = next((f"scaled-{k}" for k, v in TIMESTEPS.items() if abs(v - V3_TIMESTEP) < 1e-12), None)
+    return f"`{name}`" if name else f"a {1e3 * V3_TIMESTEP:g} ms timestep"
+
+
 def _short(env_id: str) -> str:
     return env_id.split("/")[-1].rsplit("-", 1)[0]
 
@@ -207,9 +214,11 @@ def markdown(out: Path, cands: list[str], figure: str | None) -> str:
          "criteria are described in `benchmarks/fidelity/__init__.py`). `ref` is v2 (2 ms, 25 substeps of the 0.05 s control "
          "period); `clamped-H` sets only the timestep (MuJoCo clamps every contact time constant to at least 2 H); "
          "`scaled-H` also rescales the pads, the friction and the end stops "
-         "(`door_gym.model.timestep_scaling.contact_settings`). Every candidate runs the same seeds: the "
+         "(`door_gym.model.timestep_scaling.contact_settings`); `scaled-1` is v2's contacts at 1 ms, the control "
+         "(a finer step of the same physics: how far chaos alone moves a statistic). Every candidate runs the same seeds: the "
          "`standard`, `variants` and `hard` suites' test seeds of the v2 ids (50 per id, 900 episodes), the classical "
-         "default (c2).", "",
+         "default (c2). The registered v3 ids use " + _v3_candidate() + " (`door_gym.registration.V3_PHYSICS`; why: "
+         "CHANGELOG.md and docs/environment.md, \"Physics timestep and contacts\").", "",
          "## Summary", "",
          "| candidate | timestep | ids: success within 2 pts | ids: medians within 10 % | ids: distributions as ref (KS p ≥ 0.01) "
          "| ids: distributions as the 1 ms control "

@@ -94,7 +94,9 @@ def _ids_of(stems) -> tuple[str, ...]:
 _FAMILY_IDS = tuple(v for k, v in FAMILY_TO_ID.items() if k != "any")
 #: The ``timed`` suite's budgets [s] per family: the classical default's median time to open on the
 #: tuning seeds ``episode_seed(7, family, i)``, i < 40, rounded up to a control period, produced by
-#: ``python -m experiments.timed_budgets.run --episodes 40`` (experiments/timed_budgets/results/budgets.json).
+#: ``python -m experiments.timed_budgets.run --episodes 40`` (experiments/timed_budgets/results/budgets.json, v2).
+#: On v3 the same command gives 4.55, 8.45, 4.75, 8.2, 7.95 and 5.1 s (``budgets_v3.json``: within 0.15 s of
+#: these); the v2 budgets are kept, so that the timed suite asks the same of every version.
 TIMED_BUDGETS: dict[str, float] = {"drawer": 4.5, "sliding_door": 8.45, "sliding_lid": 4.6, "room_door": 8.15,
                                    "dishwasher": 7.85, "cabinet_door": 5.1}
 SUITES: dict[str, Suite] = {
