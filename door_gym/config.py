@@ -33,9 +33,11 @@ class SimConfig:
     control_dt: float = 0.05
     """Control period Delta T [s] (the thesis's real-robot value); must be a multiple of ``timestep``."""
     timestep: float = 0.002
-    """Physics timestep [s], at most 5 ms."""
+    """Physics timestep [s], at most 5 ms (the v3 ids: 5 ms, with ``door_gym.model.timestep_scaling``'s
+    contact settings; a coarser step without them softens every contact)."""
     impratio: float = 10.0
-    """Frictional-to-normal impedance ratio of the elliptic cones (stiffer friction, less creep)."""
+    """Frictional-to-normal impedance ratio of the elliptic cones (stiffer friction, less creep); the v3 ids
+    set 25 (``door_gym.model.timestep_scaling``)."""
     end_stop_solref: tuple[float, float] = END_STOP_SOLREF
     """MuJoCo solref (time constant [s], damping ratio [-]) of every joint limit (``door_gym.model.end_stops``)."""
     end_stop_solimp: tuple[float, float, float, float, float] = END_STOP_SOLIMP

@@ -108,7 +108,8 @@ class RobotConfig:
     the grip holds as before. v1.1: with (0.004, 1) the box pads on a square bar chattered (one pad
     lost contact for 2-3 substeps, the other finger's 70 N unbalanced, a 100-110 N spike at the
     wrist: 5 of 40 room-door failures on tuning seeds); a softer time constant (0.012, 1) removed
-    the chatter but let the bar creep in the grip (the damping is also the friction's)."""
+    the chatter but let the bar creep in the grip (the damping is also the friction's). The v3 ids
+    (5 ms timestep) set (0.010, 1.2), the same stiffness (``door_gym.model.timestep_scaling``)."""
     base_max_speed: float = 1.1
     """Ridgeback linear speed limit [m/s] for each of vx, vy (action +-1 maps to it)."""
     base_max_yaw_rate: float = 1.0
