@@ -74,7 +74,7 @@ def policy_part(candidate: str, suite: str, episodes: int, workers: int) -> dict
     t0 = time.perf_counter()
     results = run_tasks(tasks, workers=workers, progress=True, desc=f"{candidate} {suite}")
     rows = [{"env_id": t.env_id, "seed": t.seed, "success": bool(r.get("success")), "outcome": r.get("failure_reason") or "success",
-             "steps": int(r.get("steps") or 0), "time_s": int(r.get("steps") or 0) * 0.05,
+             "steps": int(r.get("steps") or 0), "time_s": int(r.get("steps") or 0) * float(r.get("control_dt") or 0.05),
              "peak_force": _num(r.get("peak_force")), "peak_handle_speed": _num(r.get("peak_handle_speed")),
              "error": r.get("error")} for t, (r, _) in zip(tasks, results)]
     return {"suite": suite, "episodes_per_id": episodes, "wall_s": time.perf_counter() - t0, "rows": rows}
