@@ -12,6 +12,7 @@ Sections that belong to one part of the env live next to its code and are import
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -338,6 +339,13 @@ class EnvConfig:
                              "observation (SB3: MultiInputPolicy; door_gym.wrappers.DepthImageObservation)")
         if self.action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
+        h, contact_tc = self.sim.timestep, min(float(self.robot.pad_solref[0]), self.sim.end_stop_solref[0])
+        if contact_tc < 2.0 * h - 1e-12:
+            warnings.warn(f"timestep {h} s with pad_solref {tuple(self.robot.pad_solref)} and end_stop_solref "
+                          f"{self.sim.end_stop_solref}: MuJoCo clamps a contact's time constant to 2 x timestep, so "
+                          f"these contacts are softer than their settings say; "
+                          f"door_gym.model.timestep_scaling.contact_settings({h}) gives the settings that keep v2's "
+                          "contacts at this timestep (the v3 ids use them)", UserWarning, stacklevel=2)
         JointVelocityConfig(action_scale=self.action_scale)  # validates action_scale
         if self.step_info not in STEP_INFO:
             raise ValueError(f"step_info must be one of {STEP_INFO}, got {self.step_info!r}")

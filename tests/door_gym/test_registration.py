@@ -157,3 +157,15 @@ def test_family_ids_come_from_the_family_specs():
     assert list(ENV_IDS)[:-1] == [spec.id_stem for spec in FAMILY_SPECS.values()]
     assert ENV_IDS["AnyMechanism"] == ("any", 20.0)
     assert all(ENV_IDS[spec.id_stem] == (family, spec.episode_time) for family, spec in FAMILY_SPECS.items())
+
+
+def test_a_coarse_timestep_without_the_scaled_contacts_warns_and_v3_does_not():
+    import warnings
+
+    with pytest.warns(UserWarning, match="clamps a contact's time constant"):
+        gym.make("door_gym/Drawer-v2", timestep=0.005)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gym.make("door_gym/Drawer-v3")
+        gym.make("door_gym/Drawer-v2")
+    assert not [w for w in caught if "clamps" in str(w.message)]
