@@ -12,6 +12,7 @@ Sections that belong to one part of the env live next to its code and are import
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -48,11 +49,11 @@ class SimConfig:
         check_reals(self)
         object.__setattr__(self, "end_stop_solref", tuple(float(v) for v in self.end_stop_solref))
         object.__setattr__(self, "end_stop_solimp", tuple(float(v) for v in self.end_stop_solimp))
-        if len(self.end_stop_solref) != 2 or not all(v > 0 for v in self.end_stop_solref):
-            raise ValueError(f"end_stop_solref must be 2 values > 0 (time constant [s], damping ratio), "
+        if len(self.end_stop_solref) != 2 or not all(0 < v < math.inf for v in self.end_stop_solref):
+            raise ValueError(f"end_stop_solref must be 2 finite values > 0 (time constant [s], damping ratio), "
                              f"got {self.end_stop_solref!r}")
         d0, dw, width, mid, power = self.end_stop_solimp if len(self.end_stop_solimp) == 5 else (0,) * 5
-        if not (0 < d0 < 1 and 0 < dw < 1 and width > 0 and 0 < mid < 1 and power >= 1):
+        if not (0 < d0 < 1 and 0 < dw < 1 and 0 < width < math.inf and 0 < mid < 1 and 1 <= power < math.inf):
             raise ValueError("end_stop_solimp must be (d0, d_width, width, midpoint, power) with d0, d_width and "
                              f"midpoint in (0, 1), width > 0 [m], power >= 1, got {self.end_stop_solimp!r}")
         if not 0 < self.timestep <= 0.005:

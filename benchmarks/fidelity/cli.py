@@ -48,7 +48,9 @@ def main(argv=None) -> int:
         raise SystemExit("--fuzz-steps and --workers must be >= 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fuzz_cands = cands if args.fuzz_candidates is None else [c.strip() for c in args.fuzz_candidates.split(",")]
+    fuzz_cands = cands if args.fuzz_candidates is None else [c.strip() for c in args.fuzz_candidates.split(",") if c.strip()]
+    if set(fuzz_cands) - set(cands):
+        raise SystemExit(f"--fuzz-candidates: {sorted(set(fuzz_cands) - set(cands))} not in --candidates {cands}")
     for c in cands:
         if "policy" in parts:
             for suite in SUITES:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.fidelity.battery import (
-    TIMESTEPS, PASS_MEDIAN_REL, PASS_SLIP_FORCE_REL, PASS_STOP_MM, PASS_SUCCESS_POINTS, SUITES, id_stats, timestep_of,
+    FAMILY_STEMS, TIMESTEPS, PASS_MEDIAN_REL, PASS_SLIP_FORCE_REL, PASS_STOP_MM, PASS_SUCCESS_POINTS, SUITES, id_stats, timestep_of,
 )
 
 MEDIANS = (("median_peak_force", "peak force"), ("median_time_to_open", "time to open"),
@@ -325,7 +325,7 @@ def markdown(out: Path, cands: list[str], figure: str | None) -> str:
     L += ["", "## The learning side", "",
           "Uniform random actions, 20 episodes per family and mode (seeds 50000-50019): median episode length [steps] and "
           "outcomes.", "", "| candidate | mode | " + " | ".join(
-              ("Drawer", "SlidingDoor", "SlidingLid", "RoomDoor", "Dishwasher", "CabinetDoor")) + " |",
+              FAMILY_STEMS) + " |",
           "|---|---|---|---|---|---|---|---|"]
     for c in cands:
         rnd = load(out, c, "random")
@@ -337,7 +337,7 @@ def markdown(out: Path, cands: list[str], figure: str | None) -> str:
     L += ["", "The reward order, mean return over 2 seeds per family (✗: classical > idle > slam does not hold; in the "
           "ee mode with its default limits a saturated command is the thesis's pull speed and cannot slam, "
           "docs/reward_order.md, so the slam may open; the summary counts the cells ranked as in `ref`):", "",
-          "| candidate | mode | " + " | ".join(("Drawer", "SlidingDoor", "SlidingLid", "RoomDoor", "Dishwasher", "CabinetDoor")) + " |",
+          "| candidate | mode | " + " | ".join(FAMILY_STEMS) + " |",
           "|---|---|---|---|---|---|---|---|"]
     for c in cands:
         rew = load(out, c, "reward_order")

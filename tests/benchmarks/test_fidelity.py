@@ -92,6 +92,8 @@ def test_a_battery_run_resumes_and_reports(tmp_path, capsys):
     assert (out / "ref" / "grasp.json").stat().st_mtime_ns == stamp
     with pytest.raises(SystemExit):
         main(["--parts", "nope", "--out", str(out)])
+    with pytest.raises(SystemExit, match="--fuzz-candidates"):
+        main(["--candidates", "ref", "--fuzz-candidates", "scaled-5", "--parts", "grasp", "--out", str(out)])
     with pytest.raises(ValueError, match="candidate"):
         main(["--candidates", "ref,scaled-9", "--out", str(out)])
 

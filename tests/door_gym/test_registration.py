@@ -169,3 +169,12 @@ def test_a_coarse_timestep_without_the_scaled_contacts_warns_and_v3_does_not():
         gym.make("door_gym/Drawer-v3")
         gym.make("door_gym/Drawer-v2")
     assert not [w for w in caught if "clamps" in str(w.message)]
+
+
+@pytest.mark.parametrize("kwargs", [dict(end_stop_solref=(float("inf"), 1.0)), dict(end_stop_solref=(0.004,)),
+                                    dict(end_stop_solref=(0.0, 1.0)), dict(end_stop_solimp=(0.99, 0.999, 0.001)),
+                                    dict(end_stop_solimp=(1.0, 0.999, 0.001, 0.5, 2.0)),
+                                    dict(end_stop_solimp=(0.99, 0.999, float("inf"), 0.5, 2.0)), dict(end_stop_solimp="x")])
+def test_bad_end_stop_settings_name_the_field(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        gym.make("door_gym/Drawer-v3", **kwargs)
